@@ -1,0 +1,49 @@
+"""The `v2xsim` command line: thin subcommands over library functions.
+
+Each subcommand module exposes `add_arguments(parser)` and `run(args) -> int`; `UserError`
+(and `ValueError` raised for bad values by library code) print as one line and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from v2xsim.errors import UserError
+
+#: subcommand -> (module with add_arguments/run, one-line help)
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "generate": ("v2xsim.commands.generate", "simulate a town and write a nuScenes-format dataset"),
+    "validate": ("v2xsim.commands.validate", "check a dataset's tables, tokens and files"),
+    "info": ("v2xsim.commands.info", "summarise a dataset (scenes, frames, agents, size)"),
+    "render": ("v2xsim.commands.render", "bird's-eye picture of a sample: every agent's points + boxes"),
+    "bench": ("benchmark.command", "train and score DiscoNet and the baselines (paper Tables 1-3)"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="v2xsim", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        module = importlib.import_module(module_name)
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except (UserError, ValueError) as exc:
+        print(f"v2xsim {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"v2xsim {args.command}: interrupted (resume with --resume)", file=sys.stderr)
+        return 130
+
