@@ -1,0 +1,50 @@
+"""`v2xsim bench`: train and score DiscoNet and the baselines (paper Tables 1-3).
+
+Thin layer over `benchmark.runner`; heavy imports happen inside `run` so that every other
+`v2xsim` subcommand stays fast (the CLI imports this module to build its parser).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+#: targets that are not a single registered method
+SUITES = ("all", "ablation-fusion", "ablation-kd")
+CONFIG_NAMES = ("smoke", "cpu", "paper")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "target",
+        metavar="METHOD",
+        help="a registered method (e.g. disconet, v2vnet, lower-bound) or one of: "
+        + ", ".join(SUITES),
+    )
+    parser.add_argument(
+        "--config", default="cpu", help="benchmark config: " + " | ".join(CONFIG_NAMES)
+    )
+    parser.add_argument(
+        "--data", default=None, help="dataset root (default: v2xsim's default dataroot)"
+    )
+    parser.add_argument("--version", default=None, help="dataset version (default: v1.0-trainval)")
+    parser.add_argument("--out", default=None, help="output folder (default: data/bench/<config>)")
+    parser.add_argument("--seed", type=int, default=0, help="seed for weights and data order")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="resume interrupted trainings from their last checkpoint",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from benchmark.runner import run_bench
+
+    return run_bench(
+        target=args.target,
+        config_name=args.config,
+        dataroot=args.data,
+        version=args.version,
+        out_dir=args.out,
+        seed=args.seed,
+        resume=args.resume,
+    )
