@@ -1,0 +1,236 @@
+"""Average precision of BEV car detections at rotated-box IoU thresholds (docs/evaluation.md).
+
+How we score, in short: one *entry* per (test frame, agent) pair; all entries are pooled into
+one ranking by score; inside its own entry a detection is matched, VOC style, to the ground-truth
+box it overlaps most; it is a true positive when that IoU is >= the threshold and that box was not
+already taken by a higher-ranked detection, a false positive otherwise. AP is the area under the
+all-point interpolated precision-recall curve (VOC 2010+). Entries without detections still count
+their ground truth as misses. The matching is vectorised: no Python loop over boxes or frames.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from benchmark.rotated_iou import as_boxes, may_overlap, rotated_iou_pairs
+
+IOU_THRESHOLDS = (0.5, 0.7)  # the paper's AP@0.5 and AP@0.7
+
+
+@dataclass(frozen=True)
+class FrameDetections:
+    """Detections of one (frame, agent) entry: (N, 5) boxes (x, y, w, l, yaw) and (N,) scores."""
+
+    boxes: np.ndarray
+    scores: np.ndarray
+
+
+@dataclass(frozen=True)
+class FrameGroundTruth:
+    """Ground truth of one (frame, agent) entry: (M, 5) boxes (x, y, w, l, yaw)."""
+
+    boxes: np.ndarray
+
+
+@dataclass(frozen=True)
+class PrecisionRecall:
+    """The pooled ranking at one IoU threshold: one point per detection, best score first.
+
+    `precision`, `recall`, `scores` and `true_positive` are (K,) arrays over the K detections;
+    `num_ground_truth` is the number of ground-truth boxes of all entries; `ap` the all-point AP.
+    """
+
+    iou_threshold: float
+    precision: np.ndarray
+    recall: np.ndarray
+    scores: np.ndarray
+    true_positive: np.ndarray
+    num_ground_truth: int
+    ap: float
+
+
+@dataclass(frozen=True)
+class _Pooled:
+    """Every entry's boxes concatenated, with each detection's best-overlapping ground truth."""
+
+    scores: np.ndarray  # (D,) detection scores, entries in input order
+    best_iou: np.ndarray  # (D,) IoU with the most-overlapping ground truth of its entry (0: none)
+    best_gt: np.ndarray  # (D,) global index of that ground-truth box, -1 when none overlaps
+    num_ground_truth: int
+
+
+def _entry_detections(entry: FrameDetections | tuple, index: int) -> tuple[np.ndarray, np.ndarray]:
+    if isinstance(entry, FrameDetections):
+        boxes, scores = entry.boxes, entry.scores
+    elif isinstance(entry, tuple) and len(entry) == 2:
+        boxes, scores = entry
+    else:
+        raise ValueError(
+            f"detections[{index}] must be a FrameDetections or a (boxes, scores) pair, "
+            f"got {type(entry).__name__}"
+        )
+    b = as_boxes(boxes, f"detections[{index}].boxes")
+    s = np.asarray(scores, dtype=np.float64).reshape(-1)
+    if s.shape[0] != b.shape[0]:
+        raise ValueError(
+            f"detections[{index}] has {b.shape[0]} boxes but {s.shape[0]} scores; they must match"
+        )
+    if not np.isfinite(s).all():
+        raise ValueError(f"detections[{index}].scores contains non-finite values")
+    return b, s
+
+
+def _entry_ground_truth(entry: FrameGroundTruth | np.ndarray, index: int) -> np.ndarray:
+    boxes = entry.boxes if isinstance(entry, FrameGroundTruth) else entry
+    return as_boxes(boxes, f"ground_truths[{index}]")
+
+
+def _pool(
+    detections: Sequence[FrameDetections | tuple],
+    ground_truths: Sequence[FrameGroundTruth | np.ndarray],
+) -> _Pooled:
+    if len(detections) != len(ground_truths):
+        raise ValueError(
+            f"detections and ground_truths must have one entry per (frame, agent) each, "
+            f"got {len(detections)} and {len(ground_truths)}"
+        )
+    dets = [_entry_detections(d, i) for i, d in enumerate(detections)]
+    gts = [_entry_ground_truth(g, i) for i, g in enumerate(ground_truths)]
+    n_det = np.array([b.shape[0] for b, _ in dets], dtype=np.int64)
+    n_gt = np.array([g.shape[0] for g in gts], dtype=np.int64)
+    det_boxes = np.concatenate([b for b, _ in dets] + [np.zeros((0, 5))])
+    scores = np.concatenate([s for _, s in dets] + [np.zeros(0)])
+    gt_boxes = np.concatenate(gts + [np.zeros((0, 5))])
+    num_det = det_boxes.shape[0]
+    best_iou = np.zeros(num_det)
+    best_gt = np.full(num_det, -1, dtype=np.int64)
+    if num_det == 0 or gt_boxes.shape[0] == 0:
+        return _Pooled(scores, best_iou, best_gt, int(gt_boxes.shape[0]))
+
+    # Every (detection, ground truth) pair of the same entry, without a loop over entries.
+    gt_start = np.concatenate([[0], np.cumsum(n_gt)[:-1]])
+    det_entry = np.repeat(np.arange(len(dets)), n_det)
+    pairs_per_det = n_gt[det_entry]
+    det_idx = np.repeat(np.arange(num_det), pairs_per_det)
+    first_pair = np.concatenate([[0], np.cumsum(pairs_per_det)[:-1]])
+    offset = np.arange(det_idx.size) - np.repeat(first_pair, pairs_per_det)
+    gt_idx = gt_start[det_entry[det_idx]] + offset
+    near = may_overlap(det_boxes[det_idx], gt_boxes[gt_idx])
+    det_idx, gt_idx = det_idx[near], gt_idx[near]
+    iou = rotated_iou_pairs(det_boxes[det_idx], gt_boxes[gt_idx])
+    overlapping = iou > 0
+    det_idx, gt_idx, iou = det_idx[overlapping], gt_idx[overlapping], iou[overlapping]
+    # Best ground truth per detection: highest IoU, the lower index on a tie (as np.argmax).
+    order = np.lexsort((gt_idx, -iou, det_idx))
+    det_idx, gt_idx, iou = det_idx[order], gt_idx[order], iou[order]
+    first = np.ones(det_idx.size, dtype=bool)
+    first[1:] = det_idx[1:] != det_idx[:-1]
+    best_iou[det_idx[first]] = iou[first]
+    best_gt[det_idx[first]] = gt_idx[first]
+    return _Pooled(scores, best_iou, best_gt, int(gt_boxes.shape[0]))
+
+
+def ap_from_precision_recall(precision: np.ndarray, recall: np.ndarray) -> float:
+    """All-point interpolated AP (VOC 2010+) of (K,) precision/recall points in ranking order.
+
+    The precision envelope p_interp(r) = max_{r' >= r} p(r') is integrated over recall: the sum of
+    (r_k - r_{k-1}) * p_interp(r_k) over the points where recall rises.
+    """
+    p = np.asarray(precision, dtype=np.float64).reshape(-1)
+    r = np.asarray(recall, dtype=np.float64).reshape(-1)
+    if p.shape != r.shape:
+        raise ValueError(
+            f"precision and recall must have the same length, got {p.size} and {r.size}"
+        )
+    if p.size == 0:
+        return 0.0
+    mrec = np.concatenate([[0.0], r, [1.0]])
+    mpre = np.concatenate([[0.0], p, [0.0]])
+    mpre = np.maximum.accumulate(mpre[::-1])[::-1]
+    rises = np.flatnonzero(mrec[1:] != mrec[:-1])
+    return float(np.sum((mrec[rises + 1] - mrec[rises]) * mpre[rises + 1]))
+
+
+def _curve(pooled: _Pooled, iou_threshold: float) -> PrecisionRecall:
+    if not 0.0 < iou_threshold <= 1.0:
+        raise ValueError(f"iou_threshold must be in (0, 1], got {iou_threshold}")
+    ranked = np.argsort(-pooled.scores, kind="stable")  # ties: entry order, then box order
+    best_gt = pooled.best_gt[ranked]
+    hit = (best_gt >= 0) & (pooled.best_iou[ranked] >= iou_threshold)
+    # A ground-truth box goes to the highest-ranked detection that hits it; the rest are FPs.
+    true_positive = np.zeros(ranked.size, dtype=bool)
+    hit_ranks = np.flatnonzero(hit)
+    _, first = np.unique(best_gt[hit_ranks], return_index=True)
+    true_positive[hit_ranks[first]] = True
+    tp = np.cumsum(true_positive)
+    precision = tp / np.arange(1, ranked.size + 1)
+    num_gt = pooled.num_ground_truth
+    if num_gt == 0:
+        recall = np.full(ranked.size, np.nan)
+        ap = float("nan")
+    else:
+        recall = tp / num_gt
+        ap = ap_from_precision_recall(precision, recall)
+    return PrecisionRecall(
+        iou_threshold=float(iou_threshold),
+        precision=precision,
+        recall=recall,
+        scores=pooled.scores[ranked],
+        true_positive=true_positive,
+        num_ground_truth=num_gt,
+        ap=ap,
+    )
+
+
+def precision_recall_curve(
+    detections: Sequence[FrameDetections | tuple],
+    ground_truths: Sequence[FrameGroundTruth | np.ndarray],
+    iou_threshold: float,
+) -> PrecisionRecall:
+    """The pooled precision-recall curve behind `average_precision` (same inputs), for plots."""
+    return _curve(_pool(detections, ground_truths), iou_threshold)
+
+
+def average_precision(
+    detections: Sequence[FrameDetections | tuple],
+    ground_truths: Sequence[FrameGroundTruth | np.ndarray],
+    iou_threshold: float = 0.5,
+) -> float:
+    """BEV average precision of car detections at one rotated-box IoU threshold.
+
+    Input format: one entry per (frame, agent) pair, the two sequences aligned and equally long.
+
+    - `detections[k]`: a `FrameDetections(boxes, scores)` or a plain `(boxes, scores)` tuple;
+      `boxes` is (N, 5) float as (x, y, w, l, yaw) -- centre x and y in metres, width (across
+      the heading) and length (along it) in metres, yaw in radians counter-clockwise from +x --
+      and `scores` is (N,) float, higher = more confident. N may be 0.
+    - `ground_truths[k]`: a `FrameGroundTruth(boxes)` or a plain (M, 5) array, same layout. M may
+      be 0. Any frame (an agent's LiDAR frame, the global frame) works, as long as entry k's
+      detections and ground truth share it.
+
+    Scoring: all detections of all entries are ranked by score (ties: earlier entry, then
+    earlier box). Each detection is compared only with the ground truth of its own entry and
+    matched to the box with the highest IoU; it is a true positive when that IoU is
+    >= `iou_threshold` and no higher-ranked detection took that box, a false positive otherwise
+    (so a duplicate is a false positive). Every ground-truth box counts, entries without
+    detections included (as misses). AP = area under the all-point interpolated
+    precision-recall curve (VOC 2010+), in [0, 1].
+
+    Returns NaN when there is no ground-truth box at all (recall is undefined); 0.0 when there is
+    ground truth but no detection.
+    """
+    return _curve(_pool(detections, ground_truths), iou_threshold).ap
+
+
+def evaluate_detections(
+    detections: Sequence[FrameDetections | tuple],
+    ground_truths: Sequence[FrameGroundTruth | np.ndarray],
+    iou_thresholds: Sequence[float] = IOU_THRESHOLDS,
+) -> dict[float, float]:
+    """{iou_threshold: AP} for every threshold, sharing one IoU computation (inputs as
+    `average_precision`)."""
+    pooled = _pool(detections, ground_truths)
+    return {float(t): _curve(pooled, t).ap for t in iou_thresholds}

@@ -1,0 +1,70 @@
+"""Late collaboration: every agent's final boxes moved into the ego frame, then one global NMS.
+
+This is the "+ late" row of Table 1 (lower-bound + late, upper-bound + late). What an agent sends
+is its post-processed box list; the ego agent i keeps the best-scoring box of every overlapping
+group. Unlike the reference code, the scores travel with their boxes through the NMS.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from benchmark.nms import NMS_IOU, rotated_nms
+from benchmark.rotated_iou import as_boxes
+
+
+def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
+    """Angles wrapped into [-pi, pi)."""
+    return (np.asarray(angle_rad, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def transform_boxes(a_SE3_b: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
+    """(N, 5) BEV boxes (x, y, w, l, yaw) in frame b -> frame a via the (4, 4) `a_SE3_b`.
+
+    The centre is rotated and translated; the yaw gains the transform's rotation about +z (the
+    BEV view ignores roll and pitch); sizes are unchanged.
+    """
+    t = np.asarray(a_SE3_b, dtype=np.float64)
+    if t.shape != (4, 4):
+        raise ValueError(f"a_SE3_b must be a (4, 4) transform, got shape {t.shape}")
+    b = as_boxes(boxes_b)
+    out = b.copy()
+    out[:, :2] = b[:, :2] @ t[:2, :2].T + t[:2, 3]
+    out[:, 4] = wrap_angle(b[:, 4] + np.arctan2(t[1, 0], t[0, 0]))
+    return out
+
+
+def late_fuse(
+    boxes_per_agent: Sequence[np.ndarray],
+    scores_per_agent: Sequence[np.ndarray],
+    lidar_i_SE3_lidar_k: Sequence[np.ndarray],
+    nms_iou: float = NMS_IOU,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Fuse the agents' detections in the ego agent i's LiDAR frame.
+
+    boxes_per_agent[k]: (N_k, 5) boxes of agent k in ITS lidar frame; scores_per_agent[k]: (N_k,);
+    lidar_i_SE3_lidar_k[k]: (4, 4) T(k -> i) (identity for the ego itself). Returns
+    ((K, 5) boxes in agent i's frame, (K,) scores), best score first, after one rotated NMS at
+    `nms_iou` over all agents' boxes together.
+    """
+    if not len(boxes_per_agent) == len(scores_per_agent) == len(lidar_i_SE3_lidar_k):
+        raise ValueError(
+            "boxes_per_agent, scores_per_agent and lidar_i_SE3_lidar_k need one entry per agent, "
+            f"got {len(boxes_per_agent)}, {len(scores_per_agent)} and {len(lidar_i_SE3_lidar_k)}"
+        )
+    moved, scores = [np.zeros((0, 5))], [np.zeros(0)]
+    for k, (boxes, agent_scores, transform) in enumerate(
+        zip(boxes_per_agent, scores_per_agent, lidar_i_SE3_lidar_k, strict=True)
+    ):
+        s = np.asarray(agent_scores, dtype=np.float64).reshape(-1)
+        b = transform_boxes(transform, boxes)
+        if s.shape[0] != b.shape[0]:
+            raise ValueError(f"agent {k} has {b.shape[0]} boxes but {s.shape[0]} scores")
+        moved.append(b)
+        scores.append(s)
+    all_boxes = np.concatenate(moved)
+    all_scores = np.concatenate(scores)
+    keep = rotated_nms(all_boxes, all_scores, nms_iou)
+    return all_boxes[keep], all_scores[keep]

@@ -1,0 +1,93 @@
+"""Rotated non-maximum suppression and the reference post-processing (score > 0.7, NMS IoU 0.01).
+
+Boxes are (N, 5) BEV boxes (x, y, w, l, yaw) in metres/radians, any one frame. Cars do not
+overlap in BEV, which is why the reference code suppresses at an IoU as low as 0.01.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmark.rotated_iou import as_boxes, may_overlap, rotated_iou_pairs
+
+SCORE_THRESHOLD = 0.7  # reference post-processing: keep scores strictly above this
+NMS_IOU = 0.01  # reference post-processing: suppress a box whose IoU with a kept one exceeds this
+PRE_NMS_MAX = 1000  # boxes entering NMS at most (highest scores), bounds the O(N^2) pair test
+MAX_DETECTIONS = 100  # boxes a crop may keep after NMS
+
+
+def _as_scores(scores: np.ndarray, n: int) -> np.ndarray:
+    arr = np.asarray(scores, dtype=np.float64).reshape(-1)
+    if arr.shape[0] != n:
+        raise ValueError(f"scores must have one value per box ({n}), got {arr.shape[0]}")
+    if np.isnan(arr).any():
+        raise ValueError("scores contain NaN; only numbers are allowed")
+    return arr
+
+
+def score_order(scores: np.ndarray) -> np.ndarray:
+    """Indices by descending score; equal scores keep their index order (a stable tie-break)."""
+    return np.argsort(-np.asarray(scores, dtype=np.float64), kind="stable")
+
+
+def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarray:
+    """Greedy NMS: (K,) int64 indices of the kept boxes, in descending score order.
+
+    A box is dropped when its rotated IoU with an already kept, higher-ranked box is strictly
+    greater than `iou_threshold`. Ties in score are broken by the lower index first.
+    """
+    b = as_boxes(boxes)
+    s = _as_scores(scores, b.shape[0])
+    if not 0.0 <= iou_threshold <= 1.0:
+        raise ValueError(f"iou_threshold must be in [0, 1], got {iou_threshold}")
+    order = score_order(s)
+    n = order.size
+    if n <= 1:
+        return order.astype(np.int64)
+    ranked = b[order]
+    # Overlapping pairs (rank_i < rank_j) only; everything else has IoU 0 and never suppresses.
+    first, second = np.triu_indices(n, k=1)
+    near = may_overlap(ranked[first], ranked[second])
+    first, second = first[near], second[near]
+    iou = rotated_iou_pairs(ranked[first], ranked[second])
+    hit = iou > iou_threshold
+    first, second = first[hit], second[hit]
+    # Greedy pass in rank order over the (sparse) suppression graph.
+    starts = np.searchsorted(first, np.arange(n + 1))
+    suppressed = np.zeros(n, dtype=bool)
+    keep = np.zeros(n, dtype=bool)
+    for rank in range(n):
+        if suppressed[rank]:
+            continue
+        keep[rank] = True
+        suppressed[second[starts[rank] : starts[rank + 1]]] = True
+    return order[keep].astype(np.int64)
+
+
+def postprocess_detections(
+    boxes: np.ndarray,
+    scores: np.ndarray,
+    score_threshold: float = SCORE_THRESHOLD,
+    nms_iou: float = NMS_IOU,
+    max_detections: int | None = MAX_DETECTIONS,
+    pre_nms_max: int | None = PRE_NMS_MAX,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Decoded anchor boxes -> final detections of one agent's crop, as the reference does it.
+
+    Keeps scores > `score_threshold`, the `pre_nms_max` best of those, runs `rotated_nms` at
+    `nms_iou`, and keeps at most `max_detections` (None = no cap). Returns ((K, 5) float64 boxes,
+    (K,) float64 scores) in descending score order.
+    """
+    b = as_boxes(boxes)
+    s = _as_scores(scores, b.shape[0])
+    for name, value in (("max_detections", max_detections), ("pre_nms_max", pre_nms_max)):
+        if value is not None and value < 1:
+            raise ValueError(f"{name} must be >= 1 or None, got {value}")
+    idx = np.flatnonzero(s > score_threshold)
+    idx = idx[score_order(s[idx])]
+    if pre_nms_max is not None:
+        idx = idx[:pre_nms_max]
+    keep = idx[rotated_nms(b[idx], s[idx], nms_iou)]
+    if max_detections is not None:
+        keep = keep[:max_detections]
+    return b[keep], s[keep]
