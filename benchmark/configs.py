@@ -1,0 +1,147 @@
+"""Benchmark configs: `paper` (the paper's sizes and schedule, for a GPU), `cpu` (Table 1 on two
+CPU cores within 90 minutes) and `smoke` (seconds, for tests).
+
+A `BenchConfig` is a tree of frozen dataclasses; its `fingerprint()` is stored in every
+checkpoint and results file, and `cache_fingerprint()` (the part that changes the cached grids
+and targets) names the cache folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+
+from models.bev_geometry import BevGridSpec
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """Which key frames are used (a subset keeps the CPU budget)."""
+
+    frame_stride: int = 1  #: every n-th key frame of each scene is cached and used
+    max_train_frames: int | None = None  #: evenly spread subset of the training frames
+    max_test_frames: int | None = None  #: evenly spread subset of the test frames
+    max_agents: int = 5  #: A, agent slots a frame is padded to
+
+
+@dataclass(frozen=True)
+class TargetConfig:
+    """Anchor assignment (reference code: IoU > 0 near the box centre, best anchor always)."""
+
+    positive_iou: float = (
+        0.0  #: an anchor whose cell centre is inside a box is positive above this IoU
+    )
+
+
+@dataclass(frozen=True)
+class ModelSizes:
+    """Network sizes handed to `models.config` (paper: widths 32..512, message on 32 x 32)."""
+
+    widths: tuple[int, ...] = (32, 64, 128, 256, 512)
+    compression_ratio_disconet16: int = 16
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Training schedule (reference: Adam 1e-3, MultiStepLR [50,100,150,200] x 0.5, 100 epochs)."""
+
+    epochs: int = 100
+    batch_frames: int = 4
+    lr: float = 1e-3
+    milestones: tuple[int, ...] = (50, 100, 150, 200)
+    gamma: float = 0.5
+    lambda_kd: float = 1e5
+    kd_layers: tuple[str, ...] = ("H", "M1", "M2", "M3")
+    steps_per_epoch: int | None = None  #: cap on optimiser steps an epoch (None: the whole set)
+    autocast_bf16: bool = False  #: bfloat16 autocast on CPUs that support it
+    channels_last: bool = False
+    num_workers: int = 0
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Post-processing and scoring (reference: score > 0.7, rotated NMS at IoU 0.01)."""
+
+    score_threshold: float = 0.7
+    nms_iou: float = 0.01
+    iou_thresholds: tuple[float, ...] = (0.5, 0.7)
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    name: str
+    description: str
+    grid: BevGridSpec = field(default_factory=BevGridSpec)
+    data: DataConfig = field(default_factory=DataConfig)
+    targets: TargetConfig = field(default_factory=TargetConfig)
+    model: ModelSizes = field(default_factory=ModelSizes)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def fingerprint(self) -> str:
+        """Hash of everything that changes a trained model (16 hex digits)."""
+        payload = {k: v for k, v in self.to_dict().items() if k not in ("description", "eval")}
+        return _hash(payload)
+
+    def cache_fingerprint(self) -> str:
+        """Hash of what changes the cached grids / targets (grid, anchors rule, frame subset)."""
+        payload = {
+            "grid": dataclasses.asdict(self.grid),
+            "targets": dataclasses.asdict(self.targets),
+            "frame_stride": self.data.frame_stride,
+            "max_agents": self.data.max_agents,
+        }
+        return _hash(payload)
+
+
+def _hash(payload: dict) -> str:
+    text = json.dumps(payload, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+PAPER = BenchConfig(
+    name="paper",
+    description="the paper's sizes and schedule: 13x256x256 BEV, widths 32..512, 100 epochs (GPU)",
+)
+
+CPU = BenchConfig(
+    name="cpu",
+    description=(
+        "two CPU cores, `bench all` in <= 90 min on a 100-scene dataset: 13x128x128 BEV at 0.5 m, "
+        "widths 8..128, every 5th key frame, a fixed step budget per method"
+    ),
+    grid=BevGridSpec(cell_m=0.5),
+    data=DataConfig(frame_stride=5, max_train_frames=1600, max_test_frames=220),
+    model=ModelSizes(widths=(8, 16, 32, 64, 128)),
+    train=TrainConfig(
+        epochs=3,
+        batch_frames=4,
+        milestones=(2,),
+        steps_per_epoch=100,
+    ),
+)
+
+SMOKE = BenchConfig(
+    name="smoke",
+    description="seconds, for tests: 13x32x32 BEV at 2 m, widths 4..64, 1 epoch, few frames",
+    grid=BevGridSpec(cell_m=2.0),
+    data=DataConfig(frame_stride=1, max_train_frames=8, max_test_frames=4),
+    model=ModelSizes(widths=(4, 8, 16, 32, 64)),
+    train=TrainConfig(epochs=1, batch_frames=2, milestones=(1,), steps_per_epoch=4),
+    eval=EvalConfig(score_threshold=0.05),
+)
+
+CONFIGS: dict[str, BenchConfig] = {c.name: c for c in (SMOKE, CPU, PAPER)}
+
+
+def get_config(name: str) -> BenchConfig:
+    """The named config; ValueError naming the allowed ones otherwise."""
+    try:
+        return CONFIGS[name]
+    except KeyError:
+        raise ValueError(f"unknown config {name!r}; allowed: {', '.join(CONFIGS)}") from None

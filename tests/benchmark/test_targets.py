@@ -1,0 +1,85 @@
+"""Ground-truth rule and anchor assignment."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmark.configs import TargetConfig
+from benchmark.rotated_iou import rotated_iou_matrix
+from benchmark.targets import assign_targets, ground_truth_mask
+from models.bev_geometry import BevGridSpec
+
+GRID = BevGridSpec(cell_m=1.0)  # 13 x 64 x 64
+SIZES_WL_YAW = [
+    (2, 4, 0.0),
+    (2, 4, np.pi / 2),
+    (2, 4, -np.pi / 4),
+    (3, 12, 0.0),
+    (3, 12, np.pi / 2),
+    (3, 12, -np.pi / 4),
+]
+
+
+def _anchors_khw5(grid: BevGridSpec) -> np.ndarray:
+    xx, yy = (t.numpy().astype(np.float64) for t in grid.cell_centres_xy_m())
+    out = np.zeros((len(SIZES_WL_YAW), grid.num_rows, grid.num_cols, 5))
+    for k, (w, length, yaw) in enumerate(SIZES_WL_YAW):
+        out[k] = np.stack(
+            [xx, yy, np.full_like(xx, w), np.full_like(xx, length), np.full_like(xx, yaw)], -1
+        )
+    return out
+
+
+def test_ground_truth_rule_centre_in_crop_and_hit() -> None:
+    centres = np.array(
+        [[0.0, 0.0, 1.0], [31.9, -31.9, 1.0], [32.0, 0.0, 1.0], [5.0, 5.0, 1.0], [-40.0, 0.0, 1.0]]
+    )
+    hits = np.array([3, 1, 10, 0, 5])
+    np.testing.assert_array_equal(
+        ground_truth_mask(centres, hits, GRID), [True, True, False, False, False]
+    )
+    assert ground_truth_mask(np.zeros((0, 3)), np.zeros(0), GRID).shape == (0,)
+
+
+def test_every_box_gets_its_best_anchor_positive() -> None:
+    anchors = _anchors_khw5(GRID)
+    boxes = np.array(
+        [
+            [3.3, -7.6, 1.9, 4.6, 0.3],  # an ordinary car
+            [-20.2, 11.7, 2.4, 6.3, 1.4],  # a long one, nearly along y
+            [31.6, 31.6, 2.0, 4.5, 0.0],  # at the crop corner, partly outside
+            [10.2, 10.2, 0.3, 0.3, 0.0],  # smaller than a cell: no cell centre inside
+        ]
+    )
+    targets = assign_targets(boxes, anchors, GRID, TargetConfig(positive_iou=0.0))
+    flat_anchors = anchors.reshape(-1, 5)
+    iou = rotated_iou_matrix(flat_anchors, boxes)  # (K*H*W, G)
+    for g in range(len(boxes)):
+        mine = targets.positive_flat[targets.positive_box == g]
+        assert len(mine) >= 1, f"box {g} has no positive anchor"
+        assert np.all(iou[mine, g] > 0)
+    # the ordinary car's best anchor (over the whole grid) is among its positives
+    best = int(np.argmax(iou[:, 0]))
+    assert best in targets.positive_flat[targets.positive_box == 0]
+    # positives are unique and index the (K, H, W) layout of the head's outputs
+    assert len(np.unique(targets.positive_flat)) == len(targets.positive_flat)
+    k, rem = np.divmod(targets.positive_flat, GRID.num_rows * GRID.num_cols)
+    row, col = np.divmod(rem, GRID.num_cols)
+    assert np.all(k < len(SIZES_WL_YAW))
+    centres = flat_anchors[targets.positive_flat, :2]
+    np.testing.assert_allclose(centres[:, 0], GRID.x_range_m[0] + (col + 0.5) * GRID.cell_m)
+    np.testing.assert_allclose(centres[:, 1], GRID.y_range_m[0] + (row + 0.5) * GRID.cell_m)
+
+
+def test_higher_threshold_keeps_fewer_but_still_the_best() -> None:
+    anchors = _anchors_khw5(GRID)
+    boxes = np.array([[3.3, -7.6, 1.9, 4.6, 0.3]])
+    loose = assign_targets(boxes, anchors, GRID, TargetConfig(positive_iou=0.0))
+    strict = assign_targets(boxes, anchors, GRID, TargetConfig(positive_iou=0.99))
+    assert len(strict.positive_flat) == 1 < len(loose.positive_flat)
+    assert strict.positive_flat[0] in loose.positive_flat
+
+
+def test_no_boxes_no_positives() -> None:
+    t = assign_targets(np.zeros((0, 5)), _anchors_khw5(GRID), GRID, TargetConfig())
+    assert t.positive_flat.shape == (0,) and t.positive_box.shape == (0,)
