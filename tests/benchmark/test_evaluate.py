@@ -1,0 +1,208 @@
+"""Average precision on hand-made cases and against a plain-loop VOC reference."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from benchmark.evaluate import (
+    FrameDetections,
+    FrameGroundTruth,
+    ap_from_precision_recall,
+    average_precision,
+    evaluate_detections,
+    precision_recall_curve,
+)
+from benchmark.rotated_iou import rotated_iou_matrix
+
+CAR = np.array([2.0, 4.5])  # (w, l) metres
+
+
+def car(x: float, y: float, yaw: float = 0.0) -> np.ndarray:
+    return np.array([x, y, CAR[0], CAR[1], yaw])
+
+
+def dets(boxes: list[np.ndarray], scores: list[float]) -> FrameDetections:
+    return FrameDetections(np.array(boxes).reshape(-1, 5), np.array(scores, dtype=float))
+
+
+NO_DETS = FrameDetections(np.zeros((0, 5)), np.zeros(0))
+
+
+def test_perfect_detections_score_one():
+    gts = [np.stack([car(0, 0), car(10, 5, 0.4)]), np.stack([car(-8, 3, 2.0)])]
+    detections = [FrameDetections(g, np.linspace(0.9, 0.8, len(g))) for g in gts]
+    assert evaluate_detections(detections, gts) == {0.5: 1.0, 0.7: 1.0}
+
+
+def test_nothing_detected_scores_zero():
+    gts = [np.stack([car(0, 0)]), np.stack([car(5, 5)])]
+    assert average_precision([NO_DETS, NO_DETS], gts, 0.5) == 0.0
+    # Detections that hit nothing also give 0.
+    assert average_precision([dets([car(20, 20)], [0.9]), NO_DETS], gts, 0.5) == 0.0
+
+
+def test_known_precision_recall_curve():
+    # Three cars in two entries; ranking TP, FP, TP, FP, one car missed.
+    gts = [np.stack([car(0, 0), car(10, 0)]), np.stack([car(0, 0)])]
+    detections = [
+        dets([car(0, 0), car(20, 20)], [0.9, 0.6]),
+        dets([car(30, 30), car(0.1, 0)], [0.8, 0.7]),
+    ]
+    curve = precision_recall_curve(detections, gts, 0.5)
+    np.testing.assert_allclose(curve.scores, [0.9, 0.8, 0.7, 0.6])
+    np.testing.assert_array_equal(curve.true_positive, [True, False, True, False])
+    np.testing.assert_allclose(curve.precision, [1, 1 / 2, 2 / 3, 2 / 4])
+    np.testing.assert_allclose(curve.recall, [1 / 3, 1 / 3, 2 / 3, 2 / 3])
+    assert curve.num_ground_truth == 3
+    # Envelope: 1 up to recall 1/3, 2/3 up to recall 2/3, nothing after.
+    assert curve.ap == pytest.approx(1 / 3 * 1 + 1 / 3 * 2 / 3)
+    assert average_precision(detections, gts, 0.5) == pytest.approx(5 / 9)
+
+
+def test_ap_from_precision_recall_uses_the_monotone_envelope():
+    # A dip in precision is lifted to the best precision at higher recall.
+    precision = np.array([1.0, 0.5, 0.6, 0.75])
+    recall = np.array([0.25, 0.25, 0.5, 0.75])
+    assert ap_from_precision_recall(precision, recall) == pytest.approx(
+        0.25 + 0.25 * 0.75 + 0.25 * 0.75
+    )
+    assert ap_from_precision_recall(np.zeros(0), np.zeros(0)) == 0.0
+
+
+def test_entry_with_ground_truth_and_no_detections_counts_as_misses():
+    gts = [np.stack([car(0, 0), car(10, 0)]), np.stack([car(0, 0), car(10, 0)])]
+    detections = [FrameDetections(gts[0], np.array([0.9, 0.8])), NO_DETS]
+    # The reference scorer drops entry 1 and reports 1.0; we count its two cars as missed.
+    assert average_precision(detections, gts, 0.5) == pytest.approx(0.5)
+
+
+def test_duplicate_detection_is_a_false_positive():
+    gts = [np.stack([car(0, 0), car(10, 0)])]
+    detections = [dets([car(0, 0), car(0.05, 0), car(10, 0)], [0.9, 0.8, 0.7])]
+    curve = precision_recall_curve(detections, gts, 0.5)
+    np.testing.assert_array_equal(curve.true_positive, [True, False, True])
+    assert curve.ap == pytest.approx(0.5 * 1 + 0.5 * 2 / 3)
+
+
+def test_detection_is_matched_to_its_highest_iou_box_only():
+    # Two cars side by side (touching along their length); the second detection overlaps car B
+    # best (IoU ~0.6) and car A less (IoU ~0.14): since B is taken, it is a FP, not a match to A.
+    a, b = car(0, 0), car(0, 2.0)
+    second = car(0, 1.6)
+    iou = rotated_iou_matrix(second[None], np.stack([a, b]))[0]
+    assert iou[1] > iou[0] > 0
+    curve = precision_recall_curve([dets([b, second], [0.9, 0.8])], [np.stack([a, b])], 0.1)
+    np.testing.assert_array_equal(curve.true_positive, [True, False])
+
+
+def test_thresholds_are_scored_separately():
+    gt = [np.stack([car(0, 0)])]
+    # Shifted along the length by 1 m: IoU = 3.5 / 5.5 = 0.636 -> TP at 0.5, FP at 0.7.
+    shifted = [dets([car(1.0, 0)], [0.9])]
+    iou = rotated_iou_matrix(shifted[0].boxes, gt[0])[0, 0]
+    assert iou == pytest.approx(3.5 / 5.5)
+    assert evaluate_detections(shifted, gt, (0.5, 0.7)) == {0.5: 1.0, 0.7: 0.0}
+
+
+def test_rotated_boxes():
+    gt = [np.stack([car(5, -3, 0.7)])]
+    # The same footprint with the heading flipped is a perfect match.
+    assert average_precision([dets([car(5, -3, 0.7 + np.pi)], [0.9])], gt, 0.7) == 1.0
+    # A quarter turn of a 2 x 4.5 box overlaps 2 x 2 of it: IoU 4 / 14 -> a miss at 0.5.
+    assert average_precision([dets([car(5, -3, 0.7 + np.pi / 2)], [0.9])], gt, 0.5) == 0.0
+    assert average_precision([dets([car(5, -3, 0.7 + np.pi / 2)], [0.9])], gt, 0.25) == 1.0
+
+
+def test_detections_only_match_their_own_entry():
+    gts = [np.zeros((0, 5)), np.stack([car(0, 0)])]
+    detections = [dets([car(0, 0)], [0.9]), NO_DETS]
+    assert average_precision(detections, gts, 0.5) == 0.0
+
+
+def test_no_ground_truth_at_all_is_nan():
+    assert math.isnan(average_precision([dets([car(0, 0)], [0.9])], [np.zeros((0, 5))], 0.5))
+    assert math.isnan(average_precision([], [], 0.5))
+
+
+def test_plain_inputs_are_accepted():
+    gt = np.stack([car(0, 0)])
+    assert average_precision([(gt, np.array([0.5]))], [FrameGroundTruth(gt)], 0.5) == 1.0
+
+
+def test_bad_inputs_are_value_errors():
+    gt = [np.stack([car(0, 0)])]
+    with pytest.raises(ValueError, match="one entry per"):
+        average_precision([NO_DETS, NO_DETS], gt, 0.5)
+    with pytest.raises(ValueError, match="scores"):
+        average_precision([FrameDetections(gt[0], np.array([0.5, 0.4]))], gt, 0.5)
+    with pytest.raises(ValueError, match="iou_threshold"):
+        average_precision([NO_DETS], gt, 1.5)
+    with pytest.raises(ValueError, match=r"ground_truths\[0\]"):
+        average_precision([NO_DETS], [np.zeros((2, 4))], 0.5)
+
+
+def voc_reference_ap(detections, ground_truths, iou_threshold):
+    """A plain-loop VOC scorer (mmdet `tpfp_default` + all-point AP) to compare with."""
+    records = []
+    for entry, (d, g) in enumerate(zip(detections, ground_truths, strict=True)):
+        iou = rotated_iou_matrix(d.boxes, g)
+        for k in range(d.boxes.shape[0]):
+            records.append((-d.scores[k], entry, k, iou[k] if g.shape[0] else np.zeros(0)))
+    records.sort(key=lambda r: (r[0], r[1], r[2]))
+    taken = [np.zeros(g.shape[0], bool) for g in ground_truths]
+    tp = []
+    for _, entry, _, ious in records:
+        if ious.size and ious.max() >= iou_threshold and not taken[entry][ious.argmax()]:
+            taken[entry][ious.argmax()] = True
+            tp.append(1)
+        else:
+            tp.append(0)
+    num_gt = sum(g.shape[0] for g in ground_truths)
+    tp = np.cumsum(tp)
+    precision = tp / np.arange(1, len(tp) + 1)
+    recall = tp / num_gt
+    mrec = np.concatenate([[0], recall, [1]])
+    mpre = np.concatenate([[0], precision, [0]])
+    for i in range(len(mpre) - 2, -1, -1):
+        mpre[i] = max(mpre[i], mpre[i + 1])
+    return sum((mrec[i + 1] - mrec[i]) * mpre[i + 1] for i in range(len(mrec) - 1))
+
+
+def test_matches_a_plain_loop_reference_on_random_scenes():
+    rng = np.random.default_rng(3)
+    detections, gts = [], []
+    for _ in range(40):
+        n_gt = int(rng.integers(0, 6))
+        g = np.column_stack(
+            [
+                rng.uniform(-10, 10, n_gt),
+                rng.uniform(-10, 10, n_gt),
+                np.full(n_gt, 2.0),
+                np.full(n_gt, 4.5),
+                rng.uniform(-3, 3, n_gt),
+            ]
+        )
+        picks = (
+            g[rng.integers(0, max(n_gt, 1), int(rng.integers(0, 8)))] if n_gt else np.zeros((0, 5))
+        )
+        d = picks + rng.normal(0, [0.6, 0.6, 0, 0, 0.2], picks.shape)
+        clutter = np.column_stack(
+            [
+                rng.uniform(-10, 10, 3),
+                rng.uniform(-10, 10, 3),
+                np.full(3, 2.0),
+                np.full(3, 4.5),
+                rng.uniform(-3, 3, 3),
+            ]
+        )
+        d = np.vstack([d, clutter])
+        scores = np.round(rng.uniform(0, 1, d.shape[0]), 1)  # many ties
+        detections.append(FrameDetections(d, scores))
+        gts.append(g)
+    for threshold in (0.3, 0.5, 0.7):
+        assert average_precision(detections, gts, threshold) == pytest.approx(
+            voc_reference_ap(detections, gts, threshold), abs=1e-12
+        )

@@ -1,0 +1,66 @@
+"""Late fusion: boxes of every agent into the ego frame, one global NMS, scores kept with boxes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from benchmark.late_fusion import late_fuse, transform_boxes
+from sim.geometry import inverse_se3, se3_from_yaw
+
+
+def test_transform_boxes_moves_centre_and_yaw():
+    # Agent k sits at (10, 5) in agent i's frame, turned +90 degrees.
+    i_SE3_k = se3_from_yaw(np.pi / 2, np.array([10.0, 5.0, 0.0]))
+    box_k = np.array([[3.0, 0.0, 2.0, 4.5, 0.2]])  # 3 m ahead of agent k
+    box_i = transform_boxes(i_SE3_k, box_k)
+    np.testing.assert_allclose(box_i, [[10.0, 8.0, 2.0, 4.5, 0.2 + np.pi / 2]], atol=1e-12)
+    back = transform_boxes(inverse_se3(i_SE3_k), box_i)
+    np.testing.assert_allclose(back, box_k, atol=1e-12)
+
+
+def test_yaw_is_wrapped():
+    out = transform_boxes(se3_from_yaw(3.0, np.zeros(3)), np.array([[0, 0, 2, 4, 3.0]]))
+    assert -np.pi <= out[0, 4] < np.pi
+    assert np.cos(out[0, 4]) == pytest.approx(np.cos(6.0))
+
+
+def test_same_car_seen_by_two_agents_fuses_into_one_box():
+    # The car in agent i's frame.
+    car_i = np.array([12.0, -4.0, 2.0, 4.5, 0.6])
+    global_SE3_i = se3_from_yaw(0.3, np.array([100.0, 50.0, 0.0]))
+    global_SE3_k = se3_from_yaw(-1.9, np.array([130.0, 40.0, 0.0]))
+    i_SE3_k = inverse_se3(global_SE3_i) @ global_SE3_k
+    # Agent k reports the same car, slightly off, in its own frame; plus a car only k sees.
+    car_k = transform_boxes(inverse_se3(i_SE3_k), car_i[None])[0] + [0.1, -0.1, 0, 0, 0.02]
+    other_i = np.array([-20.0, 15.0, 2.0, 4.5, 0.0])
+    other_k = transform_boxes(inverse_se3(i_SE3_k), other_i[None])[0]
+    boxes, scores = late_fuse(
+        [car_i[None], np.stack([car_k, other_k])],
+        [np.array([0.8]), np.array([0.95, 0.75])],
+        [np.eye(4), i_SE3_k],
+    )
+    assert boxes.shape == (2, 5)
+    # The car: agent k's box won (higher score), placed right in agent i's frame.
+    np.testing.assert_allclose(scores, [0.95, 0.75])
+    np.testing.assert_allclose(boxes[0, :2], car_i[:2], atol=0.2)
+    assert np.cos(boxes[0, 4] - car_i[4]) == pytest.approx(1.0, abs=1e-3)
+    np.testing.assert_allclose(boxes[1], other_i, atol=1e-9)
+
+
+def test_scores_follow_their_boxes_through_nms():
+    # Three distinct cars from two agents, scores in an order different from the input order.
+    a = np.array([[0.0, 0.0, 2, 4.5, 0], [10.0, 0.0, 2, 4.5, 0]])
+    b = np.array([[0.0, 10.0, 2, 4.5, 0]])
+    boxes, scores = late_fuse([a, b], [np.array([0.71, 0.9]), np.array([0.8])], [np.eye(4)] * 2)
+    np.testing.assert_allclose(scores, [0.9, 0.8, 0.71])
+    np.testing.assert_allclose(boxes[:, :2], [[10, 0], [0, 10], [0, 0]])
+
+
+def test_no_boxes_and_bad_input():
+    boxes, scores = late_fuse([np.zeros((0, 5))], [np.zeros(0)], [np.eye(4)])
+    assert boxes.shape == (0, 5) and scores.shape == (0,)
+    with pytest.raises(ValueError, match="one entry per agent"):
+        late_fuse([np.zeros((0, 5))], [], [np.eye(4)])
+    with pytest.raises(ValueError, match=r"\(4, 4\)"):
+        late_fuse([np.zeros((0, 5))], [np.zeros(0)], [np.eye(3)])

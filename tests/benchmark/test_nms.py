@@ -1,0 +1,91 @@
+"""Rotated NMS and the reference post-processing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from benchmark.nms import postprocess_detections, rotated_nms
+from benchmark.rotated_iou import rotated_iou_matrix
+
+
+def car(x: float, y: float, yaw: float = 0.0) -> np.ndarray:
+    return np.array([x, y, 2.0, 4.5, yaw])
+
+
+def greedy_reference(boxes, scores, threshold):
+    order = sorted(range(len(scores)), key=lambda i: (-scores[i], i))
+    iou = rotated_iou_matrix(boxes, boxes)
+    kept = []
+    for i in order:
+        if all(iou[i, k] <= threshold for k in kept):
+            kept.append(i)
+    return kept
+
+
+def test_overlapping_boxes_keep_the_best_one():
+    boxes = np.stack([car(0, 0), car(0.3, 0.1, 0.1), car(10, 0), car(10.2, 0, np.pi)])
+    scores = np.array([0.8, 0.9, 0.7, 0.95])
+    keep = rotated_nms(boxes, scores, 0.01)
+    np.testing.assert_array_equal(keep, [3, 1])
+
+
+def test_chain_suppression_is_greedy():
+    # b overlaps a and c, a and c do not overlap: a suppresses b, so c survives.
+    boxes = np.stack([car(0, 0), car(3.5, 0), car(7.0, 0)])
+    scores = np.array([0.9, 0.8, 0.7])
+    iou = rotated_iou_matrix(boxes, boxes)
+    assert iou[0, 1] > 0.01 and iou[1, 2] > 0.01 and iou[0, 2] == 0
+    np.testing.assert_array_equal(rotated_nms(boxes, scores, 0.01), [0, 2])
+
+
+def test_threshold_is_strict_and_ties_break_by_index():
+    a, b = car(0, 0), car(1.0, 0)  # IoU 3.5 / 5.5
+    iou = rotated_iou_matrix(a[None], b[None])[0, 0]
+    boxes, scores = np.stack([a, b]), np.array([0.5, 0.5])
+    np.testing.assert_array_equal(rotated_nms(boxes, scores, iou), [0, 1])  # not > threshold
+    np.testing.assert_array_equal(rotated_nms(boxes, scores, iou - 1e-6), [0])
+
+
+def test_matches_a_plain_greedy_loop():
+    rng = np.random.default_rng(0)
+    boxes = np.column_stack(
+        [
+            rng.uniform(-8, 8, 120),
+            rng.uniform(-8, 8, 120),
+            rng.uniform(1, 3, 120),
+            rng.uniform(2, 6, 120),
+            rng.uniform(-3, 3, 120),
+        ]
+    )
+    scores = np.round(rng.uniform(0, 1, 120), 2)
+    for threshold in (0.01, 0.3, 0.7):
+        np.testing.assert_array_equal(
+            rotated_nms(boxes, scores, threshold), greedy_reference(boxes, scores, threshold)
+        )
+
+
+def test_empty_and_single():
+    assert rotated_nms(np.zeros((0, 5)), np.zeros(0), 0.5).shape == (0,)
+    np.testing.assert_array_equal(rotated_nms(car(0, 0)[None], np.array([0.1]), 0.5), [0])
+
+
+def test_postprocess_thresholds_scores_then_suppresses():
+    boxes = np.stack([car(0, 0), car(0.2, 0), car(10, 0), car(20, 0), car(30, 0)])
+    scores = np.array([0.75, 0.9, 0.7, 0.71, 0.99])
+    out_boxes, out_scores = postprocess_detections(boxes, scores)
+    np.testing.assert_allclose(out_scores, [0.99, 0.9, 0.71])  # 0.7 is not > 0.7
+    np.testing.assert_allclose(out_boxes, boxes[[4, 1, 3]])
+    capped_boxes, capped = postprocess_detections(boxes, scores, max_detections=2)
+    np.testing.assert_allclose(capped, [0.99, 0.9])
+    assert capped_boxes.shape == (2, 5)
+    # pre_nms_max keeps only the best-scoring boxes before NMS.
+    _, pre = postprocess_detections(boxes, scores, score_threshold=0.0, pre_nms_max=1)
+    np.testing.assert_allclose(pre, [0.99])
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="one value per box"):
+        rotated_nms(np.zeros((2, 5)), np.zeros(3), 0.5)
+    with pytest.raises(ValueError, match="iou_threshold"):
+        rotated_nms(np.zeros((2, 5)), np.zeros(2), -0.1)
