@@ -1,0 +1,192 @@
+"""Benchmark results on disk: `results.json` (everything, machine-readable) and `results.md`
+(paper Table 1's layout), both written atomically.
+
+AP values are fractions in [0, 1] in memory and in JSON, percentages in the Markdown table (as
+the paper prints them). NaN (no ground truth) is stored as JSON null and shown as "n/a".
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+RESULTS_JSON = "results.json"
+RESULTS_MD = "results.md"
+FORMAT = "v2xsim-bench-results/1"
+
+#: How every number in a results file was scored (stored with it; docs/evaluation.md has more).
+SCORING: dict[str, Any] = {
+    "metric": "average precision, car class, BEV rotated-box IoU",
+    "iou_thresholds": [0.5, 0.7],
+    "interpolation": "area under the all-point interpolated precision-recall curve (VOC 2010+)",
+    "pooling": "one ranking over every agent of every test frame; entries without detections "
+    "count their ground truth as misses",
+    "matching": "greedy by descending score; each detection goes to the ground-truth box of its "
+    "own (frame, agent) with the highest IoU; TP if IoU >= threshold and that box is not taken "
+    "yet, else FP",
+    "ground_truth": "vehicles whose centre is in the agent's BEV crop and that at least one LiDAR "
+    "point of any agent hits",
+    "post_processing": "score > 0.7, rotated NMS at IoU 0.01 (late fusion: one more global NMS in "
+    "the ego frame over all agents' boxes)",
+    "bandwidth": "bytes one agent sends per frame: early = its points, late = its boxes, "
+    "intermediate = its message map x rounds (float32 unless the method quantizes)",
+}
+
+
+@dataclass(frozen=True)
+class MethodResult:
+    """One row of Table 1: a method, its collaboration approach, its APs (fractions) and bandwidth."""
+
+    method: str  # registry name, e.g. "disconet"
+    label: str  # as printed, e.g. "DiscoNet(16)"
+    early: bool
+    intermediate: bool
+    late: bool
+    ap_50: float  # AP at IoU 0.5, in [0, 1] (NaN when undefined)
+    ap_70: float  # AP at IoU 0.7, in [0, 1]
+    bytes_per_frame: int  # what one agent sends per frame
+    extra: dict = field(default_factory=dict)  # anything else worth keeping (epochs, seed, ...)
+
+
+def human_bytes(num_bytes: int) -> str:
+    """'512 B', '1.50 KiB', '25.6 KiB', '256 KiB', '4.00 MiB' (binary prefixes)."""
+    if num_bytes < 0:
+        raise ValueError(f"num_bytes must be >= 0, got {num_bytes}")
+    if num_bytes < 1024:
+        return f"{num_bytes} B"
+    value = float(num_bytes)
+    for unit in ("KiB", "MiB", "GiB", "TiB"):
+        value /= 1024
+        if value < 1024 or unit == "TiB":
+            break
+    decimals = 2 if value < 10 else 1 if value < 100 else 0
+    return f"{value:.{decimals}f} {unit}"
+
+
+def _percent(ap: float) -> str:
+    return "n/a" if ap is None or math.isnan(ap) else f"{100.0 * ap:.1f}"
+
+
+def _mark(flag: bool) -> str:
+    return "✓" if flag else "✗"
+
+
+def _json_safe(value: Any) -> Any:
+    """NaN/inf -> None, tuples -> lists, other odd objects -> str, recursively."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    if value is None or isinstance(value, bool | int | str):
+        return value
+    if hasattr(value, "item"):  # numpy scalars
+        return _json_safe(value.item())
+    return str(value)
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, 0o644)  # mkstemp makes 0600; results are for everyone to read
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)  # only left behind when writing failed
+
+
+def results_table(results: Sequence[MethodResult]) -> str:
+    """Table 1 as Markdown: method, early/intermediate/late, AP@0.5, AP@0.7 (%), bytes per frame."""
+    lines = [
+        "| Method | Early | Intermediate | Late | AP@0.5 | AP@0.7 | Bytes per frame |",
+        "|---|:-:|:-:|:-:|--:|--:|--:|",
+    ]
+    for r in results:
+        size = (
+            f"{r.bytes_per_frame:,}"
+            if r.bytes_per_frame == 0
+            else (f"{r.bytes_per_frame:,} ({human_bytes(r.bytes_per_frame)})")
+        )
+        lines.append(
+            f"| {r.label} | {_mark(r.early)} | {_mark(r.intermediate)} | {_mark(r.late)} | "
+            f"{_percent(r.ap_50)} | {_percent(r.ap_70)} | {size} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def write_results(
+    results: Sequence[MethodResult],
+    out_dir: Path,
+    *,
+    config_name: str,
+    config: dict,
+    title: str = "v2xsim benchmark: detection comparison (paper Table 1)",
+    meta: dict | None = None,
+) -> tuple[Path, Path]:
+    """Write `out_dir/results.json` and `out_dir/results.md`; returns (json path, md path).
+
+    The JSON holds the config name and settings, the scoring rules (`SCORING`), `meta` (e.g. the
+    command line, dataset, timings) and every `MethodResult` in order.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for r in results:
+        if not isinstance(r, MethodResult):
+            raise ValueError(f"results must be MethodResult rows, got {type(r).__name__}")
+    doc = {
+        "format": FORMAT,
+        "title": title,
+        "config_name": config_name,
+        "config": _json_safe(config),
+        "scoring": SCORING,
+        "meta": _json_safe(meta or {}),
+        "results": [_json_safe(asdict(r)) for r in results],
+    }
+    json_path, md_path = out / RESULTS_JSON, out / RESULTS_MD
+    _write_atomic(json_path, json.dumps(doc, indent=2, ensure_ascii=False) + "\n")
+    md = [
+        f"# {title}",
+        "",
+        f"Config `{config_name}` (all settings in `{RESULTS_JSON}`). AP in %, BEV rotated-box IoU "
+        "0.5 / 0.7, all-point interpolation, pooled over every agent of every test frame; bytes "
+        "per frame = what one agent sends per frame (see docs/evaluation.md).",
+        "",
+        results_table(results),
+    ]
+    _write_atomic(md_path, "\n".join(md))
+    return json_path, md_path
+
+
+def read_results(path: Path) -> list[MethodResult]:
+    """The rows of a `results.json` (or of the one inside the folder `path`), in file order."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / RESULTS_JSON
+    if not p.is_file():
+        raise ValueError(f"no results file at {p}")
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{p} is not valid JSON: {exc}") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise ValueError(f"{p} is not a {FORMAT} file")
+    names = {f.name for f in fields(MethodResult)}
+    rows = []
+    for row in doc["results"]:
+        missing = names - set(row) - {"extra"}
+        if missing:
+            raise ValueError(f"{p}: a result row lacks {sorted(missing)}")
+        values = {k: row[k] for k in names if k in row}
+        for key in ("ap_50", "ap_70"):
+            values[key] = float("nan") if values[key] is None else float(values[key])
+        values["bytes_per_frame"] = int(values["bytes_per_frame"])
+        rows.append(MethodResult(**values))
+    return rows

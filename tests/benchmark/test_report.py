@@ -1,0 +1,66 @@
+"""results.json / results.md: round trip, Table 1 layout, NaN handling, atomic writes."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from benchmark.report import MethodResult, human_bytes, read_results, write_results
+
+ROWS = [
+    MethodResult("upper-bound", "Upper-bound", True, False, False, 0.633, 0.602, 1_000_000),
+    MethodResult("disconet", "DiscoNet", False, True, False, 0.603, 0.539, 262_144, {"r": 1}),
+    MethodResult("lower-bound+late", "Lower-bound", False, False, True, 0.576, 0.542, 720),
+    MethodResult("lower-bound", "Lower-bound", False, False, False, 0.458, float("nan"), 0),
+]
+
+
+def test_round_trip(tmp_path):
+    json_path, md_path = write_results(
+        ROWS, tmp_path / "out", config_name="smoke", config={"epochs": 1, "sizes": (2, 3)}
+    )
+    assert json_path.name == "results.json" and md_path.name == "results.md"
+    back = read_results(json_path)
+    assert back[:3] == ROWS[:3]
+    assert back[3].method == "lower-bound" and math.isnan(back[3].ap_70)
+    assert read_results(tmp_path / "out")[1].extra == {"r": 1}
+    doc = json.loads(json_path.read_text())
+    assert doc["config_name"] == "smoke"
+    assert doc["config"] == {"epochs": 1, "sizes": [2, 3]}
+    assert "all-point" in doc["scoring"]["interpolation"]
+    assert doc["results"][3]["ap_70"] is None  # strict JSON, no NaN literal
+    assert not list((tmp_path / "out").glob("*.tmp"))
+
+
+def test_markdown_has_table_one_layout(tmp_path):
+    _, md_path = write_results(ROWS, tmp_path, config_name="cpu", config={}, title="Table 1")
+    text = md_path.read_text()
+    assert text.startswith("# Table 1")
+    assert "| Method | Early | Intermediate | Late | AP@0.5 | AP@0.7 | Bytes per frame |" in text
+    assert "| Upper-bound | ✓ | ✗ | ✗ | 63.3 | 60.2 | 1,000,000 (977 KiB) |" in text
+    assert "| DiscoNet | ✗ | ✓ | ✗ | 60.3 | 53.9 | 262,144 (256 KiB) |" in text
+    assert "| Lower-bound | ✗ | ✗ | ✗ | 45.8 | n/a | 0 |" in text
+    assert "`cpu`" in text
+
+
+def test_human_bytes():
+    assert human_bytes(0) == "0 B"
+    assert human_bytes(720) == "720 B"
+    assert human_bytes(1536) == "1.50 KiB"
+    assert human_bytes(4 * 1024 * 1024) == "4.00 MiB"
+    assert human_bytes(256 * 32 * 32 * 4) == "1.00 MiB"
+    with pytest.raises(ValueError):
+        human_bytes(-1)
+
+
+def test_bad_files(tmp_path):
+    with pytest.raises(ValueError, match="no results file"):
+        read_results(tmp_path / "missing.json")
+    (tmp_path / "results.json").write_text('{"format": "other"}')
+    with pytest.raises(ValueError, match="is not a"):
+        read_results(tmp_path)
+    (tmp_path / "results.json").write_text("{not json")
+    with pytest.raises(ValueError, match="not valid JSON"):
+        read_results(tmp_path)
