@@ -1,0 +1,303 @@
+"""The on-disk cache of everything training and scoring read: per agent and key frame the BEV
+occupancy, the teacher's (all agents') occupancy, the sparse anchor targets, the agent
+transforms T(j -> i) and the ground-truth boxes.
+
+Layout: `<cache_root>/<key>/scene_<name>.npz` (one per scene, written atomically) and
+`index.json` (written last: a folder without it is incomplete and is finished on the next run,
+reusing the scene files already there). `key` hashes the dataset's fingerprint (its tables),
+the grid / anchor / target settings and the frame subset, so a changed dataset or grid gets a
+new folder and the old one is never read.
+
+Inside a scene file the arrays of key frame f (position f among the cached frames) are named
+`<what>_<f>`: `agents_f` (n,) int8 agent indices k, `T_f` (n, n, 4, 4) float32 lidar_i_SE3_lidar_j,
+`occ_f` / `teacher_f` (n, nbytes) uint8 bit-packed (C, H, W) grids, `gt_f` (G, 5) float32
+boxes (x, y, w, l, yaw) in their agent's LiDAR frame with `gt_agent_f` (G,) int8 slot,
+`pos_flat_f` / `pos_agent_f` / `pos_box_f` (P,) the positive anchors (flat K*H*W index, slot,
+index into gt_f). Slots are positions in the sorted agent list of the frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import io
+import json
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from tqdm import tqdm
+
+from benchmark.bev import occupied_flat_indices, pack_indices, points_in_frame
+from benchmark.configs import BenchConfig
+from benchmark.targets import assign_targets, ground_truth_mask
+
+#: bump when the file layout or the meaning of a cached array changes
+CACHE_FORMAT = 1
+INDEX_FILE = "index.json"
+#: splits the benchmark reads (val is not used for model selection here)
+CACHED_SPLITS: tuple[str, ...] = ("train", "test")
+
+
+class DatasetReader(Protocol):
+    """The part of `v2xsim.V2XSim` the cache reads (docs/architecture.md)."""
+
+    def split_scenes(self, split: str) -> list[dict]: ...
+    def scene_sample_tokens(self, scene_token: str) -> list[str]: ...
+    def sample_agents(self, sample_token: str) -> list[int]: ...
+    def agent_points(self, sample_token: str, k: int, frame: str = "sensor") -> np.ndarray: ...
+    def lidar_i_SE3_lidar_j(self, sample_token: str, i: int, j: int) -> np.ndarray: ...
+    def agent_boxes(self, sample_token: str, k: int) -> list[Any]: ...
+
+
+@dataclass(frozen=True)
+class CachedFrame:
+    """One key frame as the cache holds it; n agents, slots 0..n-1 in sorted agent order."""
+
+    sample_token: str
+    agent_indices: np.ndarray  #: (n,) int agent k of each slot
+    lidar_i_SE3_lidar_j: np.ndarray  #: (n, n, 4, 4) float32, T(j -> i)
+    occupancy_packed: np.ndarray  #: (n, nbytes) uint8, own scan
+    teacher_packed: np.ndarray  #: (n, nbytes) uint8, all agents' points in slot i's frame
+    gt_boxes: np.ndarray  #: (G, 5) float32 (x, y, w, l, yaw), each in its agent's frame
+    gt_agent: np.ndarray  #: (G,) int slot of each box
+    positive_flat: np.ndarray  #: (P,) int32 anchor index into K * H * W
+    positive_agent: np.ndarray  #: (P,) int slot
+    positive_box: np.ndarray  #: (P,) int index into gt_boxes
+
+    @property
+    def num_agents(self) -> int:
+        return int(len(self.agent_indices))
+
+    def boxes_of(self, slot: int) -> np.ndarray:
+        """(G_i, 5) ground-truth boxes of one agent slot."""
+        return self.gt_boxes[self.gt_agent == slot]
+
+
+def dataset_fingerprint(dataroot: str | os.PathLike, version: str) -> str:
+    """Hash of the dataset's JSON tables (and split / generation files) under `<dataroot>/<version>`."""
+    folder = Path(dataroot) / version
+    files = sorted(folder.glob("*.json"))
+    if not files:
+        raise ValueError(f"no dataset tables in {folder}; generate one with `v2xsim generate`")
+    h = hashlib.sha256()
+    for path in files:
+        h.update(path.name.encode())
+        with open(path, "rb") as f:
+            for chunk in iter(lambda: f.read(1 << 20), b""):
+                h.update(chunk)
+    return h.hexdigest()[:16]
+
+
+def _anchor_settings() -> dict:
+    from models.anchors import AnchorConfig
+
+    return dataclasses.asdict(AnchorConfig())
+
+
+def anchors_khw5(config: BenchConfig) -> np.ndarray:
+    """(K, H, W, 5) float64 anchors (x, y, w, l, yaw) of the config's grid, head-output order."""
+    from models.anchors import AnchorConfig, make_anchors
+
+    anchors = make_anchors(config.grid, AnchorConfig())  # [H, W, K, 5]
+    arr = anchors.detach().cpu().numpy() if hasattr(anchors, "detach") else np.asarray(anchors)
+    return np.ascontiguousarray(np.transpose(arr, (2, 0, 1, 3)).astype(np.float64))
+
+
+def cache_key(
+    data_fingerprint: str, config: BenchConfig, anchor_settings: dict | None = None
+) -> str:
+    payload = {
+        "format": CACHE_FORMAT,
+        "data": data_fingerprint,
+        "config": config.cache_fingerprint(),
+        "anchors": anchor_settings if anchor_settings is not None else _anchor_settings(),
+    }
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _atomic_savez(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    _atomic_write_bytes(path, buf.getvalue())
+
+
+def _box_array(boxes: Sequence[Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(G, 5) (x, y, w, l, yaw), (G, 3) centres and (G,) hit counts of `AgentBox`es."""
+    if not boxes:
+        return np.zeros((0, 5)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+    centres = np.array([np.asarray(b.center_m, dtype=np.float64) for b in boxes])
+    sizes = np.array([np.asarray(b.size_wlh_m, dtype=np.float64) for b in boxes])
+    yaws = np.array([float(b.yaw_rad) for b in boxes])
+    hits = np.array([int(b.num_lidar_pts) for b in boxes])
+    xywlr = np.column_stack([centres[:, 0], centres[:, 1], sizes[:, 0], sizes[:, 1], yaws])
+    return xywlr, centres, hits
+
+
+def build_frame_arrays(
+    ds: DatasetReader, sample_token: str, config: BenchConfig, anchors: np.ndarray
+) -> dict[str, np.ndarray]:
+    """The cached arrays of one key frame (names without the `_f` suffix)."""
+    grid = config.grid
+    agents = list(ds.sample_agents(sample_token))[: config.data.max_agents]
+    n = len(agents)
+    points = [ds.agent_points(sample_token, k, frame="sensor") for k in agents]
+    transforms = np.zeros((n, n, 4, 4), dtype=np.float64)
+    for a, i in enumerate(agents):
+        for b, j in enumerate(agents):
+            transforms[a, b] = np.eye(4) if a == b else ds.lidar_i_SE3_lidar_j(sample_token, i, j)
+    occ, teacher, gt, gt_agent = [], [], [], []
+    pos_flat, pos_agent, pos_box = [], [], []
+    for a, k in enumerate(agents):
+        occ.append(pack_indices(occupied_flat_indices(points[a], grid), grid))
+        union = points_in_frame(points, list(transforms[a]))
+        teacher.append(pack_indices(occupied_flat_indices(union, grid), grid))
+        xywlr, centres, hits = _box_array(ds.agent_boxes(sample_token, k))
+        boxes = xywlr[ground_truth_mask(centres, hits, grid)]
+        t = assign_targets(boxes, anchors, grid, config.targets)
+        offset = sum(len(g) for g in gt)
+        pos_flat.append(t.positive_flat)
+        pos_agent.append(np.full(len(t.positive_flat), a, dtype=np.int8))
+        pos_box.append(t.positive_box + offset)
+        gt.append(boxes.astype(np.float32))
+        gt_agent.append(np.full(len(boxes), a, dtype=np.int8))
+    nbytes = int(np.ceil(np.prod(grid.shape) / 8))
+    return {
+        "agents": np.asarray(agents, dtype=np.int8),
+        "T": transforms.astype(np.float32),
+        "occ": np.stack(occ) if occ else np.zeros((0, nbytes), np.uint8),
+        "teacher": np.stack(teacher) if teacher else np.zeros((0, nbytes), np.uint8),
+        "gt": np.concatenate(gt) if gt else np.zeros((0, 5), np.float32),
+        "gt_agent": np.concatenate(gt_agent) if gt_agent else np.zeros(0, np.int8),
+        "pos_flat": np.concatenate(pos_flat).astype(np.int32)
+        if pos_flat
+        else np.zeros(0, np.int32),
+        "pos_agent": np.concatenate(pos_agent) if pos_agent else np.zeros(0, np.int8),
+        "pos_box": np.concatenate(pos_box).astype(np.int32) if pos_box else np.zeros(0, np.int32),
+    }
+
+
+class BevCache:
+    """Read side of a finished cache folder: frames by split, decoded lazily per frame."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = Path(folder)
+        with open(self.folder / INDEX_FILE) as f:
+            self.index = json.load(f)
+        self._frames: dict[str, list[tuple[str, int, str]]] = {}
+        for split, scenes in self.index["splits"].items():
+            rows = []
+            for scene in scenes:
+                for pos, token in enumerate(scene["sample_tokens"]):
+                    rows.append((scene["file"], pos, token))
+            self._frames[split] = rows
+
+    @property
+    def key(self) -> str:
+        return self.folder.name
+
+    def num_frames(self, split: str) -> int:
+        return len(self._frames.get(split, []))
+
+    def frame(self, split: str, index: int) -> CachedFrame:
+        file, pos, token = self._frames[split][index]
+        with np.load(self.folder / file, allow_pickle=False) as z:
+            a = {name: z[f"{name}_{pos}"] for name in _ARRAY_NAMES}
+        return CachedFrame(
+            sample_token=token,
+            agent_indices=a["agents"].astype(np.int64),
+            lidar_i_SE3_lidar_j=a["T"],
+            occupancy_packed=a["occ"],
+            teacher_packed=a["teacher"],
+            gt_boxes=a["gt"],
+            gt_agent=a["gt_agent"].astype(np.int64),
+            positive_flat=a["pos_flat"],
+            positive_agent=a["pos_agent"].astype(np.int64),
+            positive_box=a["pos_box"].astype(np.int64),
+        )
+
+
+_ARRAY_NAMES = (
+    "agents",
+    "T",
+    "occ",
+    "teacher",
+    "gt",
+    "gt_agent",
+    "pos_flat",
+    "pos_agent",
+    "pos_box",
+)
+
+
+def _scene_file(scene: dict) -> str:
+    name = str(scene.get("name", scene["token"]))
+    safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in name)
+    return f"scene_{safe}_{str(scene['token'])[:8]}.npz"
+
+
+def build_cache(
+    ds: DatasetReader,
+    data_fingerprint: str,
+    config: BenchConfig,
+    cache_root: str | os.PathLike,
+    splits: Sequence[str] = CACHED_SPLITS,
+    progress: bool = True,
+) -> BevCache:
+    """Compute (once) and return the cache of `config`'s grids / targets for `ds`.
+
+    Reuses a finished folder with the same key untouched; finishes a half-written one.
+    """
+    anchors = anchors_khw5(config)
+    key = cache_key(data_fingerprint, config)
+    folder = Path(cache_root) / key
+    if (folder / INDEX_FILE).is_file():
+        return BevCache(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    stride = config.data.frame_stride
+    plan: dict[str, list[dict]] = {}
+    for split in splits:
+        rows = []
+        for scene in ds.split_scenes(split):
+            tokens = list(ds.scene_sample_tokens(scene["token"]))[::stride]
+            rows.append(
+                {"file": _scene_file(scene), "token": scene["token"], "sample_tokens": tokens}
+            )
+        plan[split] = rows
+    todo = [s for rows in plan.values() for s in rows if not (folder / s["file"]).is_file()]
+    total = sum(len(s["sample_tokens"]) for s in todo)
+    with tqdm(
+        total=total, desc=f"caching BEV grids ({config.name})", unit="frame", disable=not progress
+    ) as bar:
+        for scene in todo:
+            arrays: dict[str, np.ndarray] = {}
+            for pos, token in enumerate(scene["sample_tokens"]):
+                for name, arr in build_frame_arrays(ds, token, config, anchors).items():
+                    arrays[f"{name}_{pos}"] = arr
+                bar.update(1)
+            _atomic_savez(folder / scene["file"], arrays)
+    index = {
+        "format": CACHE_FORMAT,
+        "data_fingerprint": data_fingerprint,
+        "config": config.name,
+        "cache_fingerprint": config.cache_fingerprint(),
+        "grid_shape": list(config.grid.shape),
+        "splits": plan,
+    }
+    _atomic_write_bytes(folder / INDEX_FILE, json.dumps(index, indent=1).encode())
+    return BevCache(folder)

@@ -1,0 +1,94 @@
+"""The BEV cache: contents, reuse without recomputation, invalidation on data / grid change."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from bench_fixtures import FakeReader
+
+from benchmark import cache as cache_mod
+from benchmark.bev import occupancy, points_in_frame, unpack_dense
+from benchmark.cache import INDEX_FILE, build_cache, dataset_fingerprint
+from benchmark.configs import SMOKE
+from models.bev_geometry import BevGridSpec
+
+
+@pytest.fixture
+def fake_reader() -> FakeReader:
+    return FakeReader()
+
+
+def test_cache_contents_match_direct_computation(tmp_path: Path, fake_reader: FakeReader) -> None:
+    cache = build_cache(fake_reader, "fp-a", SMOKE, tmp_path, progress=False)
+    assert cache.num_frames("train") == 6 and cache.num_frames("test") == 6
+    frame = cache.frame("train", 4)
+    token = frame.sample_token
+    agents = fake_reader.sample_agents(token)
+    assert list(frame.agent_indices) == agents
+    grid = SMOKE.grid
+    occ = unpack_dense(frame.occupancy_packed, grid)
+    teacher = unpack_dense(frame.teacher_packed, grid)
+    for slot, k in enumerate(agents):
+        pts = fake_reader.agent_points(token, k)
+        np.testing.assert_array_equal(occ[slot], occupancy(pts, grid))
+        transforms = [fake_reader.lidar_i_SE3_lidar_j(token, k, j) for j in agents]
+        union = points_in_frame([fake_reader.agent_points(token, j) for j in agents], transforms)
+        np.testing.assert_array_equal(teacher[slot], occupancy(union, grid))
+        assert np.all(teacher[slot] >= occ[slot])  # the teacher sees at least what the agent sees
+        for slot_j, j in enumerate(agents):
+            np.testing.assert_allclose(
+                frame.lidar_i_SE3_lidar_j[slot, slot_j],
+                fake_reader.lidar_i_SE3_lidar_j(token, k, j),
+                atol=1e-5,
+            )
+        boxes = frame.boxes_of(slot)
+        expected = [
+            b
+            for b in fake_reader.agent_boxes(token, k)
+            if b.num_lidar_pts > 0 and np.all(np.abs(b.center_m[:2]) < 32)
+        ]
+        assert len(boxes) == len(expected)
+    # every ground-truth box has a positive anchor
+    assert set(frame.positive_box.tolist()) == set(range(len(frame.gt_boxes)))
+    assert np.all(frame.gt_agent[frame.positive_box] == frame.positive_agent)
+
+
+def test_reuse_and_invalidation(tmp_path: Path, fake_reader: FakeReader, monkeypatch) -> None:
+    first = build_cache(fake_reader, "fp-a", SMOKE, tmp_path, progress=False)
+    calls = []
+    original = cache_mod.build_frame_arrays
+    monkeypatch.setattr(
+        cache_mod, "build_frame_arrays", lambda *a, **k: calls.append(1) or original(*a, **k)
+    )
+    again = build_cache(fake_reader, "fp-a", SMOKE, tmp_path, progress=False)
+    assert again.folder == first.folder and calls == []  # reused, nothing recomputed
+    other_data = build_cache(fake_reader, "fp-b", SMOKE, tmp_path, progress=False)
+    assert other_data.folder != first.folder and len(calls) == 12
+    other_grid = dataclasses.replace(SMOKE, grid=BevGridSpec(cell_m=4.0))
+    cached = build_cache(fake_reader, "fp-a", other_grid, tmp_path, progress=False)
+    assert cached.folder not in (first.folder, other_data.folder)
+    assert unpack_dense(cached.frame("test", 0).occupancy_packed, other_grid.grid).shape[1:] == (
+        13,
+        16,
+        16,
+    )
+    # a half-written cache (no index) is finished, reusing the scene files already there
+    (first.folder / INDEX_FILE).unlink()
+    victim = sorted(first.folder.glob("scene_*.npz"))[0]
+    victim.unlink()
+    calls.clear()
+    rebuilt = build_cache(fake_reader, "fp-a", SMOKE, tmp_path, progress=False)
+    assert rebuilt.folder == first.folder and len(calls) == 3  # one scene of 3 frames
+    assert not list(first.folder.glob("*.tmp"))
+
+
+def test_dataset_fingerprint_follows_tables(tmp_path: Path) -> None:
+    version = tmp_path / "v1.0-mini"
+    version.mkdir()
+    (version / "sample.json").write_text("[]")
+    a = dataset_fingerprint(tmp_path, "v1.0-mini")
+    (version / "sample.json").write_text('[{"token": "x"}]')
+    assert dataset_fingerprint(tmp_path, "v1.0-mini") != a
