@@ -1,0 +1,226 @@
+"""Pictures of a benchmark run: AP against bandwidth (paper Fig. 5), BEV detections with ground
+truth, DiscoNet's matrix-valued edge weights as heat maps (paper Fig. 4).
+
+Uses matplotlib's object API with the Agg canvas (no pyplot, no global backend state, no display
+needed); every PNG is written atomically. BEV pictures follow the grid convention of
+`models.bev_geometry`: x (forward) to the right, y (left) up, grids indexed `[row = y, col = x]`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
+from matplotlib.ticker import FuncFormatter, LogLocator
+
+from benchmark.report import MethodResult
+from benchmark.rotated_iou import as_boxes
+from sim.geometry import bev_box_corners
+
+GT_COLOUR = "#1a9e3a"  # green
+PRED_COLOUR = "#d62728"  # red
+DPI = 120
+
+
+def _save(fig: Figure, out_path: Path) -> Path:
+    out = Path(out_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    FigureCanvasAgg(fig)
+    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    try:
+        os.fchmod(fd, 0o644)
+        with os.fdopen(fd, "wb") as f:
+            fig.savefig(f, format="png", dpi=DPI, bbox_inches="tight")
+        os.replace(tmp, out)
+    finally:
+        Path(tmp).unlink(missing_ok=True)  # only left behind when writing failed
+    return out
+
+
+def _decimal_bytes(value: float) -> str:
+    """Tick label of a power of ten: '100 B', '1 kB', '10 MB' (decimal prefixes)."""
+    for factor, unit in ((1e9, "GB"), (1e6, "MB"), (1e3, "kB")):
+        if value >= factor:
+            return f"{value / factor:g} {unit}"
+    return f"{value:g} B"
+
+
+def plot_ap_vs_bandwidth(results: Sequence[MethodResult], out_path: Path) -> Path:
+    """AP@0.5 and AP@0.7 (two panels) against bytes per frame on a log x-axis, as paper Fig. 5.
+
+    Methods that send nothing (the lower-bound) are dashed horizontal lines; every other method
+    is a dot with its label. Rows with a NaN AP are left out of that panel.
+    """
+    fig = Figure(figsize=(11, 4.6))
+    sending = [r for r in results if r.bytes_per_frame > 0]
+    silent = [r for r in results if r.bytes_per_frame <= 0]
+    if sending:
+        lo = min(r.bytes_per_frame for r in sending)
+        hi = max(r.bytes_per_frame for r in sending)
+        x_range = (
+            10 ** (math.floor(math.log10(lo)) - 0.3),
+            10 ** (math.ceil(math.log10(hi)) + 0.3),
+        )
+    else:
+        x_range = (1.0, 1e6)
+    colours = [f"C{k}" for k in range(10)]
+    for panel, (key, name) in enumerate((("ap_50", "AP@IoU 0.5"), ("ap_70", "AP@IoU 0.7"))):
+        ax = fig.add_subplot(1, 2, panel + 1)
+        ax.set_xscale("log")
+        ax.set_xlim(*x_range)
+        for r in silent:
+            ap = getattr(r, key)
+            if math.isnan(ap):
+                continue
+            ax.axhline(100 * ap, ls="--", color="0.35", lw=1.2)
+            ax.text(
+                x_range[0] * 1.3, 100 * ap, f" {r.label} (0 B)", va="bottom", fontsize=8,
+                color="0.25",
+            )  # fmt: skip
+        for k, r in enumerate(sending):
+            ap = getattr(r, key)
+            if math.isnan(ap):
+                continue
+            colour = colours[k % len(colours)]
+            ax.scatter([r.bytes_per_frame], [100 * ap], s=46, color=colour, zorder=3)
+            ax.annotate(
+                r.label, (r.bytes_per_frame, 100 * ap), xytext=(5, 4), textcoords="offset points",
+                fontsize=8, color=colour,
+            )  # fmt: skip
+        aps = [100 * getattr(r, key) for r in results if not math.isnan(getattr(r, key))]
+        if aps:
+            ax.set_ylim(max(0.0, min(aps) - 8), min(100.0, max(aps) + 8))
+        ax.xaxis.set_major_locator(LogLocator(base=10))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: _decimal_bytes(v)))
+        ax.set_xlabel("communication volume: bytes one agent sends per frame (log scale)")
+        ax.set_ylabel(f"{name} (%)")
+        ax.set_title(f"({'ab'[panel]}) {name}")
+        ax.grid(True, which="major", alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, out_path)
+
+
+def _draw_boxes(ax, boxes: np.ndarray, colour: str, scores: np.ndarray | None, label: str) -> None:
+    corners = bev_box_corners(boxes)  # (N, 4, 2), counter-clockwise; corners 0, 1 are the front
+    for k, quad in enumerate(corners):
+        ax.add_patch(
+            Polygon(
+                quad,
+                closed=True,
+                fill=False,
+                edgecolor=colour,
+                lw=1.3,
+                label=label if k == 0 else None,
+            )
+        )
+        front = quad[:2].mean(axis=0)
+        ax.plot([boxes[k, 0], front[0]], [boxes[k, 1], front[1]], color=colour, lw=1.0)
+        if scores is not None:
+            ax.text(quad[1, 0], quad[1, 1], f"{scores[k]:.2f}", color=colour, fontsize=6)
+
+
+def render_bev_detections(
+    out_path: Path,
+    *,
+    gt_boxes: np.ndarray,
+    pred_boxes: np.ndarray,
+    occupancy: np.ndarray | None = None,
+    points: np.ndarray | None = None,
+    pred_scores: np.ndarray | None = None,
+    extent_m: float = 32.0,
+    title: str | None = None,
+) -> Path:
+    """One agent's BEV: its input (occupancy grid or points), ground truth green, predictions red.
+
+    occupancy: (C, H, W) or (H, W) grid over [-extent_m, extent_m]^2, indexed [row = y, col = x]
+    (collapsed over C); points: (N, >=2) x, y in the same frame as the boxes; gt_boxes (M, 5) and
+    pred_boxes (K, 5) as (x, y, w, l, yaw); pred_scores (K,) are written beside the boxes.
+    A short line marks each box's heading; the ego (origin) is a black triangle.
+    """
+    gt = as_boxes(gt_boxes, "gt_boxes")
+    pred = as_boxes(pred_boxes, "pred_boxes")
+    scores = None if pred_scores is None else np.asarray(pred_scores, dtype=float).reshape(-1)
+    if scores is not None and scores.shape[0] != pred.shape[0]:
+        raise ValueError(f"pred_scores has {scores.shape[0]} values for {pred.shape[0]} boxes")
+    if extent_m <= 0:
+        raise ValueError(f"extent_m must be > 0, got {extent_m}")
+    fig = Figure(figsize=(6.4, 6.4))
+    ax = fig.add_subplot(1, 1, 1)
+    if occupancy is not None:
+        grid = np.asarray(occupancy)
+        if grid.ndim == 3:
+            grid = grid.max(axis=0)
+        if grid.ndim != 2:
+            raise ValueError(
+                f"occupancy must be (C, H, W) or (H, W), got shape {np.shape(occupancy)}"
+            )
+        ax.imshow(
+            grid > 0, origin="lower", extent=(-extent_m, extent_m, -extent_m, extent_m),
+            cmap="Greys", vmin=0, vmax=1.6, interpolation="nearest",
+        )  # fmt: skip
+    if points is not None:
+        pts = np.asarray(points)
+        if pts.ndim != 2 or pts.shape[1] < 2:
+            raise ValueError(f"points must have shape (N, >=2), got {pts.shape}")
+        ax.scatter(pts[:, 0], pts[:, 1], s=0.3, c="0.35", linewidths=0)
+    _draw_boxes(ax, gt, GT_COLOUR, None, f"ground truth ({gt.shape[0]})")
+    _draw_boxes(ax, pred, PRED_COLOUR, scores, f"prediction ({pred.shape[0]})")
+    ax.plot([0], [0], marker="^", color="k", ms=6)
+    ax.set_xlim(-extent_m, extent_m)
+    ax.set_ylim(-extent_m, extent_m)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m, forward)")
+    ax.set_ylabel("y (m, left)")
+    if title:
+        ax.set_title(title)
+    if gt.shape[0] or pred.shape[0]:
+        ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
+    return _save(fig, out_path)
+
+
+def plot_edge_weights(
+    out_path: Path,
+    weights: np.ndarray,
+    agent_labels: Sequence[str] | None = None,
+    *,
+    ego_label: str = "1",
+    extent_m: float = 32.0,
+    title: str | None = None,
+) -> Path:
+    """Heat maps of ego agent i's edge weights W_{j->i}, one panel per agent j, as paper Fig. 4.
+
+    weights: (A, h, w) per-cell weights in agent i's frame, indexed [row = y, col = x] (DiscoNet:
+    a softmax over agents, so they sum to 1 per cell); agent_labels: A names of the agents j
+    (default "1".."A"), ego_label: the name of i. One colour scale [0, 1] for all panels.
+    """
+    w = np.asarray(weights, dtype=float)
+    if w.ndim != 3 or w.shape[0] < 1:
+        raise ValueError(f"weights must have shape (A, h, w) with A >= 1, got {w.shape}")
+    labels = (
+        list(agent_labels) if agent_labels is not None else [str(k + 1) for k in range(w.shape[0])]
+    )
+    if len(labels) != w.shape[0]:
+        raise ValueError(f"agent_labels has {len(labels)} names for {w.shape[0]} weight maps")
+    n = w.shape[0]
+    fig = Figure(figsize=(3.3 * n + 0.8, 3.6))
+    axes = [fig.add_subplot(1, n, k + 1) for k in range(n)]
+    image = None
+    for ax, weight_map, label in zip(axes, w, labels, strict=True):
+        image = ax.imshow(
+            weight_map, origin="lower", extent=(-extent_m, extent_m, -extent_m, extent_m),
+            cmap="viridis", vmin=0.0, vmax=1.0, interpolation="nearest",
+        )  # fmt: skip
+        ax.set_title(rf"$\mathbf{{W}}_{{{label} \to {ego_label}}}$")
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.colorbar(image, ax=axes, fraction=0.025, pad=0.02)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, out_path)

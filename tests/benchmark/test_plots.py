@@ -1,0 +1,85 @@
+"""The pictures: files written, real PNGs, sensible content (pixels of the right colours)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from benchmark.plots import plot_ap_vs_bandwidth, plot_edge_weights, render_bev_detections
+from benchmark.report import MethodResult
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+RESULTS = [
+    MethodResult("upper-bound", "Upper-bound", True, False, False, 0.63, 0.60, 1_500_000),
+    MethodResult("when2com", "When2com", False, True, False, 0.457, 0.417, 262_144),
+    MethodResult("v2vnet", "V2VNet", False, True, False, 0.568, 0.507, 786_432),
+    MethodResult("disconet", "DiscoNet", False, True, False, 0.603, 0.539, 262_144),
+    MethodResult("disconet-16", "DiscoNet(16)", False, True, False, 0.585, 0.53, 16_384),
+    MethodResult("lower-bound+late", "Lower-bound + late", False, False, True, 0.576, 0.542, 960),
+    MethodResult("lower-bound", "Lower-bound", False, False, False, 0.458, 0.423, 0),
+]
+
+
+def _is_png(path) -> bool:
+    return path.is_file() and path.stat().st_size > 1000 and path.read_bytes()[:8] == PNG_MAGIC
+
+
+def _count_colour(image: np.ndarray, rgb: tuple[float, float, float], tol: float = 0.12) -> int:
+    return int((np.abs(image[..., :3] - np.array(rgb)) < tol).all(axis=-1).sum())
+
+
+def test_ap_vs_bandwidth(tmp_path):
+    out = plot_ap_vs_bandwidth(RESULTS, tmp_path / "plots" / "ap_vs_bandwidth.png")
+    assert _is_png(out)
+    image = imread(out)
+    assert image.shape[1] > image.shape[0]  # two panels side by side
+    # With one NaN the plot is still drawn.
+    nan_row = MethodResult("x", "X", False, True, False, float("nan"), 0.1, 100)
+    assert _is_png(plot_ap_vs_bandwidth([*RESULTS, nan_row], tmp_path / "nan.png"))
+    assert _is_png(plot_ap_vs_bandwidth(RESULTS[-1:], tmp_path / "only_lower.png"))
+
+
+def test_bev_detections_draw_green_truth_and_red_predictions(tmp_path):
+    occupancy = np.zeros((13, 256, 256), dtype=np.float32)
+    rng = np.random.default_rng(0)
+    occupancy[rng.integers(0, 13, 3000), rng.integers(0, 256, 3000), rng.integers(0, 256, 3000)] = 1
+    gt = np.array([[10.0, 5.0, 2.0, 4.5, 0.3], [-15.0, -8.0, 2.0, 5.0, 1.2]])
+    pred = np.array([[10.3, 5.1, 2.0, 4.4, 0.35]])
+    out = render_bev_detections(
+        tmp_path / "bev.png", occupancy=occupancy, gt_boxes=gt, pred_boxes=pred,
+        pred_scores=np.array([0.91]), title="agent 1",
+    )  # fmt: skip
+    assert _is_png(out)
+    image = imread(out)
+    green = _count_colour(image, (0x1A / 255, 0x9E / 255, 0x3A / 255))
+    red = _count_colour(image, (0xD6 / 255, 0x27 / 255, 0x28 / 255))
+    assert green > 50 and red > 20
+    # Points instead of a grid, no predictions.
+    pts = rng.uniform(-30, 30, (500, 5))
+    assert _is_png(
+        render_bev_detections(
+            tmp_path / "pts.png", points=pts, gt_boxes=gt, pred_boxes=np.zeros((0, 5))
+        )
+    )
+    with pytest.raises(ValueError, match="pred_scores"):
+        render_bev_detections(
+            tmp_path / "x.png", gt_boxes=gt, pred_boxes=pred, pred_scores=np.ones(3)
+        )
+
+
+def test_edge_weights(tmp_path):
+    h = w = 32
+    logits = np.stack(
+        [np.linspace(0, 3, w)[None, :].repeat(h, 0), np.zeros((h, w)), np.ones((h, w))]
+    )
+    weights = np.exp(logits) / np.exp(logits).sum(axis=0)
+    out = plot_edge_weights(tmp_path / "edge.png", weights, agent_labels=["1", "2", "3"])
+    assert _is_png(out)
+    image = imread(out)
+    assert image.shape[1] > 2 * image.shape[0]  # three panels in a row
+    with pytest.raises(ValueError, match="agent_labels"):
+        plot_edge_weights(tmp_path / "bad.png", weights, agent_labels=["1"])
+    with pytest.raises(ValueError, match=r"\(A, h, w\)"):
+        plot_edge_weights(tmp_path / "bad.png", weights[0])
