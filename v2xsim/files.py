@@ -1,0 +1,69 @@
+"""Atomic file writes and checked reads of the dataset's JSON tables and `.pcd.bin` point files."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from v2xsim.constants import POINT_BYTES, POINT_DIMS
+from v2xsim.errors import UserError
+
+
+def _temp_path(path: Path) -> Path:
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """Write `data` to `path` through a temporary file and `os.replace`, creating parents."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _temp_path(path)
+    with open(tmp, "wb") as f:
+        f.write(data)
+    os.replace(tmp, path)
+
+
+def dumps_json(value: Any) -> bytes:
+    """Compact, deterministic JSON (fields in insertion order, floats as repr)."""
+    return json.dumps(value, separators=(",", ":"), allow_nan=True).encode("utf-8")
+
+
+def write_json_atomic(path: Path, value: Any) -> None:
+    write_bytes_atomic(path, dumps_json(value))
+
+
+def read_json(path: Path) -> Any:
+    """Load a JSON file; a missing, unreadable or corrupt file is a one-line `UserError` naming it."""
+    try:
+        with open(path, "rb") as f:
+            return json.loads(f.read())
+    except FileNotFoundError:
+        raise UserError(f"missing file {path}") from None
+    except OSError as exc:
+        raise UserError(f"cannot read {path}: {exc.strerror}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise UserError(f"corrupt JSON in {path}: {exc}") from None
+
+
+def write_points(path: Path, points_lidar: np.ndarray) -> None:
+    """Write (N, 5) points as little-endian float32, nuScenes `.pcd.bin`, atomically."""
+    pts = np.ascontiguousarray(points_lidar, dtype="<f4")
+    if pts.ndim != 2 or pts.shape[1] != POINT_DIMS:
+        raise ValueError(f"points must be (N, {POINT_DIMS}), got {pts.shape}")
+    write_bytes_atomic(path, pts.tobytes())
+
+
+def read_points(path: Path) -> np.ndarray:
+    """(N, 5) float32 points of a `.pcd.bin` file; a size not a multiple of 20 bytes is an error."""
+    try:
+        raw = np.fromfile(path, dtype="<f4")
+    except FileNotFoundError:
+        raise UserError(f"missing point file {path}") from None
+    if raw.size % POINT_DIMS:
+        raise UserError(
+            f"truncated point file {path}: {raw.size * 4} bytes is not a multiple of {POINT_BYTES}"
+        )
+    return raw.reshape(-1, POINT_DIMS).astype(np.float32, copy=False)

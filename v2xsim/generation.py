@@ -1,0 +1,229 @@
+"""Runs scene jobs (serially, in a process pool or on Ray) and publishes the dataset.
+
+Resumable and safe: the output folder must be empty, or `resume` continues the interrupted run
+with the same options (complete scenes are kept, the rest are written again), or `overwrite`
+deletes a previous v2xsim dataset there first. Which backend or how many workers ran a scene
+never changes a byte of the result.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import shutil
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from v2xsim.constants import COMPLETE_MARKER, DEFAULT_VERSION, WORK_DIR
+from v2xsim.errors import UserError
+from v2xsim.files import read_json, write_json_atomic
+from v2xsim.sources import SceneJobSource
+from v2xsim.writer import (
+    SceneSummary,
+    completed_scenes,
+    dataset_entries,
+    finalize_dataset,
+    remove_temp_files,
+    write_scene,
+)
+
+BACKENDS = ("local", "ray")
+JOB_FILE = "job.json"
+
+
+@dataclass(frozen=True)
+class GenerateOptions:
+    """How to run a generation (none of these change the dataset's bytes except the first four)."""
+
+    out_dir: Path
+    scenes: int
+    version: str = DEFAULT_VERSION
+    annotation_range_m: float = 70.0
+    workers: int = 1
+    backend: str = "local"
+    resume: bool = False
+    overwrite: bool = False
+    progress: bool = True
+
+
+@dataclass(frozen=True)
+class GenerateResult:
+    out_dir: Path
+    marker: dict[str, Any]
+    scenes_generated: int  #: scenes simulated by this run (the rest were resumed)
+    seconds: float
+
+
+def _job_description(source: SceneJobSource, options: GenerateOptions) -> dict[str, Any]:
+    return {
+        "version": options.version,
+        "scenes": options.scenes,
+        "annotation_range_m": float(options.annotation_range_m),
+        "town": source.town,
+        "seed": source.seed,
+        **source.describe(),
+    }
+
+
+def _diff(a: Any, b: Any, prefix: str = "") -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        out: list[str] = []
+        for key in sorted(set(a) | set(b)):
+            out += _diff(a.get(key), b.get(key), f"{prefix}{key}.")
+        return out
+    return [] if a == b else [f"{prefix[:-1]} {a!r} vs {b!r}"]
+
+
+def prepare_output(source: SceneJobSource, options: GenerateOptions) -> set[int]:
+    """Check / prepare the output folder; returns the scene indices already complete."""
+    if options.scenes < 1:
+        raise UserError(f"--scenes must be at least 1, got {options.scenes}")
+    if options.workers < 1:
+        raise UserError(f"--workers must be at least 1, got {options.workers}")
+    if options.backend not in BACKENDS:
+        raise UserError(f"--backend must be one of {', '.join(BACKENDS)}, got {options.backend!r}")
+    if options.resume and options.overwrite:
+        raise UserError("--resume and --overwrite exclude each other")
+    out = options.out_dir
+    if out.exists() and not out.is_dir():
+        raise UserError(f"output {out} exists and is not a directory")
+    entries = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
+    job = _job_description(source, options)
+    if entries and options.overwrite:
+        ours = set(dataset_entries(options.version))
+        foreign = [e for e in entries if e not in ours]
+        if foreign:
+            raise UserError(
+                f"--overwrite refuses to delete {out}: it holds files that are not a v2xsim "
+                f"dataset ({', '.join(foreign[:5])})"
+            )
+        for e in entries:
+            path = out / e
+            shutil.rmtree(path) if path.is_dir() else path.unlink()
+        entries = []
+    if entries and not options.resume:
+        raise UserError(
+            f"output directory {out} is not empty; use --resume to continue an interrupted "
+            "generation or --overwrite to replace it"
+        )
+    if options.resume and entries:
+        job_path = out / WORK_DIR / JOB_FILE
+        if not job_path.exists():
+            if (out / options.version / COMPLETE_MARKER).exists():
+                return set(range(options.scenes))  # already complete
+            raise UserError(f"--resume: {out} holds no interrupted v2xsim generation ({job_path})")
+        previous = read_json(job_path)
+        if previous != job:
+            raise UserError(
+                "--resume with options that differ from the interrupted run: "
+                + "; ".join(_diff(previous, job)[:5])
+            )
+        remove_temp_files(out)
+        return {i for i in completed_scenes(out) if i < options.scenes}
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / WORK_DIR / JOB_FILE, job)
+    return set()
+
+
+def _run_job(
+    out_dir: Path, source: SceneJobSource, scene_index: int, annotation_range_m: float
+) -> SceneSummary:
+    return write_scene(out_dir, source, scene_index, annotation_range_m)
+
+
+def _ray_jobs(
+    out_dir: Path, source: SceneJobSource, todo: list[int], annotation_range_m: float
+):  # -> Iterator[SceneSummary]
+    try:
+        import ray
+    except ImportError:
+        raise UserError(
+            "--backend ray needs Ray, an optional extra: pip install 'v2xsim[ray]'"
+        ) from None
+    ray.init(ignore_reinit_error=True, log_to_driver=False)
+    remote = ray.remote(_run_job)
+    pending = [remote.remote(out_dir.resolve(), source, i, annotation_range_m) for i in todo]
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        yield ray.get(done[0])
+
+
+def generate_dataset(
+    source: SceneJobSource,
+    options: GenerateOptions,
+    on_scene_done: Callable[[SceneSummary], None] | None = None,
+) -> GenerateResult:
+    """Generate `options.scenes` scenes of `source` into `options.out_dir` and publish the tables.
+
+    `on_scene_done` is called in this process after every completed scene (an exception raised
+    there interrupts the run like Ctrl-C would; `resume` continues it).
+    """
+    start = time.perf_counter()
+    out = options.out_dir
+    done = prepare_output(source, options)
+    marker_path = out / options.version / COMPLETE_MARKER
+    if marker_path.exists() and not (out / WORK_DIR).exists():
+        return GenerateResult(out, read_json(marker_path), 0, time.perf_counter() - start)
+    todo = [i for i in range(options.scenes) if i not in done]
+    bar = tqdm(
+        total=options.scenes,
+        initial=len(done),
+        unit="scene",
+        desc="v2xsim generate",
+        disable=not options.progress,
+        dynamic_ncols=True,
+    )
+    frames_done = 0
+
+    def finished(summary: SceneSummary) -> None:
+        nonlocal frames_done
+        frames_done += summary.frames
+        elapsed = max(time.perf_counter() - start, 1e-9)
+        bar.set_postfix_str(f"{frames_done / elapsed:.2f} frames/s", refresh=False)
+        if options.workers == 1 and options.backend == "local":
+            bar.n = round(bar.n)  # fractional per-frame progress -> whole scene
+            bar.refresh()
+        else:
+            bar.update(1)
+        if on_scene_done is not None:
+            on_scene_done(summary)
+
+    try:
+        if options.backend == "ray":
+            for summary in _ray_jobs(out, source, todo, options.annotation_range_m):
+                finished(summary)
+        elif options.workers == 1:
+            for i in todo:
+                n_frames = source.frames_per_scene
+                step = 1.0 / n_frames if n_frames > 0 else 0.0
+
+                def on_frame(step: float = step) -> None:
+                    if step:
+                        bar.update(step)
+
+                finished(write_scene(out, source, i, options.annotation_range_m, on_frame))
+        else:
+            ctx = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=options.workers, mp_context=ctx) as pool:
+                futures = {
+                    pool.submit(_run_job, out, source, i, options.annotation_range_m) for i in todo
+                }
+                try:
+                    while futures:
+                        ready, futures = wait(futures, return_when=FIRST_COMPLETED)
+                        for fut in ready:
+                            finished(fut.result())
+                except (Exception, KeyboardInterrupt):
+                    for fut in futures:
+                        fut.cancel()
+                    raise
+        generation = _job_description(source, options)
+        marker = finalize_dataset(out, options.version, source, options.scenes, generation)
+    finally:
+        bar.close()
+    return GenerateResult(out, marker, len(todo), time.perf_counter() - start)

@@ -1,0 +1,334 @@
+"""Checks a dataset against docs/schema.md: tokens, chains, files, point format, boxes, splits.
+
+`validate_dataset` returns every problem found as a one-line message (empty list = valid); it
+reads tables directly, not through `V2XSim`, so that a broken dataset is described, not crashed on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from v2xsim.constants import (
+    COMPLETE_MARKER,
+    MAX_AGENT_INDEX,
+    POINT_BYTES,
+    POINT_DIMS,
+    SPLIT_NAMES,
+    SPLITS_FILE,
+    TABLE_NAMES,
+    WORK_DIR,
+    agent_index_of_channel,
+)
+from v2xsim.errors import UserError
+from v2xsim.files import read_json
+
+#: (table, field, referenced table, may be empty) for single-token fields
+REFERENCES: tuple[tuple[str, str, str, bool], ...] = (
+    ("scene", "log_token", "log", False),
+    ("scene", "first_sample_token", "sample", False),
+    ("scene", "last_sample_token", "sample", False),
+    ("sample", "scene_token", "scene", False),
+    ("sample", "prev", "sample", True),
+    ("sample", "next", "sample", True),
+    ("sample_data", "sample_token", "sample", False),
+    ("sample_data", "ego_pose_token", "ego_pose", False),
+    ("sample_data", "calibrated_sensor_token", "calibrated_sensor", False),
+    ("sample_data", "prev", "sample_data", True),
+    ("sample_data", "next", "sample_data", True),
+    ("calibrated_sensor", "sensor_token", "sensor", False),
+    ("instance", "category_token", "category", False),
+    ("instance", "first_annotation_token", "sample_annotation", False),
+    ("instance", "last_annotation_token", "sample_annotation", False),
+    ("sample_annotation", "sample_token", "sample", False),
+    ("sample_annotation", "instance_token", "instance", False),
+    ("sample_annotation", "visibility_token", "visibility", False),
+    ("sample_annotation", "prev", "sample_annotation", True),
+    ("sample_annotation", "next", "sample_annotation", True),
+)
+#: default upper bound of the ring value when the generation config does not give the channels
+DEFAULT_MAX_CHANNELS = 128
+
+
+def _finite(values: Any, n: int) -> bool:
+    try:
+        return len(values) == n and all(math.isfinite(float(v)) for v in values)
+    except (TypeError, ValueError):
+        return False
+
+
+def _find_channels(config: Any) -> int | None:
+    """The LiDAR channel count somewhere in the generation config (key 'channels'), if any."""
+    if isinstance(config, dict):
+        for key, value in config.items():
+            if key == "channels" and isinstance(value, int):
+                return value
+            found = _find_channels(value)
+            if found is not None:
+                return found
+    return None
+
+
+class _Problems:
+    def __init__(self, limit_per_kind: int = 20) -> None:
+        self.lines: list[str] = []
+        self._kinds: Counter[str] = Counter()
+        self.limit = limit_per_kind
+
+    def add(self, kind: str, message: str) -> None:
+        self._kinds[kind] += 1
+        if self._kinds[kind] <= self.limit:
+            self.lines.append(message)
+
+    def finish(self) -> list[str]:
+        for kind, n in self._kinds.items():
+            if n > self.limit:
+                self.lines.append(f"... and {n - self.limit} more {kind} problems")
+        return self.lines
+
+
+def validate_dataset(dataroot: Path, version: str, check_points: bool = True) -> list[str]:
+    """Every problem of the dataset at `dataroot`/`version` as a one-line message."""
+    dataroot = Path(dataroot)
+    root = dataroot / version
+    if not dataroot.is_dir():
+        raise UserError(f"no dataset at {dataroot} (directory does not exist)")
+    if not root.is_dir():
+        if (dataroot / WORK_DIR).exists():
+            return [
+                f"incomplete dataset: generation did not finish (no {root}); rerun with --resume"
+            ]
+        raise UserError(f"no dataset version {version} at {dataroot} (missing {root})")
+    p = _Problems()
+    if not (root / COMPLETE_MARKER).exists():
+        p.add("marker", f"incomplete dataset: missing completion marker {root / COMPLETE_MARKER}")
+        generation: dict[str, Any] = {}
+    else:
+        try:
+            generation = read_json(root / COMPLETE_MARKER)
+        except UserError as exc:
+            p.add("json", str(exc))
+            generation = {}
+    tables: dict[str, list[dict]] = {}
+    for name in TABLE_NAMES:
+        try:
+            table = read_json(root / f"{name}.json")
+        except UserError as exc:
+            p.add("json", str(exc))
+            continue
+        if not isinstance(table, list) or not all(
+            isinstance(r, dict) and "token" in r for r in table
+        ):
+            p.add(
+                "json", f"corrupt table {root / f'{name}.json'}: not a list of records with tokens"
+            )
+            continue
+        tables[name] = table
+    if len(tables) < len(TABLE_NAMES):
+        return p.finish()
+
+    index: dict[str, dict[str, dict]] = {}
+    for name, table in tables.items():
+        index[name] = {r["token"]: r for r in table}
+        dup = len(table) - len(index[name])
+        if dup:
+            p.add("token", f"{name}: {dup} duplicate tokens")
+    _check_references(tables, index, p)
+    _check_chains(tables, index, p)
+    _check_samples(tables, index, p)
+    _check_geometry(tables, p)
+    channels = _find_channels(generation.get("generation", {})) or DEFAULT_MAX_CHANNELS
+    _check_files(dataroot, tables, channels, check_points, p)
+    _check_splits(root, tables, p)
+    return p.finish()
+
+
+def _check_references(tables: dict, index: dict, p: _Problems) -> None:
+    for table, field, target, may_be_empty in REFERENCES:
+        for rec in tables[table]:
+            value = rec.get(field)
+            if value == "" and may_be_empty:
+                continue
+            if value not in index[target]:
+                p.add("token", f"{table} {rec['token']}: {field} {value!r} is not a {target} token")
+    for rec in tables["sample_annotation"]:
+        for tok in rec.get("attribute_tokens", []):
+            if tok not in index["attribute"]:
+                p.add("token", f"sample_annotation {rec['token']}: attribute {tok!r} not found")
+    logs_with_map = set()
+    for rec in tables["map"]:
+        for tok in rec.get("log_tokens", []):
+            logs_with_map.add(tok)
+            if tok not in index["log"]:
+                p.add("token", f"map {rec['token']}: log token {tok!r} not found")
+    for rec in tables["log"]:
+        if rec["token"] not in logs_with_map:
+            p.add("token", f"log {rec['token']}: no map lists it")
+    for rec in tables["sample"]:
+        for channel, tok in rec.get("data", {}).items():
+            if tok not in index["sample_data"]:
+                p.add("token", f"sample {rec['token']}: data[{channel}] {tok!r} not found")
+        for tok in rec.get("anns", []):
+            if tok not in index["sample_annotation"]:
+                p.add("token", f"sample {rec['token']}: annotation {tok!r} not found")
+
+
+def _walk(start: str, index: dict[str, dict], limit: int) -> list[str]:
+    out, token = [], start
+    while token and token in index and len(out) <= limit:
+        out.append(token)
+        token = index[token].get("next", "")
+    return out
+
+
+def _check_chains(tables: dict, index: dict, p: _Problems) -> None:
+    for name in ("sample", "sample_data", "sample_annotation"):
+        idx = index[name]
+        for rec in tables[name]:
+            nxt = rec.get("next", "")
+            if nxt and nxt in idx and idx[nxt].get("prev") != rec["token"]:
+                p.add("chain", f"{name} {rec['token']}: next's prev does not point back")
+    samples = index["sample"]
+    for scene in tables["scene"]:
+        chain = _walk(scene.get("first_sample_token", ""), samples, len(samples))
+        if len(chain) != scene.get("nbr_samples"):
+            p.add(
+                "chain",
+                f"scene {scene['name']}: nbr_samples {scene.get('nbr_samples')} but the chain has {len(chain)}",
+            )
+        if chain and chain[-1] != scene.get("last_sample_token"):
+            p.add("chain", f"scene {scene['name']}: last_sample_token is not the chain's end")
+        if any(samples[t].get("scene_token") != scene["token"] for t in chain):
+            p.add("chain", f"scene {scene['name']}: its chain runs into another scene")
+    per_instance = Counter(r.get("instance_token") for r in tables["sample_annotation"])
+    anns = index["sample_annotation"]
+    for inst in tables["instance"]:
+        if per_instance[inst["token"]] != inst.get("nbr_annotations"):
+            p.add(
+                "chain",
+                f"instance {inst['token']}: nbr_annotations {inst.get('nbr_annotations')} but {per_instance[inst['token']]} annotations",
+            )
+        chain = _walk(inst.get("first_annotation_token", ""), anns, len(anns))
+        if chain and chain[-1] != inst.get("last_annotation_token"):
+            p.add(
+                "chain", f"instance {inst['token']}: last_annotation_token is not the chain's end"
+            )
+
+
+def _check_samples(tables: dict, index: dict, p: _Problems) -> None:
+    sensor_channel = {r["token"]: r.get("channel") for r in tables["sensor"]}
+    cs_channel = {
+        r["token"]: sensor_channel.get(r.get("sensor_token")) for r in tables["calibrated_sensor"]
+    }
+    actual: dict[str, dict[str, str]] = {r["token"]: {} for r in tables["sample"]}
+    for sd in tables["sample_data"]:
+        channel = cs_channel.get(sd.get("calibrated_sensor_token"))
+        if sd.get("sample_token") in actual and sd.get("is_key_frame"):
+            actual[sd["sample_token"]][channel] = sd["token"]
+    for rec in tables["sample"]:
+        data = actual[rec["token"]]
+        if "data" in rec and rec["data"] != data:
+            p.add("sample", f"sample {rec['token']}: stored data does not match its sample_data")
+        agents = [
+            agent_index_of_channel(ch) for ch in data if agent_index_of_channel(ch) is not None
+        ]
+        if not 1 <= len(agents) <= MAX_AGENT_INDEX or any(
+            not 0 <= k <= MAX_AGENT_INDEX for k in agents
+        ):
+            p.add(
+                "agents",
+                f"sample {rec['token']}: {len(agents)} agent channels {sorted(agents)} (allowed 1..{MAX_AGENT_INDEX} agents, k in 0..{MAX_AGENT_INDEX})",
+            )
+
+
+def _check_geometry(tables: dict, p: _Problems) -> None:
+    for ann in tables["sample_annotation"]:
+        size = ann.get("size")
+        if not (
+            _finite(ann.get("translation"), 3)
+            and _finite(size, 3)
+            and _finite(ann.get("rotation"), 4)
+        ):
+            p.add("box", f"sample_annotation {ann['token']}: non-finite or malformed box")
+        elif min(size) <= 0 or abs(np.linalg.norm(ann["rotation"]) - 1.0) > 1e-3:
+            p.add(
+                "box", f"sample_annotation {ann['token']}: non-positive size or non-unit rotation"
+            )
+    for name in ("ego_pose", "calibrated_sensor"):
+        for rec in tables[name]:
+            if not (_finite(rec.get("translation"), 3) and _finite(rec.get("rotation"), 4)):
+                p.add("pose", f"{name} {rec['token']}: non-finite or malformed pose")
+
+
+def _check_files(
+    dataroot: Path, tables: dict, channels: int, check_points: bool, p: _Problems
+) -> None:
+    for rec in tables["map"]:
+        if not (dataroot / str(rec.get("filename", ""))).is_file():
+            p.add("file", f"map {rec['token']}: missing file {rec.get('filename')}")
+    seen: set[str] = set()
+    for sd in tables["sample_data"]:
+        name = str(sd.get("filename", ""))
+        if name in seen:
+            continue  # the LIDAR_TOP alias shares its agent's file
+        seen.add(name)
+        path = dataroot / name
+        if not path.is_file():
+            p.add("file", f"sample_data {sd['token']}: missing file {name}")
+            continue
+        size = path.stat().st_size
+        expected = sd.get("num_points")
+        if size % POINT_BYTES or (expected is not None and size != expected * POINT_BYTES):
+            want = (
+                f"{expected} points x {POINT_BYTES} = {expected * POINT_BYTES}"
+                if expected is not None
+                else f"a multiple of {POINT_BYTES}"
+            )
+            p.add("file", f"{name}: {size} bytes, expected {want} (truncated?)")
+            continue
+        if check_points:
+            _check_points(name, np.fromfile(path, dtype="<f4").reshape(-1, POINT_DIMS), channels, p)
+
+
+def _check_points(name: str, pts: np.ndarray, channels: int, p: _Problems) -> None:
+    if not np.isfinite(pts).all():
+        p.add("points", f"{name}: non-finite values")
+        return
+    ring = pts[:, 4]
+    if len(ring) and (
+        ring.min() < 0 or ring.max() >= channels or not np.all(ring == np.round(ring))
+    ):
+        p.add("points", f"{name}: ring values outside 0..{channels - 1} or not integers")
+    inten = pts[:, 3]
+    if len(inten) and (inten.min() < 0 or inten.max() > 1):
+        p.add("points", f"{name}: intensity outside [0, 1]")
+
+
+def _check_splits(root: Path, tables: dict, p: _Problems) -> None:
+    try:
+        splits = read_json(root / SPLITS_FILE)
+    except UserError as exc:
+        p.add("split", str(exc))
+        return
+    if not isinstance(splits, dict):
+        p.add("split", f"{root / SPLITS_FILE}: not an object of split -> scene names")
+        return
+    unknown = sorted(set(splits) - set(SPLIT_NAMES))
+    if unknown:
+        p.add("split", f"{SPLITS_FILE}: unknown splits {unknown} (allowed {list(SPLIT_NAMES)})")
+    count = Counter(name for names in splits.values() for name in _names(names))
+    scenes = {s.get("name") for s in tables["scene"]}
+    for name in sorted(scenes, key=str):
+        if count[name] != 1:
+            p.add("split", f"scene {name}: in {count[name]} splits (must be in exactly one)")
+    for name in sorted(set(count) - scenes, key=str):
+        p.add("split", f"{SPLITS_FILE}: scene {name!r} is not in the scene table")
+
+
+def _names(value: Any) -> Iterable[str]:
+    return value if isinstance(value, list) else []
