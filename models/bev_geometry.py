@@ -102,8 +102,14 @@ class BevGridSpec:
 
     def cell_centres_xy_m(self) -> tuple[torch.Tensor, torch.Tensor]:
         """(H, W) float32 x and y of every cell centre, metres, LiDAR frame."""
-        x = self.x_range_m[0] + (torch.arange(self.num_cols, dtype=torch.float64) + 0.5) * self.cell_m
-        y = self.y_range_m[0] + (torch.arange(self.num_rows, dtype=torch.float64) + 0.5) * self.cell_m
+        x = (
+            self.x_range_m[0]
+            + (torch.arange(self.num_cols, dtype=torch.float64) + 0.5) * self.cell_m
+        )
+        y = (
+            self.y_range_m[0]
+            + (torch.arange(self.num_rows, dtype=torch.float64) + 0.5) * self.cell_m
+        )
         yy, xx = torch.meshgrid(y, x, indexing="ij")
         return xx.float(), yy.float()
 

@@ -1,0 +1,72 @@
+"""MotionNet-style U-Net encoder and decoder (paper appendix), for one frame per agent.
+
+Encoder level k (k = 0..4) has ``widths[k]`` channels at ``1 / 2**k`` of the input grid:
+level 0 = two 3x3 conv-BN-ReLU at full resolution; level k >= 1 = a stride-2 3x3 conv-BN-ReLU
+and a 3x3 conv-BN-ReLU. After levels 1 and 2 the reference code's ``Conv3D`` 1x1x1 blocks
+(conv-BN-ReLU, the appendix lists them) act on a single frame as 1x1 conv-BN-ReLU.
+
+Decoder stage d = 1..4 upsamples (nearest, x2) the previous map, concatenates encoder level
+``4 - d`` and applies two 3x3 conv-BN-ReLU down to ``widths[4 - d]`` channels. The outputs of
+stages 1..4 are the paper's M1..M4 (M1 at 1/8: 256 x 32 x 32, ..., M4 at full resolution:
+32 x 256 x 256 in the paper setting).
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from models.config import NUM_LEVELS, BackboneConfig
+
+
+def conv_bn_relu(c_in: int, c_out: int, kernel: int = 3, stride: int = 1) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(c_in, c_out, kernel, stride=stride, padding=kernel // 2, bias=False),
+        nn.BatchNorm2d(c_out),
+        nn.ReLU(inplace=True),
+    )
+
+
+class Encoder(nn.Module):
+    """FloatTensor[N, C_in, S, S] -> list of 5 maps, level k: [N, widths[k], S / 2**k, S / 2**k]."""
+
+    def __init__(self, config: BackboneConfig) -> None:
+        super().__init__()
+        w = config.widths
+        stages = [nn.Sequential(conv_bn_relu(config.in_channels, w[0]), conv_bn_relu(w[0], w[0]))]
+        for k in range(1, NUM_LEVELS):
+            layers = [conv_bn_relu(w[k - 1], w[k], stride=2), conv_bn_relu(w[k], w[k])]
+            if k in (1, 2):
+                layers.append(conv_bn_relu(w[k], w[k], kernel=1))
+            stages.append(nn.Sequential(*layers))
+        self.stages = nn.ModuleList(stages)
+
+    def forward(self, bev: torch.Tensor) -> list[torch.Tensor]:
+        levels = []
+        x = bev
+        for stage in self.stages:
+            x = stage(x)
+            levels.append(x)
+        return levels
+
+
+class Decoder(nn.Module):
+    """Encoder levels (level ``collab_level`` replaced by the fused map) -> [M1, M2, M3, M4]."""
+
+    def __init__(self, config: BackboneConfig) -> None:
+        super().__init__()
+        w = config.widths
+        self.stages = nn.ModuleList(
+            nn.Sequential(conv_bn_relu(w[k + 1] + w[k], w[k]), conv_bn_relu(w[k], w[k]))
+            for k in range(NUM_LEVELS - 2, -1, -1)
+        )
+
+    def forward(self, levels: list[torch.Tensor]) -> list[torch.Tensor]:
+        x = levels[-1]
+        outs = []
+        for d, stage in enumerate(self.stages):
+            skip = levels[NUM_LEVELS - 2 - d]
+            x = stage(torch.cat([F.interpolate(x, scale_factor=2.0, mode="nearest"), skip], 1))
+            outs.append(x)
+        return outs

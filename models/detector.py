@@ -1,0 +1,80 @@
+"""The detector every method shares: encoder -> collaboration -> decoder -> head (paper §2).
+
+Only present agents (mask True) go through the encoder, decoder and head, as one flattened
+batch [N, ...] (N = number of present agents in the batch), so padding slots never touch a
+batch-norm statistic; outputs are scattered back to [B, A, ...] with zeros for absent slots.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from models.backbone import Decoder, Encoder
+from models.channel import MessageChannel
+from models.config import ModelConfig
+from models.head import DetectionHead
+from models.outputs import DetectorOutput
+
+
+def _scatter(values: torch.Tensor, b_idx: torch.Tensor, a_idx: torch.Tensor, b: int, a: int):
+    out = values.new_zeros((b, a) + values.shape[1:])
+    out[b_idx, a_idx] = values
+    return out
+
+
+class CollaborativeDetector(nn.Module):
+    """forward(bev [B, A, C, H, W], agent_mask [B, A], lidar_i_SE3_lidar_j [B, A, A, 4, 4]).
+
+    ``lidar_i_SE3_lidar_j[b, i, j]`` maps points of agent j's LiDAR frame into agent i's
+    (any value where i or j is absent). Returns a `DetectorOutput`.
+    """
+
+    def __init__(
+        self,
+        config: ModelConfig,
+        collaboration: nn.Module,
+        channel: MessageChannel | None,
+        message_bytes: int,
+    ) -> None:
+        super().__init__()
+        self.config = config
+        self.encoder = Encoder(config.backbone)
+        self.collaboration = collaboration
+        self.channel = channel
+        self.decoder = Decoder(config.backbone)
+        self.head = DetectionHead(config.backbone.widths[0], config.anchors.num_anchors)
+        self.message_bytes = message_bytes
+
+    def forward(
+        self, bev: torch.Tensor, agent_mask: torch.Tensor, lidar_i_SE3_lidar_j: torch.Tensor
+    ) -> DetectorOutput:
+        b, a = agent_mask.shape
+        if bev.shape[:2] != (b, a):
+            raise ValueError(f"bev shape {tuple(bev.shape)} does not match agent_mask {(b, a)}")
+        level = self.config.backbone.collab_level
+        agent_mask = agent_mask.to(torch.bool)
+        b_idx, a_idx = agent_mask.nonzero(as_tuple=True)
+        levels = self.encoder(bev[b_idx, a_idx])
+        own = _scatter(levels[level], b_idx, a_idx, b, a)
+
+        def exchange(maps: torch.Tensor) -> torch.Tensor:
+            if self.channel is None:
+                raise RuntimeError("this method has no message channel")
+            return self.channel.exchange(maps, agent_mask, lidar_i_SE3_lidar_j)
+
+        result = self.collaboration(own, agent_mask, exchange)
+        levels[level] = result.fused[b_idx, a_idx]
+        decoded = self.decoder(levels)
+        cls_logits, box_deltas = self.head(decoded[-1])
+        features = {"F": own, "H": result.fused}
+        for n, m in enumerate(decoded, start=1):
+            features[f"M{n}"] = _scatter(m, b_idx, a_idx, b, a)
+        return DetectorOutput(
+            cls_logits=_scatter(cls_logits, b_idx, a_idx, b, a),
+            box_deltas=_scatter(box_deltas, b_idx, a_idx, b, a),
+            features=features,
+            edge_weights=result.edge_weights,
+            attention=result.attention,
+            message_bytes=self.message_bytes,
+        )
