@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmark.rotated_iou import as_boxes, may_overlap, rotated_iou_pairs
+from benchmark.rotated_iou import as_boxes, rotated_iou_pairs
 
 SCORE_THRESHOLD = 0.7  # reference post-processing: keep scores strictly above this
 NMS_IOU = 0.01  # reference post-processing: suppress a box whose IoU with a kept one exceeds this
-PRE_NMS_MAX = 1000  # boxes entering NMS at most (highest scores), bounds the O(N^2) pair test
+PRE_NMS_MAX = 1000  # boxes entering NMS at most (highest scores), bounds the NMS work
 MAX_DETECTIONS = 100  # boxes a crop may keep after NMS
 
 
@@ -30,38 +30,42 @@ def score_order(scores: np.ndarray) -> np.ndarray:
     return np.argsort(-np.asarray(scores, dtype=np.float64), kind="stable")
 
 
-def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarray:
+def rotated_nms(
+    boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max_kept: int | None = None
+) -> np.ndarray:
     """Greedy NMS: (K,) int64 indices of the kept boxes, in descending score order.
 
     A box is dropped when its rotated IoU with an already kept, higher-ranked box is strictly
-    greater than `iou_threshold`. Ties in score are broken by the lower index first.
+    greater than `iou_threshold`. Ties in score are broken by the lower index first. With
+    `max_kept`, the pass stops once that many boxes are kept (same result as truncating).
+    IoUs are computed lazily, kept box against the boxes still alive, so a dense cluster of
+    boxes costs one sweep, not all pairs.
     """
     b = as_boxes(boxes)
     s = _as_scores(scores, b.shape[0])
     if not 0.0 <= iou_threshold <= 1.0:
         raise ValueError(f"iou_threshold must be in [0, 1], got {iou_threshold}")
+    if max_kept is not None and max_kept < 1:
+        raise ValueError(f"max_kept must be >= 1 or None, got {max_kept}")
     order = score_order(s)
     n = order.size
-    if n <= 1:
-        return order.astype(np.int64)
     ranked = b[order]
-    # Overlapping pairs (rank_i < rank_j) only; everything else has IoU 0 and never suppresses.
-    first, second = np.triu_indices(n, k=1)
-    near = may_overlap(ranked[first], ranked[second])
-    first, second = first[near], second[near]
-    iou = rotated_iou_pairs(ranked[first], ranked[second])
-    hit = iou > iou_threshold
-    first, second = first[hit], second[hit]
-    # Greedy pass in rank order over the (sparse) suppression graph.
-    starts = np.searchsorted(first, np.arange(n + 1))
-    suppressed = np.zeros(n, dtype=bool)
-    keep = np.zeros(n, dtype=bool)
+    radius = 0.5 * np.hypot(ranked[:, 2], ranked[:, 3])
+    alive = np.ones(n, dtype=bool)
+    kept: list[int] = []
     for rank in range(n):
-        if suppressed[rank]:
+        if not alive[rank]:
             continue
-        keep[rank] = True
-        suppressed[second[starts[rank] : starts[rank + 1]]] = True
-    return order[keep].astype(np.int64)
+        kept.append(rank)
+        if max_kept is not None and len(kept) >= max_kept:
+            break
+        rest = rank + 1 + np.flatnonzero(alive[rank + 1 :])
+        dist = np.hypot(ranked[rest, 0] - ranked[rank, 0], ranked[rest, 1] - ranked[rank, 1])
+        near = rest[dist < radius[rank] + radius[rest]]
+        if near.size:
+            iou = rotated_iou_pairs(np.broadcast_to(ranked[rank], (near.size, 5)), ranked[near])
+            alive[near[iou > iou_threshold]] = False
+    return order[np.array(kept, dtype=np.int64)].astype(np.int64)
 
 
 def postprocess_detections(
@@ -87,7 +91,5 @@ def postprocess_detections(
     idx = idx[score_order(s[idx])]
     if pre_nms_max is not None:
         idx = idx[:pre_nms_max]
-    keep = idx[rotated_nms(b[idx], s[idx], nms_iou)]
-    if max_detections is not None:
-        keep = keep[:max_detections]
+    keep = idx[rotated_nms(b[idx], s[idx], nms_iou, max_kept=max_detections)]
     return b[keep], s[keep]

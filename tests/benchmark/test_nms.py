@@ -63,6 +63,8 @@ def test_matches_a_plain_greedy_loop():
         np.testing.assert_array_equal(
             rotated_nms(boxes, scores, threshold), greedy_reference(boxes, scores, threshold)
         )
+        full = rotated_nms(boxes, scores, threshold)
+        np.testing.assert_array_equal(rotated_nms(boxes, scores, threshold, max_kept=5), full[:5])
 
 
 def test_empty_and_single():
