@@ -1,0 +1,290 @@
+"""A CARLA-style ray-cast LiDAR (`sensor.lidar.ray_cast` semantics) on embree (embreex).
+
+One sweep = `channels` x `points_per_sweep_per_channel` rays (32 x 391 = 12,500 by default).
+Channel i points at elevation upper - i * (upper - lower) / (channels - 1) (ring i, 0 = top);
+azimuth step j at j * horizontal_fov / steps, counter-clockwise from the sensor's +x (forward).
+A hit at distance d has intensity exp(-0.004 d); rays reach at most `range_m`. Optional
+Gaussian range noise and CARLA's drop-off (a general rate, then intensity-based), both off by
+default and drawn from the caller's generator.
+
+The static world is one embree scene built once. Vehicles move, so each sweep builds a small
+second scene holding only the vehicles that can be in range (never the sensor's own vehicle),
+casts only the rays whose (channel, azimuth) cell can reach one of them, and keeps the nearer
+of the two hits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.config import LidarConfig
+from sim.records import STATIC_HIT_ID
+from sim.vehicles import FACES_PER_VEHICLE, VERTICES_PER_VEHICLE, vehicle_faces, vehicle_vertices
+
+try:  # the fast backend; a failed import is raised only when a caster is built
+    from embreex import rtcore as _rtcore
+    from embreex import rtcore_scene as _rtcore_scene
+    from embreex.mesh_construction import TriangleMesh as _TriangleMesh
+
+    _EMBREE_ERROR: ImportError | None = None
+except ImportError as error:  # pragma: no cover - embreex is a hard dependency
+    _EMBREE_ERROR = error
+
+_DEVICE = None
+
+
+def _device():
+    """One embree device per process (creating one per scene is slow)."""
+    global _DEVICE
+    if _EMBREE_ERROR is not None:
+        raise ImportError(f"embreex is required for the LiDAR: {_EMBREE_ERROR}")
+    if _DEVICE is None:
+        _DEVICE = _rtcore.EmbreeDevice()
+    return _DEVICE
+
+
+def embree_scene(vertices: np.ndarray, faces: np.ndarray):
+    """An embree scene of one triangle mesh: (V, 3) vertices, (F, 3) faces."""
+    scene = _rtcore_scene.EmbreeScene(_device())
+    _TriangleMesh(
+        scene,
+        np.ascontiguousarray(vertices, dtype=np.float32),
+        np.ascontiguousarray(faces, dtype=np.int32),
+    )
+    return scene
+
+
+@dataclass(frozen=True)
+class LidarPattern:
+    """The fixed rays of one sweep, in the sensor frame (x forward, y left, z up).
+
+    Rays are ordered channel-major: ray r = channel * steps + azimuth step.
+    """
+
+    directions: np.ndarray  #: (R, 3) float32 unit vectors
+    ring: np.ndarray  #: (R,) int32 channel index, 0 = the top beam
+    elevation_rad: np.ndarray  #: (channels,) elevation of each channel
+    azimuth_rad: np.ndarray  #: (steps,) azimuth of each step
+    channels: int
+    steps: int
+
+
+def lidar_pattern(config: LidarConfig) -> LidarPattern:
+    """The sweep's ray directions and ring ids from the LiDAR settings."""
+    channels, steps = config.channels, config.points_per_sweep_per_channel
+    if channels > 1:
+        step = (config.upper_fov_deg - config.lower_fov_deg) / (channels - 1)
+        elevation = np.radians(config.upper_fov_deg - step * np.arange(channels))
+    else:
+        elevation = np.radians(np.array([config.upper_fov_deg], float))
+    azimuth = np.radians(config.horizontal_fov_deg) * np.arange(steps) / steps
+    el, az = np.meshgrid(elevation, azimuth, indexing="ij")  # (channels, steps)
+    directions = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
+    ring = np.repeat(np.arange(channels, dtype=np.int32), steps)
+    return LidarPattern(
+        directions=directions.reshape(-1, 3).astype(np.float32),
+        ring=ring,
+        elevation_rad=elevation,
+        azimuth_rad=azimuth,
+        channels=channels,
+        steps=steps,
+    )
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """Vehicles the LiDAR may hit this frame (global frame), as stacked body+cabin meshes.
+
+    `vertices` (M * 16, 3) from `sim.vehicles.vehicle_vertices`; `hit_ids` (M,) int32 is what a
+    point on vehicle m reports (its index in `KeyFrame.vehicles`); `center_xy_m` (M, 2),
+    `radius_m` (M,) (half the box diagonal) and `height_m` (M,) bound each one.
+    """
+
+    vertices: np.ndarray
+    hit_ids: np.ndarray
+    center_xy_m: np.ndarray
+    radius_m: np.ndarray
+    height_m: np.ndarray
+
+    @classmethod
+    def from_boxes(
+        cls,
+        center_xy_m: np.ndarray,
+        yaw_rad: np.ndarray,
+        size_wlh_m: np.ndarray,
+        hit_ids: np.ndarray,
+    ) -> Obstacles:
+        """Obstacles of N vehicle boxes: centres (N, 2), yaws (N,), sizes (N, 3) w, l, h."""
+        size = np.asarray(size_wlh_m, float).reshape(-1, 3)
+        centre = np.asarray(center_xy_m, float).reshape(-1, 2)
+        verts = vehicle_vertices(centre, np.asarray(yaw_rad, float).reshape(-1), size)
+        return cls(
+            vertices=verts.reshape(-1, 3).astype(np.float32),
+            hit_ids=np.asarray(hit_ids, np.int32).reshape(-1),
+            center_xy_m=centre,
+            radius_m=0.5 * np.hypot(size[:, 0], size[:, 1]),
+            height_m=size[:, 2].copy(),
+        )
+
+    def subset(self, keep: np.ndarray) -> Obstacles:
+        """The obstacles selected by a (M,) bool mask or index array."""
+        idx = np.flatnonzero(keep) if np.asarray(keep).dtype == bool else np.asarray(keep)
+        v = self.vertices.reshape(-1, VERTICES_PER_VEHICLE, 3)[idx].reshape(-1, 3)
+        return Obstacles(
+            v, self.hit_ids[idx], self.center_xy_m[idx], self.radius_m[idx], self.height_m[idx]
+        )
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """One sweep's points and what each hit."""
+
+    points: np.ndarray  #: (N, 5) float32 x, y, z, intensity, ring in the sensor frame
+    hit_ids: np.ndarray  #: (N,) int32 Obstacles.hit_ids value, or records.STATIC_HIT_ID
+
+
+class LidarCaster:
+    """Casts sweeps against a static world (built once) plus per-sweep vehicle obstacles."""
+
+    def __init__(self, config: LidarConfig, world_vertices: np.ndarray, world_faces: np.ndarray):
+        self.config = config
+        self.pattern = lidar_pattern(config)
+        self._static = embree_scene(world_vertices, world_faces)
+        n = len(self.pattern.directions)
+        self._origins = np.empty((n, 3), np.float32)
+        self._dists = np.full(n, config.range_m, np.float32)
+
+    def cast(
+        self,
+        origin_m: np.ndarray,
+        global_R_sensor: np.ndarray,
+        obstacles: Obstacles | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> Sweep:
+        """One sweep from a sensor at global `origin_m` (3,) with orientation (3, 3).
+
+        `obstacles` must not contain the sensor's own vehicle. `rng` is needed only when noise or
+        drop-off is on.
+        """
+        cfg = self.config
+        pattern = self.pattern
+        dirs_global = np.ascontiguousarray(
+            pattern.directions @ global_R_sensor.T.astype(np.float32)
+        )
+        self._origins[:] = np.asarray(origin_m, np.float32)
+        hit = self._static.run(self._origins, dirs_global, dists=self._dists.copy(), output=1)
+        dist = hit["tfar"]
+        static_hit = hit["primID"] >= 0
+        ids = np.full(len(dist), STATIC_HIT_ID, np.int32)
+        is_hit = static_hit
+
+        if obstacles is not None and len(obstacles.hit_ids):
+            rays, reachable = self._candidate_rays(origin_m, global_R_sensor, obstacles)
+            if len(rays):
+                local = obstacles.subset(reachable)
+                scene = embree_scene(local.vertices, vehicle_faces(len(local.hit_ids)))
+                dyn = scene.run(
+                    np.ascontiguousarray(self._origins[rays]),
+                    np.ascontiguousarray(dirs_global[rays]),
+                    dists=np.ascontiguousarray(dist[rays]),
+                    output=1,
+                )
+                got = dyn["primID"] >= 0
+                hit_rays = rays[got]
+                dist[hit_rays] = dyn["tfar"][got]
+                ids[hit_rays] = local.hit_ids[dyn["primID"][got] // FACES_PER_VEHICLE]
+                is_hit = is_hit.copy()
+                is_hit[hit_rays] = True
+
+        keep = is_hit
+        if cfg.dropoff_general_rate > 0 or cfg.dropoff_zero_intensity > 0 or cfg.noise_stddev_m > 0:
+            if rng is None:
+                raise ValueError("lidar noise/drop-off is on: cast() needs an rng, got None")
+        d = dist
+        intensity = np.exp(-cfg.atmosphere_attenuation_rate * d)
+        if cfg.dropoff_general_rate > 0:
+            keep = keep & (rng.random(len(d)) >= cfg.dropoff_general_rate)
+        if cfg.dropoff_zero_intensity > 0:
+            limit = cfg.dropoff_intensity_limit
+            p_keep = np.where(
+                intensity > limit,
+                1.0,
+                1.0
+                - cfg.dropoff_zero_intensity
+                + cfg.dropoff_zero_intensity * intensity / max(limit, 1e-9),
+            )
+            keep = keep & (rng.random(len(d)) < p_keep)
+        idx = np.flatnonzero(keep)
+        d_kept = d[idx]
+        if cfg.noise_stddev_m > 0:
+            d_kept = d_kept + rng.normal(0.0, cfg.noise_stddev_m, len(idx)).astype(np.float32)
+        points = np.empty((len(idx), 5), np.float32)
+        points[:, :3] = pattern.directions[idx] * d_kept[:, None]
+        points[:, 3] = intensity[idx]
+        points[:, 4] = pattern.ring[idx]
+        return Sweep(points, ids[idx])
+
+    def _candidate_rays(
+        self, origin_m: np.ndarray, global_R_sensor: np.ndarray, obstacles: Obstacles
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of the rays whose (channel, azimuth) cell can reach an obstacle.
+
+        Each obstacle is bounded by a vertical cylinder (radius = half its box diagonal, from the
+        ground to its roof); it covers an azimuth interval and an elevation interval as seen from
+        the sensor. Returns (ray indices, indices of the obstacles within range).
+        """
+        cfg, pattern = self.config, self.pattern
+        rel = obstacles.center_xy_m - np.asarray(origin_m[:2], float)
+        # sensor-frame xy of each obstacle centre (the sensor may yaw only, so use R's xy block)
+        rot = np.asarray(global_R_sensor, float)[:2, :2]
+        local = rel @ rot  # = (R^T rel^T)^T
+        dist = np.hypot(local[:, 0], local[:, 1])
+        radius = obstacles.radius_m
+        reachable = dist - radius < cfg.range_m
+        reachable_idx = np.flatnonzero(reachable)
+        if not len(reachable_idx):
+            return np.zeros(0, np.int64), reachable_idx
+        local, dist, radius = local[reachable], dist[reachable], radius[reachable]
+        height = obstacles.height_m[reachable]
+        sensor_z = float(origin_m[2])
+
+        steps = pattern.steps
+        step_rad = np.radians(cfg.horizontal_fov_deg) / steps
+        centre_az = np.mod(np.arctan2(local[:, 1], local[:, 0]), 2 * np.pi)
+        inside = dist <= radius * 1.05
+        half = np.where(inside, np.pi, np.arcsin(np.clip(radius / np.maximum(dist, 1e-6), 0, 1)))
+        near = np.maximum(dist - radius, 0.05)
+        far = dist + radius
+        # elevation bounds of the cylinder: lowest = its ground circle at its nearest point;
+        # highest = its roof at the nearest point (if above the sensor) or farthest point
+        lo_el = np.arctan2(-sensor_z, near)
+        top = height - sensor_z
+        hi_el = np.where(top > 0, np.arctan2(top, near), np.arctan2(top, far))
+        el = pattern.elevation_rad  # decreasing with channel index
+        mask = np.zeros((pattern.channels, steps), bool)
+        col_lo = np.floor((centre_az - half) / step_rad).astype(np.int64)
+        col_hi = np.ceil((centre_az + half) / step_rad).astype(np.int64)
+        pad = 0.5 * np.radians(
+            (cfg.upper_fov_deg - cfg.lower_fov_deg) / max(pattern.channels - 1, 1)
+        )  # tolerance
+        partial_fov = cfg.horizontal_fov_deg < 360.0  # then be conservative: every column
+        for k in range(len(dist)):  # one slice per obstacle (tens), not per point
+            rows = np.flatnonzero((el <= hi_el[k] + pad) & (el >= lo_el[k] - pad))
+            if not len(rows):
+                continue
+            r0, r1 = rows[0], rows[-1] + 1
+            if inside[k] or partial_fov or col_hi[k] - col_lo[k] >= steps:
+                mask[r0:r1, :] = True
+                continue
+            a, b = col_lo[k], col_hi[k]
+            if a < 0:
+                mask[r0:r1, a % steps :] = True
+                mask[r0:r1, : b + 1] = True
+            elif b >= steps:
+                mask[r0:r1, a:] = True
+                mask[r0:r1, : b - steps + 1] = True
+            else:
+                mask[r0:r1, a : b + 1] = True
+        return np.flatnonzero(mask.reshape(-1)), reachable_idx

@@ -1,0 +1,226 @@
+"""One scene: its own SUMO run, a junction, 2-5 agents, and their LiDAR sweeps per key frame.
+
+A scene is deterministic in (config, scene_index), whatever process runs it and in whatever
+order: every random draw comes from `numpy.random.SeedSequence((config.seed, scene_index))`
+(routes, SUMO's seed, traffic-light offsets, agent choice, LiDAR noise) and the town from
+`config.seed`. The traffic of the whole scene is simulated first (SUMO only, cheap), so agents
+are chosen among vehicles that are in the network for every key frame; the LiDAR then runs
+over the recorded states.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from sim.config import SimConfig
+from sim.geometry import rotation_z, se3_from_yaw
+from sim.lidar import LidarCaster, Obstacles
+from sim.records import AgentScan, KeyFrame, SceneInfo, VehicleState
+from sim.town import Town, TownMap, build_town
+from sim.traffic import SumoInputs, TrafficSim, TrafficState, scene_inputs, warmup_steps
+from sim.vehicles import vtypes_xml
+
+_CASTERS: dict[tuple, LidarCaster] = {}
+
+
+def _caster(town: Town, config: SimConfig) -> LidarCaster:
+    """The static-world caster of a town, built once per process."""
+    key = (town.config, town.seed, config.lidar)
+    if key not in _CASTERS:
+        if len(_CASTERS) >= 2:
+            _CASTERS.clear()
+        _CASTERS[key] = LidarCaster(config.lidar, town.world_vertices, town.world_faces)
+    return _CASTERS[key]
+
+
+def town_map(config: SimConfig, cache_dir: Path | None = None) -> TownMap:
+    """Raster map of the town `config` describes (the same for every scene)."""
+    return build_town(config.town, config.seed, cache_dir).town_map()
+
+
+class Scenario:
+    """Scene `scene_index` of the dataset `config` describes.
+
+    `info` runs the scene's traffic (SUMO) on first use and chooses the junction and agents;
+    `frames()` yields `config.scene.frames` key frames with every agent's LiDAR sweep.
+    """
+
+    def __init__(self, config: SimConfig, scene_index: int, cache_dir: Path | None = None):
+        if not isinstance(scene_index, int) or isinstance(scene_index, bool) or scene_index < 0:
+            raise ValueError(f"scene_index must be an integer >= 0, got {scene_index!r}")
+        self.config = config
+        self.scene_index = scene_index
+        self.town = build_town(config.town, config.seed, cache_dir)
+        traffic_seq, choice_seq, lidar_seq = np.random.SeedSequence(
+            [config.seed, scene_index, 0x5CE4E]
+        ).spawn(3)
+        self._choice_rng = np.random.default_rng(choice_seq)
+        self._lidar_seq = lidar_seq
+        self.inputs: SumoInputs = scene_inputs(
+            self.town, config, np.random.default_rng(traffic_seq)
+        )
+        self._states: list[TrafficState] | None = None
+        self._info: SceneInfo | None = None
+
+    # -- traffic and agent choice ---------------------------------------------------------
+    def _simulate(self) -> list[TrafficState]:
+        """Every key frame's traffic state (SUMO run: warm-up, then the scene)."""
+        if self._states is None:
+            scene = self.config.scene
+            states = []
+            with TrafficSim(self.inputs, self.town.net_path) as sim:
+                sim.step(warmup_steps(self.config))
+                for frame in range(scene.frames):
+                    if frame:
+                        sim.step(scene.steps_per_keyframe)
+                    states.append(sim.state())
+            self._states = states
+        return self._states
+
+    def _junction_order(self) -> np.ndarray:
+        """Junction indices to try, starting at this scene's place in a seeded permutation."""
+        count = len(self.town.junction_ids)
+        perm = np.random.default_rng(np.random.SeedSequence([self.config.seed, 0x10C])).permutation(
+            count
+        )
+        return np.roll(perm, -(self.scene_index % count))
+
+    def _choose(self, states: list[TrafficState]) -> tuple[int, tuple[str, ...]]:
+        """(junction index, agent vehicle ids): vehicles near the junction present throughout."""
+        scene = self.config.scene
+        first = states[0]
+        present = set(first.vehicle_ids)
+        for state in states[1:]:
+            present &= set(state.vehicle_ids)
+        survivors = np.array([vid in present for vid in first.vehicle_ids], bool)
+        wanted = int(self._choice_rng.integers(scene.agents_min, scene.agents_max + 1))
+        for j in self._junction_order():
+            dist = np.hypot(*(first.center_xy_m - self.town.junction_xy_m[j]).T)
+            cand = np.flatnonzero(survivors & (dist <= scene.agent_radius_m))
+            if len(cand) < scene.agents_min:
+                continue
+            cand = self._choice_rng.permutation(cand)
+            # prefer agents on different roads (they see the junction from different sides)
+            seen: set[str] = set()
+            first_pick, rest = [], []
+            for i in cand:
+                edge = first.edge_ids[i]
+                (rest if edge in seen else first_pick).append(i)
+                seen.add(edge)
+            chosen = (first_pick + rest)[: min(wanted, len(cand))]
+            return int(j), tuple(sorted(first.vehicle_ids[i] for i in chosen))
+        raise RuntimeError(
+            f"scene {self.scene_index}: no junction has {scene.agents_min} vehicles within "
+            f"{scene.agent_radius_m} m that stay for the whole scene; add traffic vehicles"
+        )
+
+    @property
+    def info(self) -> SceneInfo:
+        """The scene's metadata and provenance (runs the traffic on first use)."""
+        if self._info is None:
+            states = self._simulate()
+            junction, agents = self._choose(states)
+            seed_record = {
+                "config_seed": self.config.seed,
+                "scene_index": self.scene_index,
+                "seed_sequence_entropy": [self.config.seed, self.scene_index, 0x5CE4E],
+                "sumo_seed": self.inputs.seed,
+                "tls_offsets": [list(t) for t in self.inputs.tls_offsets],
+                "warmup_steps": warmup_steps(self.config),
+                "junction_id": self.town.junction_ids[junction],
+                "agent_vehicle_ids": list(agents),
+            }
+            self._info = SceneInfo(
+                scene_index=self.scene_index,
+                name=f"scene_{self.scene_index:04d}",
+                junction_id=self.town.junction_ids[junction],
+                junction_xy_m=self.town.junction_xy_m[junction].copy(),
+                agent_vehicle_ids=agents,
+                start_time_us=int(round(states[0].time_s * 1e6)),
+                provenance={
+                    "net.net.xml": self.inputs.net_xml,
+                    "routes.rou.xml": self.inputs.routes_xml,
+                    "vtypes.xml": "<additional>\n" + vtypes_xml() + "\n</additional>\n",
+                    "scene.sumocfg": self.inputs.sumocfg_xml,
+                    "sim_config.json": self.config.to_json(),
+                    "seed.json": json.dumps(seed_record, indent=1, sort_keys=True),
+                },
+            )
+        return self._info
+
+    # -- key frames ---------------------------------------------------------------------------
+    def frames(self) -> Iterator[KeyFrame]:
+        """`config.scene.frames` key frames, 0.2 s apart, each with every agent's sweep."""
+        info = self.info
+        states = self._simulate()
+        caster = _caster(self.town, self.config)
+        lidar_rng = np.random.default_rng(self._lidar_seq)
+        clearance = self.config.lidar.mount_clearance_m
+        for frame_index, state in enumerate(states):
+            yield _key_frame(
+                frame_index, state, info.agent_vehicle_ids, caster, clearance, lidar_rng
+            )
+
+
+def _key_frame(
+    frame_index: int,
+    state: TrafficState,
+    agent_ids: tuple[str, ...],
+    caster: LidarCaster,
+    clearance_m: float,
+    rng: np.random.Generator,
+) -> KeyFrame:
+    n = len(state.vehicle_ids)
+    velocity = state.speed_mps[:, None] * np.stack(
+        [np.cos(state.yaw_rad), np.sin(state.yaw_rad)], 1
+    )
+    vehicles = tuple(
+        VehicleState(
+            vehicle_id=state.vehicle_ids[i],
+            model=state.models[i],
+            center_global_m=np.array(
+                [state.center_xy_m[i, 0], state.center_xy_m[i, 1], state.size_wlh_m[i, 2] / 2.0]
+            ),
+            size_wlh_m=state.size_wlh_m[i].copy(),
+            yaw_rad=float(state.yaw_rad[i]),
+            speed_mps=float(state.speed_mps[i]),
+            velocity_global_mps=velocity[i].copy(),
+        )
+        for i in range(n)
+    )
+    everyone = Obstacles.from_boxes(
+        state.center_xy_m, state.yaw_rad, state.size_wlh_m, np.arange(n)
+    )
+    index = {vid: i for i, vid in enumerate(state.vehicle_ids)}
+    scans = []
+    for k, vid in enumerate(agent_ids, start=1):
+        if vid not in index:
+            raise RuntimeError(f"agent {vid} left the network at key frame {frame_index}")
+        i = index[vid]
+        yaw = float(state.yaw_rad[i])
+        mount_m = float(state.size_wlh_m[i, 2]) + clearance_m
+        global_SE3_ego = se3_from_yaw(yaw, np.array([*state.center_xy_m[i], 0.0]))
+        ego_SE3_lidar = se3_from_yaw(0.0, np.array([0.0, 0.0, mount_m]))
+        origin = np.array([*state.center_xy_m[i], mount_m])
+        others = everyone.subset(np.arange(n) != i)
+        sweep = caster.cast(origin, rotation_z(yaw), others, rng)
+        scans.append(
+            AgentScan(
+                agent_index=k,
+                vehicle_id=vid,
+                global_SE3_ego=global_SE3_ego,
+                ego_SE3_lidar=ego_SE3_lidar,
+                points_lidar=sweep.points,
+                hit_ids=sweep.hit_ids,
+            )
+        )
+    return KeyFrame(
+        frame_index=frame_index,
+        timestamp_us=int(round(state.time_s * 1e6)),
+        vehicles=vehicles,
+        agents=tuple(scans),
+    )

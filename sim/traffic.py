@@ -1,0 +1,237 @@
+"""SUMO traffic for one scene: seeded routes, the SUMO inputs, and libsumo stepping.
+
+Routes are seeded random walks over the grid's driving graph (straight on, left or right at
+every junction, never a U-turn), each long enough that its vehicle cannot reach the end during
+warm-up + scene even at the speed limit: vehicles stay in the network, so agents never leave.
+All vehicles depart at t = 0 at random free positions; traffic-light phases are offset at
+random so that junctions are not in lock step. libsumo allows one simulation per process:
+`TrafficSim` is a context manager that always closes it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from sim.config import SimConfig
+from sim.town import Town, sumo_home
+from sim.vehicles import CAR_MODELS, car_model, sumo_to_box, vtypes_xml
+
+
+@dataclass(frozen=True)
+class SumoInputs:
+    """The text of every SUMO input of one scene's run (kept in the dataset for replay)."""
+
+    net_xml: str
+    routes_xml: str  #: vTypes + vehicles with their routes
+    sumocfg_xml: str
+    seed: int  #: SUMO's --seed
+    tls_offsets: tuple[tuple[str, int, float], ...]  #: (tls id, phase, remaining s) at t = 0
+
+
+@dataclass(frozen=True)
+class TrafficState:
+    """Every vehicle in the network at one instant (rows sorted by vehicle id)."""
+
+    time_s: float
+    vehicle_ids: tuple[str, ...]
+    models: tuple[str, ...]
+    center_xy_m: np.ndarray  #: (N, 2) box centres (global)
+    yaw_rad: np.ndarray  #: (N,) CCW from +x
+    size_wlh_m: np.ndarray  #: (N, 3) width, length, height
+    speed_mps: np.ndarray  #: (N,)
+    edge_ids: tuple[str, ...]  #: the edge (or internal junction lane) each vehicle is on
+
+
+def model_probabilities(config: SimConfig) -> np.ndarray:
+    """(21,) normalised model mixture (uniform when not configured)."""
+    probs = config.traffic.model_probabilities
+    p = np.ones(len(CAR_MODELS)) if probs is None else np.asarray(probs, float)
+    return p / p.sum()
+
+
+def random_routes(town: Town, config: SimConfig, rng: np.random.Generator) -> str:
+    """`<routes>` XML text: the 21 vTypes and `config.traffic.vehicles` seeded random walks."""
+    graph = town.graph
+    horizon_s = config.traffic.warmup_s + config.scene.duration_s + 1.0
+    min_length_m = (
+        config.traffic.route_margin * town.config.speed_limit_mps * horizon_s
+        + 2 * town.config.block_length_m
+    )
+    probs = model_probabilities(config)
+    lengths = graph.lengths_m
+    start_p = lengths / lengths.sum()
+    n = config.traffic.vehicles
+    models = rng.choice(len(CAR_MODELS), size=n, p=probs)
+    starts = rng.choice(len(lengths), size=n, p=start_p)
+    lines = ['<routes xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance">', vtypes_xml()]
+    width = max(4, len(str(n - 1)))
+    for i in range(n):
+        edge = int(starts[i])
+        route = [edge]
+        total = 0.0
+        while total < min_length_m:
+            options = graph.successors[edge]
+            if not options:
+                break
+            edge = int(options[rng.integers(len(options))])
+            route.append(edge)
+            total += lengths[edge]
+        ids = " ".join(graph.edge_ids[e] for e in route)
+        lines.append(
+            f'    <vehicle id="veh{i:0{width}d}" type={quoteattr(CAR_MODELS[models[i]].name)} '
+            f'depart="0.00" departLane="random" departPos="random_free" departSpeed="max">'
+            f'<route edges="{ids}"/></vehicle>'
+        )
+    lines.append("</routes>")
+    return "\n".join(lines) + "\n"
+
+
+def sumocfg_xml(config: SimConfig, seed: int, net_file: str, route_file: str) -> str:
+    """A .sumocfg for the scene's run (relative file names; SUMO step = scene.step_s)."""
+    return f"""<configuration>
+    <input>
+        <net-file value="{net_file}"/>
+        <route-files value="{route_file}"/>
+    </input>
+    <time>
+        <begin value="0"/>
+        <step-length value="{config.scene.step_s}"/>
+    </time>
+    <processing>
+        <time-to-teleport value="-1"/>
+        <collision.action value="warn"/>
+        <default.speeddev value="0.1"/>
+    </processing>
+    <random_number>
+        <seed value="{seed}"/>
+    </random_number>
+    <report>
+        <no-step-log value="true"/>
+        <no-warnings value="true"/>
+        <verbose value="false"/>
+    </report>
+</configuration>
+"""
+
+
+def scene_inputs(town: Town, config: SimConfig, rng: np.random.Generator) -> SumoInputs:
+    """Everything SUMO needs for one scene's run, drawn from `rng`."""
+    routes = random_routes(town, config, rng)
+    seed = int(rng.integers(0, 2**31 - 1))
+    tls = tuple(
+        (jid, int(rng.integers(0, 1 << 16)), float(rng.random())) for jid in town.junction_ids
+    )
+    cfg = sumocfg_xml(config, seed, "net.net.xml", "routes.rou.xml")
+    return SumoInputs(town.net_xml, routes, cfg, seed, tls)
+
+
+_ACTIVE: list[TrafficSim] = []
+
+
+class TrafficSim:
+    """A running libsumo simulation of one scene (one per process); use as a context manager."""
+
+    def __init__(self, inputs: SumoInputs, net_path: Path) -> None:
+        self.inputs = inputs
+        self._net_path = net_path
+        self._tmp: tempfile.TemporaryDirectory | None = None
+        self._sizes: dict[str, np.ndarray] = {
+            m.name: np.array([m.width_m, m.length_m, m.height_m]) for m in CAR_MODELS
+        }
+        self.step_s = 0.0
+
+    def __enter__(self) -> TrafficSim:
+        import libsumo
+
+        if _ACTIVE:
+            raise RuntimeError("a libsumo simulation is already running in this process")
+        os.environ.setdefault("SUMO_HOME", str(sumo_home()))
+        self._tmp = tempfile.TemporaryDirectory(prefix="v2xsim_sumo_")
+        folder = Path(self._tmp.name)
+        os.symlink(self._net_path, folder / "net.net.xml")
+        (folder / "routes.rou.xml").write_text(self.inputs.routes_xml)
+        (folder / "scene.sumocfg").write_text(self.inputs.sumocfg_xml)
+        libsumo.start(["sumo", "-c", str(folder / "scene.sumocfg")])
+        _ACTIVE.append(self)
+        self.step_s = libsumo.simulation.getDeltaT()
+        self._offset_lights()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import libsumo
+
+        try:
+            if self in _ACTIVE:
+                libsumo.close()
+        finally:
+            if self in _ACTIVE:
+                _ACTIVE.remove(self)
+            if self._tmp is not None:
+                self._tmp.cleanup()
+                self._tmp = None
+
+    def _offset_lights(self) -> None:
+        import libsumo
+
+        tls_ids = set(libsumo.trafficlight.getIDList())
+        for tls_id, phase_draw, fraction in self.inputs.tls_offsets:
+            if tls_id not in tls_ids:
+                continue
+            logic = libsumo.trafficlight.getAllProgramLogics(tls_id)[0]
+            phase = phase_draw % len(logic.phases)
+            libsumo.trafficlight.setPhase(tls_id, phase)
+            libsumo.trafficlight.setPhaseDuration(
+                tls_id, max(0.1, fraction * logic.phases[phase].duration)
+            )
+
+    def step(self, count: int = 1) -> None:
+        """Advance `count` SUMO steps."""
+        import libsumo
+
+        for _ in range(count):
+            libsumo.simulationStep()
+
+    @property
+    def time_s(self) -> float:
+        import libsumo
+
+        return float(libsumo.simulation.getTime())
+
+    def state(self) -> TrafficState:
+        """Every vehicle now, converted to box centre + yaw (DESIGN.md)."""
+        import libsumo
+
+        v = libsumo.vehicle
+        ids = tuple(sorted(v.getIDList()))
+        n = len(ids)
+        front = np.empty((n, 2))
+        angle = np.empty(n)
+        speed = np.empty(n)
+        models = []
+        edges = []
+        for i, vid in enumerate(ids):
+            front[i] = v.getPosition(vid)
+            angle[i] = v.getAngle(vid)
+            speed[i] = v.getSpeed(vid)
+            models.append(v.getTypeID(vid))
+            edges.append(v.getRoadID(vid))
+        size = np.stack([self._sizes[m] for m in models]) if n else np.zeros((0, 3))
+        centre, yaw = sumo_to_box(front, angle, size[:, 1])
+        return TrafficState(self.time_s, ids, tuple(models), centre, yaw, size, speed, tuple(edges))
+
+
+def warmup_steps(config: SimConfig) -> int:
+    """SUMO steps of warm-up before a scene's first key frame."""
+    return int(math.ceil(config.traffic.warmup_s / config.scene.step_s - 1e-9))
+
+
+def check_model(name: str) -> None:
+    """ValueError unless `name` is one of the 21 models (vType id = model name)."""
+    car_model(name)
