@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 from matplotlib.ticker import FuncFormatter, LogLocator
 
+from benchmark.evaluate import PrecisionRecall
 from benchmark.report import MethodResult
 from benchmark.rotated_iou import as_boxes
 from sim.geometry import bev_box_corners
@@ -104,6 +105,26 @@ def plot_ap_vs_bandwidth(results: Sequence[MethodResult], out_path: Path) -> Pat
         ax.set_title(f"({'ab'[panel]}) {name}")
         ax.grid(True, which="major", alpha=0.3)
     fig.tight_layout()
+    return _save(fig, out_path)
+
+
+def plot_precision_recall(curves: Mapping[str, PrecisionRecall], out_path: Path) -> Path:
+    """Precision against recall, one line per labelled curve (`evaluate.precision_recall_curve`),
+    with its AP in the legend."""
+    fig = Figure(figsize=(5.6, 4.6))
+    ax = fig.add_subplot(1, 1, 1)
+    for label, curve in curves.items():
+        if curve.recall.size and not np.isnan(curve.recall).all():
+            recall = np.concatenate([[0.0], curve.recall])
+            precision = np.concatenate([[curve.precision[0]], curve.precision])
+            ax.plot(recall, precision, lw=1.4, label=f"{label} (AP {100 * curve.ap:.1f})")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("recall")
+    ax.set_ylabel("precision")
+    ax.grid(True, alpha=0.3)
+    if ax.lines:
+        ax.legend(loc="lower left", fontsize=8)
     return _save(fig, out_path)
 
 

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from benchmark.plots import plot_ap_vs_bandwidth, plot_edge_weights, render_bev_detections
+from benchmark.evaluate import precision_recall_curve
+from benchmark.plots import (
+    plot_ap_vs_bandwidth,
+    plot_edge_weights,
+    plot_precision_recall,
+    render_bev_detections,
+)
 from benchmark.report import MethodResult
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -83,3 +89,25 @@ def test_edge_weights(tmp_path):
         plot_edge_weights(tmp_path / "bad.png", weights, agent_labels=["1"])
     with pytest.raises(ValueError, match=r"\(A, h, w\)"):
         plot_edge_weights(tmp_path / "bad.png", weights[0])
+
+
+def test_precision_recall(tmp_path):
+    rng = np.random.default_rng(1)
+    gt = [
+        np.column_stack(
+            [
+                rng.uniform(-20, 20, (8, 2)),
+                np.full((8, 1), 2.0),
+                np.full((8, 1), 4.5),
+                np.zeros((8, 1)),
+            ]
+        )
+    ]
+    boxes = np.vstack([gt[0][:6] + [0.2, 0.1, 0, 0, 0.05], gt[0][:3] + [15, 0, 0, 0, 0]])
+    dets = [(boxes, rng.uniform(0.7, 1.0, len(boxes)))]
+    curves = {
+        "IoU 0.5": precision_recall_curve(dets, gt, 0.5),
+        "IoU 0.7": precision_recall_curve(dets, gt, 0.7),
+        "nothing": precision_recall_curve([(np.zeros((0, 5)), np.zeros(0))], gt, 0.5),
+    }
+    assert _is_png(plot_precision_recall(curves, tmp_path / "pr.png"))
