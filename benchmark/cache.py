@@ -9,7 +9,7 @@ the grid / anchor / target settings and the frame subset, so a changed dataset o
 new folder and the old one is never read.
 
 Inside a scene file the arrays of key frame f (position f among the cached frames) are named
-`<what>_<f>`: `agents_f` (n,) int8 agent indices k, `T_f` (n, n, 4, 4) float32 lidar_i_SE3_lidar_j,
+`<what>_<f>`: `agents_f` (n,) int8 agent indices k, `npts_f` (n,) int32 points of each scan, `T_f` (n, n, 4, 4) float32 lidar_i_SE3_lidar_j,
 `occ_f` / `teacher_f` (n, nbytes) uint8 bit-packed (C, H, W) grids, `gt_f` (G, 5) float32
 boxes (x, y, w, l, yaw) in their agent's LiDAR frame with `gt_agent_f` (G,) int8 slot,
 `pos_flat_f` / `pos_agent_f` / `pos_box_f` (P,) the positive anchors (flat K*H*W index, slot,
@@ -68,6 +68,7 @@ class CachedFrame:
     positive_flat: np.ndarray  #: (P,) int32 anchor index into K * H * W
     positive_agent: np.ndarray  #: (P,) int slot
     positive_box: np.ndarray  #: (P,) int index into gt_boxes
+    num_points: np.ndarray  #: (n,) int points in each agent's scan (early fusion's payload)
 
     @property
     def num_agents(self) -> int:
@@ -179,6 +180,7 @@ def build_frame_arrays(
     nbytes = int(np.ceil(np.prod(grid.shape) / 8))
     return {
         "agents": np.asarray(agents, dtype=np.int8),
+        "npts": np.asarray([len(p) for p in points], dtype=np.int32),
         "T": transforms.astype(np.float32),
         "occ": np.stack(occ) if occ else np.zeros((0, nbytes), np.uint8),
         "teacher": np.stack(teacher) if teacher else np.zeros((0, nbytes), np.uint8),
@@ -229,11 +231,13 @@ class BevCache:
             positive_flat=a["pos_flat"],
             positive_agent=a["pos_agent"].astype(np.int64),
             positive_box=a["pos_box"].astype(np.int64),
+            num_points=a["npts"].astype(np.int64),
         )
 
 
 _ARRAY_NAMES = (
     "agents",
+    "npts",
     "T",
     "occ",
     "teacher",

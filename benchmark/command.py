@@ -47,4 +47,5 @@ def run(args: argparse.Namespace) -> int:
         out_dir=args.out,
         seed=args.seed,
         resume=args.resume,
+        log=lambda line: print(line, flush=True),
     )

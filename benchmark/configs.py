@@ -54,6 +54,7 @@ class TrainConfig:
     gamma: float = 0.5
     lambda_kd: float = 1e5
     kd_layers: tuple[str, ...] = ("H", "M1", "M2", "M3")
+    box_loss: str = "smooth_l1"  #: the paper's; "corner" is the reference code's
     steps_per_epoch: int | None = None  #: cap on optimiser steps an epoch (None: the whole set)
     autocast_bf16: bool = False  #: bfloat16 autocast on CPUs that support it
     channels_last: bool = False

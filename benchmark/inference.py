@@ -1,0 +1,160 @@
+"""Run a trained network over the test frames and score it.
+
+Per agent of every test frame: sigmoid scores of every anchor, the best candidates decoded
+(`models.anchors.decode_boxes`), then `benchmark.nms.postprocess_detections` (score threshold,
+rotated NMS). Late-fusion variants move every agent's final boxes into each ego agent's frame
+(`benchmark.late_fusion.late_fuse`, one more NMS) and keep those whose centre is in the ego's
+crop. AP is pooled over every (frame, agent) entry (`benchmark.evaluate.evaluate_detections`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+from tqdm import tqdm
+
+from benchmark.data import FrameDataset, collate_frames
+from benchmark.evaluate import FrameDetections, evaluate_detections
+from benchmark.late_fusion import late_fuse
+from benchmark.nms import postprocess_detections
+from benchmark.train import INPUT_TEACHER
+from models.anchors import decode_boxes
+from models.bev_geometry import BevGridSpec
+
+#: anchors a (frame, agent) decodes at most before NMS (the best-scoring ones above threshold)
+PRE_DECODE_MAX = 1000
+
+
+@dataclass
+class FramePredictions:
+    """Final detections of every agent slot of one test frame, each in its own LiDAR frame."""
+
+    dataset_index: int
+    boxes: list[np.ndarray]  #: per slot (N, 5) float64 (x, y, w, l, yaw)
+    scores: list[np.ndarray]  #: per slot (N,) float64
+    edge_weights: np.ndarray | None = None  #: (n, n, h, w) DiscoNet W_{j->i}, first frames only
+
+
+@dataclass
+class Scores:
+    ap: dict[float, float]
+    boxes_sent_per_agent: float  #: mean detections an agent has per frame (late-fusion payload)
+    entries: int
+    extra: dict = field(default_factory=dict)
+
+
+def _decode_agent(
+    cls_logits: torch.Tensor,
+    box_deltas: torch.Tensor,
+    anchors_flat: torch.Tensor,
+    threshold: float,
+    nms_iou: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """cls_logits [K, H, W], box_deltas [K, 6, H, W] of one agent -> final (boxes, scores)."""
+    scores = torch.sigmoid(cls_logits.float()).reshape(-1)
+    cand = torch.nonzero(scores > threshold).reshape(-1)
+    if cand.numel() > PRE_DECODE_MAX:
+        cand = cand[torch.topk(scores[cand], PRE_DECODE_MAX).indices]
+    if cand.numel() == 0:
+        return np.zeros((0, 5)), np.zeros(0)
+    k, six, h, w = box_deltas.shape
+    deltas = box_deltas.float().permute(0, 2, 3, 1).reshape(-1, six)[cand]
+    boxes = decode_boxes(deltas.double(), anchors_flat[cand]).cpu().numpy()
+    ok = np.isfinite(boxes).all(axis=1)
+    return postprocess_detections(
+        boxes[ok], scores[cand].cpu().numpy().astype(np.float64)[ok], threshold, nms_iou
+    )
+
+
+@torch.no_grad()
+def predict(
+    model: torch.nn.Module,
+    dataset: FrameDataset,
+    input_grid: str,
+    score_threshold: float,
+    nms_iou: float,
+    batch_frames: int = 2,
+    device: torch.device | None = None,
+    keep_edge_weights: int = 1,
+    progress: bool = True,
+    desc: str = "scoring",
+) -> list[FramePredictions]:
+    """Final detections of every agent of every frame of `dataset` (dataset order)."""
+    device = device or torch.device("cpu")
+    model = model.to(device).eval()
+    dataset.with_teacher = input_grid == INPUT_TEACHER
+    anchors_flat = torch.as_tensor(dataset.anchors_flat, dtype=torch.float64, device=device)
+    loader = DataLoader(dataset, batch_size=batch_frames, shuffle=False, collate_fn=collate_frames)
+    preds: list[FramePredictions] = []
+    for batch in tqdm(loader, desc=desc, unit="batch", disable=not progress, leave=False):
+        batch = batch.to(device)
+        bev = batch.teacher_bev if input_grid == INPUT_TEACHER else batch.bev
+        out = model(bev, batch.agent_mask, batch.lidar_i_SE3_lidar_j)
+        for b in range(batch.batch_size):
+            n = int(batch.agent_mask[b].sum())
+            boxes, scores = [], []
+            for a in range(n):
+                bx, sc = _decode_agent(
+                    out.cls_logits[b, a],
+                    out.box_deltas[b, a],
+                    anchors_flat,
+                    score_threshold,
+                    nms_iou,
+                )
+                boxes.append(bx)
+                scores.append(sc)
+            ew = None
+            if out.edge_weights is not None and len(preds) < keep_edge_weights:
+                ew = out.edge_weights[b, :n, :n].float().cpu().numpy()
+            preds.append(FramePredictions(int(batch.frame_index[b]), boxes, scores, ew))
+    return preds
+
+
+def _in_crop(boxes: np.ndarray, grid: BevGridSpec) -> np.ndarray:
+    return (
+        (boxes[:, 0] >= grid.x_range_m[0])
+        & (boxes[:, 0] < grid.x_range_m[1])
+        & (boxes[:, 1] >= grid.y_range_m[0])
+        & (boxes[:, 1] < grid.y_range_m[1])
+    )
+
+
+def entries(
+    preds: list[FramePredictions], dataset: FrameDataset, late: bool, nms_iou: float
+) -> tuple[list[FrameDetections], list[np.ndarray]]:
+    """(detections, ground truths), one entry per agent of every frame; late = late fusion."""
+    dets: list[FrameDetections] = []
+    gts: list[np.ndarray] = []
+    for p in preds:
+        frame = dataset.cached_frame(p.dataset_index)
+        n = len(p.boxes)
+        for i in range(n):
+            if late:
+                transforms = [frame.lidar_i_SE3_lidar_j[i, k].astype(np.float64) for k in range(n)]
+                boxes, scores = late_fuse(p.boxes, p.scores, transforms, nms_iou)
+                keep = _in_crop(boxes, dataset.grid)
+                boxes, scores = boxes[keep], scores[keep]
+            else:
+                boxes, scores = p.boxes[i], p.scores[i]
+            dets.append(FrameDetections(boxes, scores))
+            gts.append(frame.boxes_of(i).astype(np.float64))
+    return dets, gts
+
+
+def score(
+    preds: list[FramePredictions],
+    dataset: FrameDataset,
+    iou_thresholds: tuple[float, ...],
+    late: bool,
+    nms_iou: float,
+) -> Scores:
+    """AP at every IoU threshold, pooled over every agent of every frame."""
+    dets, gts = entries(preds, dataset, late, nms_iou)
+    ap = evaluate_detections(dets, gts, iou_thresholds)
+    sent = [len(b) for p in preds for b in p.boxes]
+    return Scores(
+        ap=ap, boxes_sent_per_agent=float(np.mean(sent)) if sent else 0.0, entries=len(dets)
+    )

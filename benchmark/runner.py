@@ -1,0 +1,495 @@
+"""`v2xsim bench` orchestration: which networks a target needs, in which order, and its rows.
+
+Targets: one registered method, `all` (paper Table 1), `ablation-fusion` (Table 3: fusion
+strategies with / without KD) and `ablation-kd` (Table 2: KD layer sets). Every network is a
+`TrainJob` with a stable run name, so its checkpoint `<out>/checkpoints/<run>.pt` is shared by
+every target that needs it (`bench disconet` then `bench all` trains the teacher once).
+Results go to `<out>/<target>/results.{json,md}` with the pictures beside them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from benchmark.configs import BenchConfig, get_config
+from benchmark.train import INPUT_OWN, INPUT_TEACHER, TrainJob, model_config_for
+
+SUITES: tuple[str, ...] = ("all", "ablation-fusion", "ablation-kd")
+DEFAULT_OUT_ROOT = Path("data/bench")
+#: Table 3's strategies ("no" = the lower-bound network)
+FUSION_STRATEGIES: tuple[str, ...] = (
+    "lower-bound",
+    "sum",
+    "mean",
+    "weighted-average",
+    "max",
+    "cat",
+    "disconet",
+)
+#: Table 2's KD layer sets
+KD_LAYER_SETS: tuple[tuple[str, ...], ...] = (
+    (),
+    ("H",),
+    ("H", "M1"),
+    ("H", "M1", "M2"),
+    ("H", "M1", "M2", "M3"),
+    ("H", "M1", "M2", "M3", "M4"),
+    ("M1", "M2", "M3", "M4"),
+)
+#: methods scored with another method's trained weights (same architecture, other inference)
+SHARED_WEIGHTS: dict[str, str] = {
+    "who2com": "when2com",
+    "who2com-pose-aware": "when2com-pose-aware",
+}
+
+
+@dataclass(frozen=True)
+class Row:
+    """One results row: a network's weights, run as `method`, optionally late-fused."""
+
+    key: str  #: unique in a table, e.g. "disconet-r16", "upper-bound+late"
+    label: str  #: as printed, e.g. "DiscoNet(16)"
+    method: str  #: registry name of the network built for inference (and bandwidth)
+    job: TrainJob  #: whose trained weights it loads
+    late: bool = False
+
+
+class JobFactory:
+    """The `TrainJob`s of one config + dataset, with stable run names."""
+
+    def __init__(self, config: BenchConfig, data_fingerprint: str) -> None:
+        self.config = config
+        self.data = data_fingerprint
+        self.model_config = model_config_for(config)
+
+    def _job(self, run_name: str, method: str, **kw) -> TrainJob:
+        from models.registry import METHODS
+
+        spec = METHODS[method]
+        grid = INPUT_TEACHER if spec.input_view == "holistic" else INPUT_OWN
+        mc = kw.pop("model_config", self.model_config)
+        return TrainJob(run_name, method, mc, input_grid=grid, data_fingerprint=self.data, **kw)
+
+    def teacher(self) -> TrainJob:
+        return self._job("upper-bound", "upper-bound")
+
+    def plain(self, method: str) -> TrainJob:
+        """The default network of a method (DiscoNet: with KD from the teacher)."""
+        from models.registry import METHODS
+
+        method = SHARED_WEIGHTS.get(method, method)
+        if method == "upper-bound":
+            return self.teacher()
+        if METHODS[method].uses_kd_default:
+            return self.with_kd(method, self.config.train.kd_layers, run_name=method)
+        return self._job(method, method)
+
+    def with_kd(
+        self, method: str, layers: tuple[str, ...], run_name: str | None = None
+    ) -> TrainJob:
+        if not layers:
+            return self._job(run_name or f"{method}-nokd", method)
+        name = run_name or f"{method}-kd"
+        return self._job(name, method, teacher=self.teacher(), kd_layers=tuple(layers))
+
+    def compressed(self, method: str, ratio: int) -> TrainJob:
+        mc = dataclasses.replace(self.model_config, compression_ratio=ratio)
+        return self._job(
+            f"{method}-r{ratio}",
+            method,
+            model_config=mc,
+            teacher=self.teacher(),
+            kd_layers=self.config.train.kd_layers,
+        )
+
+
+def _label(method: str) -> str:
+    from models.registry import METHODS
+
+    return METHODS[method].label
+
+
+def plan_rows(target: str, jobs: JobFactory) -> list[Row]:
+    """The rows of a target, in table order."""
+    from models.registry import METHODS
+
+    if target == "all":
+        r16 = jobs.config.model.compression_ratio_disconet16
+        return [
+            Row("upper-bound", "Upper-bound", "upper-bound", jobs.teacher()),
+            Row("upper-bound+late", "Upper-bound + late", "upper-bound", jobs.teacher(), late=True),
+            Row(
+                "when2com-pose-aware",
+                "When2com*",
+                "when2com-pose-aware",
+                jobs.plain("when2com-pose-aware"),
+            ),
+            Row("when2com", "When2com", "when2com", jobs.plain("when2com")),
+            Row(
+                "who2com-pose-aware",
+                "Who2com*",
+                "who2com-pose-aware",
+                jobs.plain("who2com-pose-aware"),
+            ),
+            Row("who2com", "Who2com", "who2com", jobs.plain("who2com")),
+            Row("v2vnet", "V2VNet", "v2vnet", jobs.plain("v2vnet")),
+            Row("disconet", "DiscoNet", "disconet", jobs.plain("disconet")),
+            Row(
+                f"disconet-r{r16}", f"DiscoNet({r16})", "disconet", jobs.compressed("disconet", r16)
+            ),
+            Row(
+                "lower-bound+late",
+                "Lower-bound + late",
+                "lower-bound",
+                jobs.plain("lower-bound"),
+                late=True,
+            ),
+            Row("lower-bound", "Lower-bound", "lower-bound", jobs.plain("lower-bound")),
+        ]
+    if target == "ablation-fusion":
+        rows = []
+        for kd in (False, True):
+            for m in FUSION_STRATEGIES:
+                if kd:
+                    job = (
+                        jobs.plain(m)
+                        if m == "disconet"
+                        else jobs.with_kd(m, jobs.config.train.kd_layers)
+                    )
+                else:
+                    job = jobs.plain(m) if m == "lower-bound" else jobs.with_kd(m, ())
+                name = "No fusion" if m == "lower-bound" else _label(m)
+                rows.append(
+                    Row(
+                        f"{m}-{'kd' if kd else 'nokd'}",
+                        f"{name} {'w/' if kd else 'w/o'} KD",
+                        m,
+                        job,
+                    )
+                )
+        return rows
+    if target == "ablation-kd":
+        rows = []
+        for layers in KD_LAYER_SETS:
+            if tuple(layers) == tuple(jobs.config.train.kd_layers):
+                job = jobs.plain("disconet")
+            elif layers:
+                job = jobs.with_kd("disconet", layers, run_name="disconet-kd-" + "+".join(layers))
+            else:
+                job = jobs.with_kd("disconet", ())
+            label = "DiscoNet KD " + ("+".join(layers) if layers else "none")
+            rows.append(Row(job.run_name if layers else "disconet-nokd", label, "disconet", job))
+        return rows
+    if target not in METHODS:
+        allowed = ", ".join([*METHODS, *SUITES])
+        raise ValueError(f"unknown method {target!r}; allowed: {allowed}")
+    rows = [Row(target, _label(target), target, jobs.plain(target))]
+    if target in ("lower-bound", "upper-bound"):
+        rows.append(
+            Row(f"{target}+late", f"{_label(target)} + late", target, jobs.plain(target), late=True)
+        )
+    return rows
+
+
+def training_order(rows: list[Row]) -> list[TrainJob]:
+    """Distinct jobs of the rows, each teacher before its students."""
+    order: list[TrainJob] = []
+    seen: set[str] = set()
+
+    def add(job: TrainJob) -> None:
+        if job.teacher is not None:
+            add(job.teacher)
+        if job.run_name not in seen:
+            seen.add(job.run_name)
+            order.append(job)
+
+    for r in rows:
+        add(r.job)
+    return order
+
+
+def _describe_budget(config: BenchConfig, train_frames: int, test_frames: int) -> str:
+    tc = config.train
+    steps_full = int(np.ceil(train_frames / tc.batch_frames))
+    steps = steps_full if tc.steps_per_epoch is None else min(steps_full, tc.steps_per_epoch)
+    return (
+        f"training budget per network: {tc.epochs} epochs x {steps} steps x {tc.batch_frames} frames "
+        f"= {tc.epochs * steps * tc.batch_frames} frame passes (of {train_frames} training frames); "
+        f"Adam lr {tc.lr}, MultiStepLR {list(tc.milestones)} x {tc.gamma}, lambda_kd {tc.lambda_kd:g}; "
+        f"scoring on {test_frames} test frames"
+    )
+
+
+def run_bench(
+    target: str,
+    config_name: str,
+    dataroot: str | Path | None = None,
+    version: str | None = None,
+    out_dir: str | Path | None = None,
+    seed: int = 0,
+    resume: bool = False,
+    log: Callable[[str], None] | None = None,
+    progress: bool = True,
+) -> int:
+    """Train what `target` needs (reusing finished checkpoints), score it, write results + plots."""
+    from models.registry import METHODS
+
+    log = log or (lambda s: None)
+    config = get_config(config_name)
+    if target not in METHODS and target not in SUITES:
+        raise ValueError(f"unknown method {target!r}; allowed: {', '.join([*METHODS, *SUITES])}")
+
+    from benchmark.cache import anchors_khw5, build_cache, dataset_fingerprint
+    from benchmark.data import FrameDataset
+    from benchmark.train import setup_distributed, train_job
+    from v2xsim.constants import DEFAULT_DATAROOT, DEFAULT_VERSION
+
+    dataroot = Path(dataroot) if dataroot is not None else DEFAULT_DATAROOT
+    version = version or DEFAULT_VERSION
+    out = Path(out_dir) if out_dir is not None else DEFAULT_OUT_ROOT / config.name
+    info = setup_distributed()
+    say = log if info.is_main else (lambda s: None)
+    say(f"bench {target}: config {config.name!r} ({config.description})")
+    say(f"config {config.name} = {config.to_dict()}")
+    ds = open_dataset(dataroot, version)
+    fingerprint = dataset_fingerprint(dataroot, version)
+    t0 = time.perf_counter()
+    if info.is_main:
+        cache = build_cache(ds, fingerprint, config, out / "cache", progress=progress)
+    if info.world_size > 1:
+        import torch.distributed as dist
+
+        dist.barrier()
+    if not info.is_main:
+        cache = build_cache(ds, fingerprint, config, out / "cache", progress=False)
+    say(f"cache {cache.folder} ({time.perf_counter() - t0:.1f} s)")
+    anchors = anchors_khw5(config)
+    train_set = FrameDataset(
+        cache, "train", config.grid, anchors, config.data.max_agents, config.data.max_train_frames
+    )
+    test_set = FrameDataset(
+        cache, "test", config.grid, anchors, config.data.max_agents, config.data.max_test_frames
+    )
+    if len(train_set) == 0 or len(test_set) == 0:
+        raise ValueError(
+            f"dataset {dataroot} has {len(train_set)} training and {len(test_set)} test frames; "
+            "the benchmark needs both (generate more scenes)"
+        )
+    say(_describe_budget(config, len(train_set), len(test_set)))
+
+    jobs = JobFactory(config, fingerprint)
+    rows = plan_rows(target, jobs)
+    order = training_order(rows)
+    say("networks: " + ", ".join(j.run_name for j in order))
+    train_seconds: dict[str, float] = {}
+    for job in order:
+        result = train_job(
+            job, config, train_set, out, seed=seed, resume=resume, progress=progress, dist_info=info
+        )
+        train_seconds[job.run_name] = result.seconds
+        state = "reused" if result.reused else f"trained in {result.seconds:.0f} s"
+        losses = ", ".join(f"{x:.4g}" for x in result.epoch_losses)
+        say(f"  {job.run_name}: {state}; epoch losses [{losses}]")
+    if not info.is_main:
+        return 0
+
+    results_dir = out / target
+    results = score_rows(
+        rows,
+        config,
+        test_set,
+        out,
+        results_dir,
+        seed=seed,
+        train_seconds=train_seconds,
+        log=say,
+        progress=progress,
+    )
+    meta = {
+        "command": " ".join(sys.argv),
+        "target": target,
+        "dataset": str(dataroot),
+        "version": version,
+        "dataset_fingerprint": fingerprint,
+        "cache": str(cache.folder),
+        "seed": seed,
+        "train_frames": len(train_set),
+        "test_frames": len(test_set),
+        "train_seconds": train_seconds,
+        "total_seconds": time.perf_counter() - t0,
+    }
+    from benchmark.report import results_table, write_results
+
+    json_path, md_path = write_results(
+        results, results_dir, config_name=config.name, config=config.to_dict(), meta=meta
+    )
+    say(results_table(results))
+    say(f"wrote {json_path} and {md_path}")
+    return 0
+
+
+def open_dataset(dataroot: Path, version: str):
+    """The reader of a dataset that exists and passes validation; ValueError otherwise."""
+    from v2xsim import V2XSim
+    from v2xsim.errors import UserError
+
+    if not Path(dataroot).is_dir():
+        raise ValueError(
+            f"no dataset at {dataroot}; generate one with `v2xsim generate` or pass --data DIR"
+        )
+    try:
+        from v2xsim.validation import validate_dataset
+    except ImportError:  # validator not available: the reader's own checks still apply
+        validate_dataset = None
+    try:
+        if validate_dataset is not None:
+            problems = validate_dataset(Path(dataroot), version, check_points=False)
+            if problems:
+                more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+                raise ValueError(f"dataset {dataroot} fails validation: {problems[0]}{more}")
+        return V2XSim(version=version, dataroot=dataroot)
+    except UserError as exc:
+        raise ValueError(str(exc)) from None
+
+
+def load_row_network(row: Row, config: BenchConfig, out: Path):
+    """The network `row.method` with the trained weights of `row.job` (eval mode, CPU)."""
+    import torch
+
+    from benchmark.train import checkpoint_path, load_checkpoint, load_trained
+    from models.registry import build_model
+
+    if row.method == row.job.method:
+        return load_trained(out, config, row.job)
+    ckpt = load_checkpoint(checkpoint_path(out, row.job.run_name), config, row.job)
+    model = build_model(row.method, config=row.job.model_config)
+    model.load_state_dict(ckpt["model"])
+    return model.eval().to(torch.device("cpu"))
+
+
+def _showcase_frame(test_set, limit: int = 50) -> int:
+    """Index of the early test frame whose first agent has the most ground-truth boxes."""
+    best, best_n = 0, -1
+    for i in range(min(limit, len(test_set))):
+        n = len(test_set.cached_frame(i).boxes_of(0))
+        if n > best_n:
+            best, best_n = i, n
+    return best
+
+
+def score_rows(
+    rows: list[Row],
+    config: BenchConfig,
+    test_set,
+    out: Path,
+    results_dir: Path,
+    seed: int = 0,
+    train_seconds: dict[str, float] | None = None,
+    log: Callable[[str], None] | None = None,
+    progress: bool = True,
+) -> list:
+    """A `MethodResult` per row (AP pooled over every agent of every test frame) + pictures."""
+    import torch
+
+    from benchmark.bev import unpack_dense
+    from benchmark.inference import predict, score
+    from benchmark.plots import plot_ap_vs_bandwidth, plot_edge_weights, render_bev_detections
+    from benchmark.report import MethodResult
+    from models.bandwidth import message_bytes_per_frame
+    from models.registry import METHODS
+
+    log = log or (lambda s: None)
+    ec = config.eval
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    points = [test_set.cached_frame(i).num_points for i in range(len(test_set))]
+    mean_points = float(np.mean(np.concatenate(points))) if points else 0.0
+    preds_by_net: dict[tuple[str, str], list] = {}
+    results = []
+    showcase = _showcase_frame(test_set)
+    results_dir.mkdir(parents=True, exist_ok=True)
+    for row in rows:
+        key = (row.job.run_name, row.method)
+        if key not in preds_by_net:
+            model = load_row_network(row, config, out)
+            preds_by_net[key] = predict(
+                model,
+                test_set,
+                row.job.input_grid,
+                ec.score_threshold,
+                ec.nms_iou,
+                batch_frames=config.train.batch_frames,
+                device=device,
+                keep_edge_weights=len(test_set),
+                progress=progress,
+                desc=f"scoring {row.key}",
+            )
+        preds = preds_by_net[key]
+        s = score(preds, test_set, tuple(ec.iou_thresholds), row.late, ec.nms_iou)
+        spec = METHODS[row.method]
+        mc = row.job.model_config
+        if row.late:
+            nbytes = message_bytes_per_frame(
+                row.method, config=mc, late=True, num_boxes=int(round(s.boxes_sent_per_agent))
+            )
+        elif spec.collaboration == "early":
+            nbytes = message_bytes_per_frame(
+                row.method, config=mc, num_points=int(round(mean_points))
+            )
+        else:
+            nbytes = message_bytes_per_frame(row.method, config=mc)
+        result = MethodResult(
+            method=row.method,
+            label=row.label,
+            early=spec.collaboration == "early" and not row.late,
+            intermediate=spec.collaboration == "intermediate",
+            late=row.late,
+            ap_50=float(s.ap.get(0.5, float("nan"))),
+            ap_70=float(s.ap.get(0.7, float("nan"))),
+            bytes_per_frame=int(nbytes),
+            extra={
+                "row": row.key,
+                "network": row.job.describe(),
+                "seed": seed,
+                "entries": s.entries,
+                "mean_boxes_per_agent": s.boxes_sent_per_agent,
+                "train_seconds": (train_seconds or {}).get(row.job.run_name),
+                "ap": {str(k): v for k, v in s.ap.items()},
+            },
+        )
+        results.append(result)
+        log(
+            f"  {row.label}: AP@0.5 {100 * result.ap_50:.1f}, AP@0.7 {100 * result.ap_70:.1f}, {nbytes} B/frame"
+        )
+        if not row.late and len(preds) > showcase:
+            p = preds[showcase]
+            frame = test_set.cached_frame(p.dataset_index)
+            packed = (
+                frame.teacher_packed if row.job.input_grid == "teacher" else frame.occupancy_packed
+            )
+            render_bev_detections(
+                results_dir / f"bev_{row.key}.png",
+                gt_boxes=frame.boxes_of(0),
+                pred_boxes=p.boxes[0],
+                pred_scores=p.scores[0],
+                occupancy=unpack_dense(packed[:1], config.grid)[0],
+                extent_m=config.grid.x_half_range_m,
+                title=f"{row.label}: test frame {p.dataset_index}, agent {int(frame.agent_indices[0])}",
+            )
+            if p.edge_weights is not None:
+                plot_edge_weights(
+                    results_dir / f"edge_weights_{row.key}.png",
+                    p.edge_weights[0],
+                    agent_labels=[str(int(k)) for k in frame.agent_indices],
+                    ego_label=str(int(frame.agent_indices[0])),
+                    extent_m=config.grid.x_half_range_m,
+                    title=f"{row.label}: W_(j->i) of agent {int(frame.agent_indices[0])}, test frame {p.dataset_index}",
+                )
+    plot_ap_vs_bandwidth(results, results_dir / "ap_vs_bandwidth.png")
+    return results

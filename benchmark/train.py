@@ -1,0 +1,421 @@
+"""Training recipe (outside the model package): Adam + MultiStepLR, seeded data order, a
+checkpoint every epoch (atomic), resume, knowledge distillation from a frozen teacher, DDP.
+
+One `TrainJob` = one network to train (a run name, a registered method, its `ModelConfig`,
+which grid it reads). `train_job` trains it to the config's epochs, or reuses the finished
+checkpoint `<out>/checkpoints/<run_name>.pt`. Under `torchrun` (WORLD_SIZE > 1) it runs DDP
+(gloo on CPU, nccl on GPU) with a DistributedSampler; only rank 0 writes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+import torch.distributed as dist
+from torch.utils.data import DataLoader, DistributedSampler
+from tqdm import tqdm
+
+from benchmark.configs import BenchConfig
+from benchmark.data import FrameBatch, FrameDataset, collate_frames
+from models.config import BackboneConfig, ModelConfig
+
+CHECKPOINT_FORMAT = 1
+#: which occupancy grid a network reads
+INPUT_OWN = "own"
+INPUT_TEACHER = "teacher"
+
+
+@dataclass(frozen=True)
+class TrainJob:
+    """One network to train."""
+
+    run_name: str  #: checkpoint name, e.g. "upper-bound", "disconet", "disconet-r16", "sum-nokd"
+    method: str  #: `models.registry` name
+    model_config: ModelConfig
+    input_grid: str = INPUT_OWN  #: "own" scans, or "teacher" (all agents' points: upper-bound)
+    teacher: TrainJob | None = None  #: distil from this (finished) job's network
+    kd_layers: tuple[str, ...] = ()
+    data_fingerprint: str = (
+        ""  #: the dataset it is trained on (`benchmark.cache.dataset_fingerprint`)
+    )
+
+    def describe(self) -> dict:
+        return {
+            "run_name": self.run_name,
+            "data_fingerprint": self.data_fingerprint,
+            "method": self.method,
+            "input_grid": self.input_grid,
+            "teacher": self.teacher.run_name if self.teacher else None,
+            "kd_layers": list(self.kd_layers),
+            "compression_ratio": self.model_config.compression_ratio,
+            "pose_aware": self.model_config.pose_aware,
+        }
+
+
+@dataclass
+class TrainResult:
+    checkpoint: Path
+    epochs: int
+    epoch_losses: list[float] = field(default_factory=list)
+    reused: bool = False
+    seconds: float = 0.0
+
+
+def model_config_for(config: BenchConfig, **overrides: object) -> ModelConfig:
+    """The `ModelConfig` of a bench config's grid and widths."""
+    c, h, w = config.grid.shape
+    if h != w:
+        raise ValueError(f"grid {config.grid.shape}: only square BEV grids are supported")
+    backbone = BackboneConfig(in_channels=c, grid_size=h, widths=tuple(config.model.widths))
+    return ModelConfig(backbone=backbone, grid=config.grid, **overrides)
+
+
+# --------------------------------------------------------------------------- distributed
+@dataclass(frozen=True)
+class DistInfo:
+    rank: int = 0
+    world_size: int = 1
+    device: torch.device = torch.device("cpu")
+
+    @property
+    def is_main(self) -> bool:
+        return self.rank == 0
+
+
+def setup_distributed() -> DistInfo:
+    """Join the torchrun process group when WORLD_SIZE > 1; pick the device (GPU when there)."""
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    use_cuda = torch.cuda.is_available()
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group(backend="nccl" if use_cuda else "gloo")
+    if world > 1:
+        rank = dist.get_rank()
+        local = int(os.environ.get("LOCAL_RANK", rank))
+        device = torch.device(f"cuda:{local}") if use_cuda else torch.device("cpu")
+        if use_cuda:
+            torch.cuda.set_device(device)
+        return DistInfo(rank=rank, world_size=dist.get_world_size(), device=device)
+    return DistInfo(device=torch.device("cuda" if use_cuda else "cpu"))
+
+
+def _barrier(info: DistInfo) -> None:
+    if info.world_size > 1:
+        dist.barrier()
+
+
+# --------------------------------------------------------------------------- checkpoints
+def checkpoint_path(out_dir: Path, run_name: str) -> Path:
+    return Path(out_dir) / "checkpoints" / f"{run_name}.pt"
+
+
+def _atomic_torch_save(obj: dict, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save(obj, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def load_checkpoint(path: Path, config: BenchConfig, job: TrainJob) -> dict:
+    """The checkpoint dict; ValueError when it belongs to another config or network."""
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # a truncated or foreign file
+        raise ValueError(
+            f"checkpoint {path} is unreadable ({type(exc).__name__}); delete it"
+        ) from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"checkpoint {path} is not a v2xsim bench checkpoint; delete it")
+    if ckpt.get("config_fingerprint") != config.fingerprint():
+        raise ValueError(
+            f"checkpoint {path} was trained with config {ckpt.get('config_name')!r} "
+            f"({ckpt.get('config_fingerprint')}), not {config.name!r} ({config.fingerprint()}); "
+            "use another --out or delete it"
+        )
+    trained_on = (ckpt.get("job") or {}).get("data_fingerprint")
+    if trained_on != job.data_fingerprint:
+        raise ValueError(
+            f"checkpoint {path} was trained on another dataset ({trained_on}, this one is "
+            f"{job.data_fingerprint}); use another --out or delete it"
+        )
+    if ckpt.get("job") != job.describe():
+        raise ValueError(
+            f"checkpoint {path} holds a different network ({ckpt.get('job')}); delete it"
+        )
+    return ckpt
+
+
+def is_finished(out_dir: Path, config: BenchConfig, job: TrainJob) -> bool:
+    path = checkpoint_path(out_dir, job.run_name)
+    return path.is_file() and load_checkpoint(path, config, job)["epoch"] >= config.train.epochs
+
+
+def build_network(job: TrainJob) -> torch.nn.Module:
+    from models.registry import build_model
+
+    return build_model(job.method, config=job.model_config)
+
+
+def load_trained(out_dir: Path, config: BenchConfig, job: TrainJob) -> torch.nn.Module:
+    """The finished network of `job` in eval mode (CPU); ValueError when it is not trained."""
+    path = checkpoint_path(out_dir, job.run_name)
+    if not path.is_file():
+        raise ValueError(f"{job.run_name} is not trained yet (no {path})")
+    ckpt = load_checkpoint(path, config, job)
+    model = build_network(job)
+    model.load_state_dict(ckpt["model"])
+    model.eval()
+    return model
+
+
+# --------------------------------------------------------------------------- losses
+def input_bev(batch: FrameBatch, input_grid: str) -> torch.Tensor:
+    return batch.teacher_bev if input_grid == INPUT_TEACHER else batch.bev
+
+
+def dense_box_targets(batch: FrameBatch, num_anchors: int) -> torch.Tensor:
+    """FloatTensor[B, A, K, 6, H, W] box codes scattered from the batch's sparse positives."""
+    b, a, _, h, w = batch.bev.shape
+    out = torch.zeros(b, a, num_anchors, 6, h, w, device=batch.box_targets.device)
+    idx = batch.positive_index
+    k, rem = idx[:, 2] // (h * w), idx[:, 2] % (h * w)
+    out[idx[:, 0], idx[:, 1], k, :, rem // w, rem % w] = batch.box_targets
+    return out
+
+
+def compute_loss(
+    output,
+    batch: FrameBatch,
+    teacher_output=None,
+    kd_layers: tuple[str, ...] = (),
+    lambda_kd: float = 0.0,
+    box_loss: str = "smooth_l1",
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Detection loss (focal + box regression) + lambda_kd x KD against the teacher's features."""
+    from models.losses import detection_loss, kd_loss
+
+    reg = dense_box_targets(batch, int(batch.cls_targets.shape[2]))
+    det, _ = detection_loss(output, batch.cls_targets, reg, batch.agent_mask, box_loss=box_loss)
+    parts = {"det": float(det.detach())}
+    total = det
+    if teacher_output is not None and kd_layers:
+        kd = kd_loss(output.features, teacher_output.features, tuple(kd_layers), batch.agent_mask)
+        parts["kd"] = float(kd.detach()) * lambda_kd
+        total = total + lambda_kd * kd
+    return total, parts
+
+
+# --------------------------------------------------------------------------- the loop
+def _seed_everything(seed: int) -> None:
+    torch.manual_seed(seed)
+
+
+def _autocast(config: BenchConfig, device: torch.device):
+    enabled = config.train.autocast_bf16 and (device.type == "cuda" or _cpu_has_bf16())
+    return torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=enabled)
+
+
+def _cpu_has_bf16() -> bool:
+    try:
+        with open("/proc/cpuinfo") as f:
+            flags = f.read()
+    except OSError:
+        return False
+    return "avx512_bf16" in flags or "amx_bf16" in flags
+
+
+def train_job(
+    job: TrainJob,
+    config: BenchConfig,
+    train_set: FrameDataset,
+    out_dir: Path,
+    seed: int = 0,
+    resume: bool = False,
+    stop_after_epochs: int | None = None,
+    progress: bool = True,
+    dist_info: DistInfo | None = None,
+    on_epoch_end: Callable[[int, float], None] | None = None,
+) -> TrainResult:
+    """Train `job` to `config.train.epochs` epochs, checkpointing each; reuse a finished one.
+
+    `stop_after_epochs` stops after that many epochs of this call (what a kill leaves behind);
+    `resume` continues an unfinished checkpoint, without it one is an error (never overwritten).
+    """
+    import time
+
+    info = dist_info or setup_distributed()
+    tc = config.train
+    path = checkpoint_path(out_dir, job.run_name)
+    start_epoch, ckpt = 0, None
+    if path.is_file():
+        ckpt = load_checkpoint(path, config, job)
+        if ckpt["epoch"] >= tc.epochs:
+            return TrainResult(path, ckpt["epoch"], list(ckpt["epoch_losses"]), reused=True)
+        if not resume:
+            raise ValueError(
+                f"{path} is an unfinished training ({ckpt['epoch']}/{tc.epochs} epochs); "
+                "rerun with --resume to continue it, or delete it"
+            )
+        start_epoch = int(ckpt["epoch"])
+
+    _seed_everything(seed)
+    model = build_network(job).to(info.device)
+    if tc.channels_last:
+        model = model.to(memory_format=torch.channels_last)
+    optimizer = torch.optim.Adam(model.parameters(), lr=tc.lr)
+    scheduler = torch.optim.lr_scheduler.MultiStepLR(
+        optimizer, milestones=list(tc.milestones), gamma=tc.gamma
+    )
+    epoch_losses: list[float] = []
+    if ckpt is not None:
+        model.load_state_dict(ckpt["model"])
+        optimizer.load_state_dict(ckpt["optimizer"])
+        scheduler.load_state_dict(ckpt["scheduler"])
+        epoch_losses = list(ckpt["epoch_losses"])
+        torch.set_rng_state(ckpt["torch_rng"])
+
+    teacher = None
+    if job.teacher is not None:
+        teacher = load_trained(out_dir, config, job.teacher).to(info.device)
+        for p in teacher.parameters():
+            p.requires_grad_(False)
+
+    net = model
+    if info.world_size > 1:
+        net = torch.nn.parallel.DistributedDataParallel(
+            model, device_ids=[info.device.index] if info.device.type == "cuda" else None
+        )
+    per_rank_batch = max(1, tc.batch_frames // info.world_size)
+    sampler = DistributedSampler(
+        train_set,
+        num_replicas=info.world_size,
+        rank=info.rank,
+        shuffle=True,
+        seed=seed,
+        drop_last=False,
+    )
+    loader = DataLoader(
+        train_set,
+        batch_size=per_rank_batch,
+        sampler=sampler,
+        collate_fn=collate_frames,
+        num_workers=tc.num_workers,
+        drop_last=False,
+    )
+    steps = len(loader) if tc.steps_per_epoch is None else min(len(loader), tc.steps_per_epoch)
+    need_teacher_grid = job.input_grid == INPUT_TEACHER or teacher is not None
+    train_set.with_teacher = need_teacher_grid  # skip unpacking grids nobody reads
+
+    t0 = time.perf_counter()
+    done_here = 0
+    for epoch in range(start_epoch, tc.epochs):
+        if stop_after_epochs is not None and done_here >= stop_after_epochs:
+            break
+        sampler.set_epoch(epoch)
+        net.train()
+        total, count = 0.0, 0
+        bar = tqdm(
+            total=steps,
+            desc=f"{job.run_name} epoch {epoch + 1}/{tc.epochs}",
+            unit="step",
+            disable=not (progress and info.is_main),
+            leave=False,
+        )
+        for step, batch in enumerate(loader):
+            if step >= steps:
+                break
+            batch = batch.to(info.device)
+            with _autocast(config, info.device):
+                out = net(
+                    input_bev(batch, job.input_grid), batch.agent_mask, batch.lidar_i_SE3_lidar_j
+                )
+                t_out = None
+                if teacher is not None:
+                    with torch.no_grad():
+                        t_out = teacher(
+                            batch.teacher_bev, batch.agent_mask, batch.lidar_i_SE3_lidar_j
+                        )
+            loss, parts = compute_loss(
+                _float_output(out),
+                batch,
+                _float_output(t_out),
+                job.kd_layers,
+                tc.lambda_kd,
+                tc.box_loss,
+            )
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+            value = float(loss.detach())
+            if not math.isfinite(value):
+                raise ValueError(
+                    f"{job.run_name}: loss became {value} at epoch {epoch + 1} step {step}"
+                )
+            total += value
+            count += 1
+            bar.set_postfix(loss=f"{value:.4f}", **{k: f"{v:.4f}" for k, v in parts.items()})
+            bar.update(1)
+        bar.close()
+        scheduler.step()
+        mean_loss = _mean_across_ranks(total, count, info)
+        epoch_losses.append(mean_loss)
+        done_here += 1
+        if info.is_main:
+            _atomic_torch_save(
+                {
+                    "format": CHECKPOINT_FORMAT,
+                    "config_name": config.name,
+                    "config_fingerprint": config.fingerprint(),
+                    "job": job.describe(),
+                    "model_config": dataclasses.asdict(job.model_config),
+                    "seed": seed,
+                    "epoch": epoch + 1,
+                    "epoch_losses": epoch_losses,
+                    "model": model.state_dict(),
+                    "optimizer": optimizer.state_dict(),
+                    "scheduler": scheduler.state_dict(),
+                    "torch_rng": torch.get_rng_state(),
+                },
+                path,
+            )
+        _barrier(info)
+        if on_epoch_end is not None:
+            on_epoch_end(epoch + 1, mean_loss)
+    return TrainResult(
+        path, start_epoch + done_here, epoch_losses, seconds=time.perf_counter() - t0
+    )
+
+
+def _float_output(out):
+    """Cast an autocast (bfloat16) output's tensors back to float32 for the losses."""
+    if out is None:
+        return None
+    changes = {}
+    for f in dataclasses.fields(out):
+        v = getattr(out, f.name)
+        if isinstance(v, torch.Tensor) and v.is_floating_point():
+            changes[f.name] = v.float()
+        elif isinstance(v, dict):
+            changes[f.name] = {
+                k: t.float() if isinstance(t, torch.Tensor) else t for k, t in v.items()
+            }
+    return dataclasses.replace(out, **changes)
+
+
+def _mean_across_ranks(total: float, count: int, info: DistInfo) -> float:
+    if info.world_size > 1:
+        t = torch.tensor([total, float(count)], dtype=torch.float64, device=info.device)
+        dist.all_reduce(t)
+        total, count = float(t[0]), int(t[1])
+    return total / max(count, 1)
