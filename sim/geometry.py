@@ -89,7 +89,9 @@ def yaw_from_quaternion(q_wxyz: np.ndarray) -> float:
 
 def se3_from_quaternion_translation(q_wxyz: np.ndarray, translation: np.ndarray) -> np.ndarray:
     """(4, 4) transform of a nuScenes-style (rotation quaternion, translation) record."""
-    return se3_from_rotation_translation(rotation_from_quaternion(q_wxyz), np.asarray(translation, float))
+    return se3_from_rotation_translation(
+        rotation_from_quaternion(q_wxyz), np.asarray(translation, float)
+    )
 
 
 def bev_box_corners(boxes_xywlr: np.ndarray) -> np.ndarray:

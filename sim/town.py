@@ -254,17 +254,24 @@ def _lots(zone: Polygon, config: TownConfig, rng: np.random.Generator) -> list[B
     out = []
     h_lo, h_hi = config.building_height_range_m
     g_lo, g_hi = config.building_gap_range_m
-    for i in range(len(xs) - 1):
-        for j in range(len(ys) - 1):
-            corner = i in (0, len(xs) - 2) and j in (0, len(ys) - 2)
+    last_i, last_j = len(xs) - 2, len(ys) - 2
+    for i in range(last_i + 1):
+        for j in range(last_j + 1):
+            corner = i in (0, last_i) and j in (0, last_j)
             fill = rng.random() < config.building_fill_probability
-            gap = rng.uniform(g_lo, g_hi)
+            half_gap = 0.5 * rng.uniform(g_lo, g_hi)
             height = rng.uniform(h_lo, h_hi)
             if not (fill or corner):
                 continue
-            cell = box(xs[i], ys[j], xs[i + 1], ys[j + 1]).buffer(-gap / 2.0, join_style="mitre")
+            # gaps only between neighbouring lots: fronts stay flush with the setback line
+            cell = box(
+                xs[i] + (half_gap if i > 0 else 0.0),
+                ys[j] + (half_gap if j > 0 else 0.0),
+                xs[i + 1] - (half_gap if i < last_i else 0.0),
+                ys[j + 1] - (half_gap if j < last_j else 0.0),
+            )
             for part in _polygons(cell.intersection(zone)):
-                if part.area >= 20.0 and part.minimum_rotated_rectangle.length > 0:
+                if part.area >= 20.0:
                     out.append(Building(shapely.set_precision(part, 0.01), float(height)))
     return out
 
@@ -321,8 +328,9 @@ def _build(config: TownConfig, seed: int, cache_dir: Path | None) -> Town:
     buildings: list[Building] = []
     if config.buildings:
         front = config.sidewalk_width_m + config.setback_m
-        near = road.buffer(front + config.building_depth_m, quad_segs=2)
-        far = road.buffer(front, quad_segs=2)
+        with np.errstate(divide="ignore", invalid="ignore"):  # GEOS on collinear points
+            near = road.buffer(front + config.building_depth_m, join_style="mitre")
+            far = road.buffer(front, join_style="mitre")
         for block in blocks:
             zone = block.difference(far).intersection(near)
             for part in _polygons(zone):

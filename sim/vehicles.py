@@ -89,6 +89,7 @@ def sumo_to_box(
     centre = front - 0.5 * np.asarray(length_m, float).reshape(-1, 1) * heading
     yaw = np.pi / 2.0 - angle_rad
     yaw = np.arctan2(np.sin(yaw), np.cos(yaw))
+    yaw = np.where(yaw <= -np.pi, yaw + 2.0 * np.pi, yaw)
     return centre, yaw
 
 
@@ -120,15 +121,15 @@ VERTICES_PER_VEHICLE = 2 * len(_UNIT_CUBE)
 
 def _template_vertices(size_wlh_m: np.ndarray) -> np.ndarray:
     """(N, 16, 3) body+cabin vertices in each box frame (x forward, origin on the ground)."""
-    w, l, h = (size_wlh_m[:, i : i + 1] for i in range(3))
+    w, length, h = (size_wlh_m[:, i : i + 1] for i in range(3))
     body = np.empty((len(size_wlh_m), 8, 3))
-    body[..., 0] = _UNIT_CUBE[:, 0] * l
+    body[..., 0] = _UNIT_CUBE[:, 0] * length
     body[..., 1] = _UNIT_CUBE[:, 1] * w
     body[..., 2] = _UNIT_CUBE[:, 2] * (_BODY_TOP * h)
     cabin = np.empty_like(body)
     x_mid = 0.5 * (_CABIN_X[0] + _CABIN_X[1])
     x_len = _CABIN_X[1] - _CABIN_X[0]
-    cabin[..., 0] = (x_mid + _UNIT_CUBE[:, 0] * x_len) * l
+    cabin[..., 0] = (x_mid + _UNIT_CUBE[:, 0] * x_len) * length
     cabin[..., 1] = _UNIT_CUBE[:, 1] * (2 * _CABIN_HALF_W) * w
     cabin[..., 2] = (_BODY_TOP + _UNIT_CUBE[:, 2] * (1.0 - _BODY_TOP)) * h
     return np.concatenate([body, cabin], axis=1)

@@ -1,0 +1,47 @@
+import pytest
+
+from sim.config import LidarConfig, SceneConfig, SimConfig, TownConfig, TrafficConfig
+
+
+@pytest.mark.parametrize(
+    ("build", "message"),
+    [
+        (lambda: SimConfig(town_name="town05"), r"unknown town 'town05'; allowed: grid"),
+        (lambda: TrafficConfig(vehicles=0), r"traffic vehicles must be an integer >= 1, got 0"),
+        (lambda: TrafficConfig(vehicles=-5), r"got -5"),
+        (lambda: TownConfig(blocks_x=1), r"town blocks_x must be an integer >= 2, got 1"),
+        (lambda: TownConfig(lanes_per_direction=0), r"lanes_per_direction .* got 0"),
+        (lambda: LidarConfig(channels=0), r"lidar channels must be an integer >= 1, got 0"),
+        (lambda: LidarConfig(range_m=0.0), r"lidar range_m must be a finite number > 0, got 0.0"),
+        (lambda: LidarConfig(range_m=-3), r"got -3"),
+        (lambda: LidarConfig(upper_fov_deg=-40.0), r"upper_fov_deg must be >= lower_fov_deg"),
+        (lambda: LidarConfig(points_per_second=0), r"points_per_second .* got 0"),
+        (lambda: SceneConfig(frames=0), r"scene frames must be an integer >= 1, got 0"),
+        (
+            lambda: SceneConfig(agents_max=6),
+            r"agents_max must be in \[agents_min \(2\), 5\], got 6",
+        ),
+        (lambda: SceneConfig(keyframe_interval_s=0.07), r"multiple of step_s"),
+        (lambda: TrafficConfig(model_probabilities=(1.0,)), r"must have 21 entries, got 1"),
+    ],
+)
+def test_bad_values_give_one_line_errors(build, message):
+    with pytest.raises(ValueError, match=message) as info:
+        build()
+    assert "\n" not in str(info.value)
+
+
+def test_defaults_follow_v2x_sim():
+    lidar = LidarConfig()
+    assert lidar.channels * lidar.points_per_sweep_per_channel == 12_512
+    assert lidar.points_per_sweep_per_channel == 391
+    scene = SceneConfig()
+    assert scene.steps_per_keyframe == 4 and scene.frames == 100
+
+
+def test_json_round_trip():
+    config = SimConfig(seed=3, lidar=LidarConfig(range_m=50.0))
+    again = SimConfig.from_dict(__import__("json").loads(config.to_json()))
+    assert again == config
+    with pytest.raises(ValueError, match="unknown config key 'weather'"):
+        SimConfig.from_dict({"weather": 1})

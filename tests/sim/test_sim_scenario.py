@@ -1,0 +1,102 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from sim.config import SceneConfig
+from sim.records import STATIC_HIT_ID, KeyFrame
+from sim.scenario import Scenario, town_map
+from sim.vehicles import CAR_MODEL_BY_NAME
+
+
+@pytest.fixture(scope="module")
+def frames(small_config) -> tuple[Scenario, list[KeyFrame]]:
+    scenario = Scenario(small_config, 0)
+    return scenario, list(scenario.frames())
+
+
+def test_scene_info_and_frames(frames, small_config):
+    scenario, keyframes = frames
+    info = scenario.info
+    assert info.name == "scene_0000"
+    assert 2 <= len(info.agent_vehicle_ids) <= 3
+    assert info.start_time_us == 2_000_000  # after the 2 s warm-up
+    assert info.junction_id in scenario.town.junction_ids
+    assert {
+        "net.net.xml",
+        "routes.rou.xml",
+        "scene.sumocfg",
+        "sim_config.json",
+        "seed.json",
+    } <= set(info.provenance)
+    assert len(keyframes) == small_config.scene.frames
+    times = np.array([f.timestamp_us for f in keyframes])
+    np.testing.assert_array_equal(np.diff(times), 200_000)
+    for frame in keyframes:
+        assert len(frame.vehicles) == 60
+        assert [a.agent_index for a in frame.agents] == list(
+            range(1, len(info.agent_vehicle_ids) + 1)
+        )
+        for v in frame.vehicles:
+            model = CAR_MODEL_BY_NAME[v.model]  # vType id = model name
+            np.testing.assert_allclose(
+                v.size_wlh_m, [model.width_m, model.length_m, model.height_m]
+            )
+            assert v.center_global_m[2] == pytest.approx(model.height_m / 2)
+
+
+def test_agents_poses_points_and_never_self(frames):
+    scenario, keyframes = frames
+    for frame in keyframes:
+        ids = [v.vehicle_id for v in frame.vehicles]
+        for agent in frame.agents:
+            own = ids.index(agent.vehicle_id)
+            vehicle = frame.vehicles[own]
+            assert agent.points_lidar.dtype == np.float32 and agent.points_lidar.shape[1] == 5
+            assert agent.hit_ids.dtype == np.int32 and len(agent.hit_ids) == len(agent.points_lidar)
+            assert own not in set(agent.hit_ids.tolist())
+            assert set(agent.hit_ids.tolist()) <= set(range(len(ids))) | {STATIC_HIT_ID}
+            np.testing.assert_allclose(agent.global_SE3_ego[:2, 3], vehicle.center_global_m[:2])
+            assert agent.global_SE3_ego[2, 3] == 0.0
+            assert agent.ego_SE3_lidar[2, 3] == pytest.approx(vehicle.size_wlh_m[2] + 0.05)
+            yaw = np.arctan2(agent.global_SE3_ego[1, 0], agent.global_SE3_ego[0, 0])
+            assert np.cos(yaw - vehicle.yaw_rad) == pytest.approx(1.0)
+            ranges = np.linalg.norm(agent.points_lidar[:, :3], axis=1)
+            assert ranges.max() <= 70.0 + 1e-3
+            assert len(agent.points_lidar) > 5000
+            assert set(np.unique(agent.points_lidar[:, 4]).astype(int)) <= set(range(32))
+
+
+def test_determinism(frames, small_config):
+    _, keyframes = frames
+    again = list(Scenario(small_config, 0).frames())
+    for a, b in zip(keyframes, again, strict=True):
+        assert [v.vehicle_id for v in a.vehicles] == [v.vehicle_id for v in b.vehicles]
+        np.testing.assert_array_equal(
+            np.stack([v.center_global_m for v in a.vehicles]),
+            np.stack([v.center_global_m for v in b.vehicles]),
+        )
+        for sa, sb in zip(a.agents, b.agents, strict=True):
+            np.testing.assert_array_equal(sa.points_lidar, sb.points_lidar)
+            np.testing.assert_array_equal(sa.hit_ids, sb.hit_ids)
+
+    short = dataclasses.replace(
+        small_config, scene=SceneConfig(frames=1, agents_max=3, agent_radius_m=60.0)
+    )
+    other_seed = Scenario(dataclasses.replace(short, seed=8), 0)
+    other_scene = Scenario(short, 1)
+    first = np.stack([v.center_global_m for v in keyframes[0].vehicles])
+    for scenario in (other_seed, other_scene):
+        frame = next(iter(scenario.frames()))
+        assert scenario.inputs.routes_xml != Scenario(small_config, 0).inputs.routes_xml
+        assert not np.array_equal(np.stack([v.center_global_m for v in frame.vehicles]), first)
+
+
+def test_town_map_is_shared(small_config):
+    a, b = town_map(small_config), town_map(small_config)
+    np.testing.assert_array_equal(a.classes, b.classes)
+
+
+def test_bad_scene_index(small_config):
+    with pytest.raises(ValueError, match="scene_index must be an integer >= 0, got -1"):
+        Scenario(small_config, -1)

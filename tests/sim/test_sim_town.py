@@ -1,0 +1,66 @@
+import numpy as np
+import shapely
+
+from sim.config import LidarConfig, TownConfig
+from sim.geometry import rotation_z
+from sim.lidar import LidarCaster, Obstacles
+from sim.town import MAP_BUILDING, MAP_ROAD, MAP_SIDEWALK, build_town, generate_network
+
+
+def test_grid_network_and_polygons():
+    config = TownConfig(blocks_x=3, blocks_y=3)
+    town = build_town(config, seed=1)
+    assert len(town.junction_ids) == 9
+    assert 'type="traffic_light"' in town.net_xml
+    assert generate_network(config) == town.net_path  # cached: same file again
+    # two lanes each way: road is 12.8 m wide at a block's middle
+    assert town.road_area.contains(shapely.Point(50.0, 6.0))
+    assert not town.road_area.contains(shapely.Point(50.0, 7.0))
+    assert len(town.buildings) > 20
+    heights = np.array([b.height_m for b in town.buildings])
+    assert heights.min() >= 5.0 and heights.max() <= 30.0
+    # buildings stand behind sidewalk + setback
+    front = town.road_area.buffer(config.sidewalk_width_m + config.setback_m - 0.05)
+    assert not any(b.footprint.intersects(front) for b in town.buildings)
+    # every corner of the centre junction is built up, right behind sidewalk + setback
+    for dx, dy in ((-1, -1), (-1, 1), (1, -1), (1, 1)):
+        kerb_corner = shapely.Point(100.0 + dx * 6.4, 100.0 + dy * 6.4)
+        nearest_m = min(b.footprint.distance(kerb_corner) for b in town.buildings)
+        assert nearest_m < 1.5 * np.hypot(4.5, 4.5)
+
+
+def test_town_map_raster():
+    town = build_town(TownConfig(blocks_x=3, blocks_y=3), seed=1)
+    town_map = town.town_map()
+    assert town_map.classes.dtype == np.uint8
+    assert town_map.classes.shape == (560, 560)  # (200 + 2 * 40) m at 0.5 m a pixel
+    junction, sidewalk = town_map.to_pixel(np.array([[100.0, 100.0], [50.0, 8.0]]))
+    assert town_map.classes[junction[0], junction[1]] == MAP_ROAD
+    assert town_map.classes[sidewalk[0], sidewalk[1]] == MAP_SIDEWALK
+    b = town.buildings[0].footprint.representative_point()
+    r, c = town_map.to_pixel(np.array([[b.x, b.y]]))[0]
+    assert town_map.classes[r, c] == MAP_BUILDING
+
+
+def _sees_vehicle(buildings: bool) -> int:
+    """Points a sensor on the west approach of the centre junction puts on a vehicle that is
+    30 m down the south approach (round the south-west corner)."""
+    config = TownConfig(
+        blocks_x=3,
+        blocks_y=3,
+        buildings=buildings,
+        building_fill_probability=1.0,
+        building_gap_range_m=(0.0, 0.0),
+    )
+    town = build_town(config, seed=1)
+    caster = LidarCaster(LidarConfig(), town.world_vertices, town.world_faces)
+    other = Obstacles.from_boxes(
+        np.array([[104.8, 70.0]]), np.array([np.pi / 2]), np.array([[2.0, 4.6, 1.6]]), np.array([0])
+    )
+    sweep = caster.cast(np.array([70.0, 95.2, 1.7]), rotation_z(0.0), other)
+    return int((sweep.hit_ids == 0).sum())
+
+
+def test_corner_buildings_occlude():
+    assert _sees_vehicle(buildings=False) > 5
+    assert _sees_vehicle(buildings=True) == 0
