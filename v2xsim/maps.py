@@ -20,7 +20,7 @@ def devkit_mask(town: Raster, metres_per_pixel: float = MAP_METRES_PER_PIXEL) ->
     The grid spans x in [0, x_max], y in [0, y_max] of the town's raster; parts of the town at
     negative coordinates cannot be shown by the devkit and are cut off.
     """
-    src = np.asarray(town.raster, dtype=np.uint8)
+    src = np.isin(np.asarray(town.classes), town.foreground).astype(np.uint8) * 255
     h, w = src.shape
     ox, oy = town.origin_xy_m
     mpp = float(town.metres_per_pixel)
@@ -41,8 +41,17 @@ def devkit_mask(town: Raster, metres_per_pixel: float = MAP_METRES_PER_PIXEL) ->
     return out
 
 
+def _png(image: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(image, dtype=np.uint8), mode="L").save(buf, format="PNG")
+    return buf.getvalue()
+
+
 def write_map_png(path: Path, town: Raster) -> None:
     """Write the devkit map mask of `town` to `path` (deterministic PNG bytes), atomically."""
-    buf = io.BytesIO()
-    Image.fromarray(devkit_mask(town), mode="L").save(buf, format="PNG")
-    write_bytes_atomic(path, buf.getvalue())
+    write_bytes_atomic(path, _png(devkit_mask(town)))
+
+
+def write_class_png(path: Path, town: Raster) -> None:
+    """Write the town's class raster as it is (class values, its own resolution and origin)."""
+    write_bytes_atomic(path, _png(town.classes))

@@ -178,6 +178,10 @@ class V2XSim:
         except KeyError:
             raise KeyError(f"no {table_name} record with token {token!r}") from None
 
+    def has_token(self, table_name: str, token: str) -> bool:
+        """Whether `table_name` holds a record with `token`."""
+        return token in self._token2ind.get(table_name, {})
+
     def field2token(self, table_name: str, field: str, query: Any) -> list[str]:
         """Tokens of the records whose `field` equals `query` (a linear scan, as in the devkit)."""
         return [rec["token"] for rec in getattr(self, table_name) if rec.get(field) == query]

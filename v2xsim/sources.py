@@ -23,9 +23,11 @@ from sim.records import STATIC_HIT_ID, AgentScan, KeyFrame, SceneInfo, VehicleSt
 
 @dataclass(frozen=True)
 class Raster:
-    """A town raster: (H, W) uint8, 255 = drivable; row 0 is the northern edge (max y)."""
+    """A town raster of class values; row 0 is the northern edge (max y), north up."""
 
-    raster: np.ndarray
+    classes: np.ndarray  #: (H, W) uint8 class index per pixel
+    class_names: tuple[str, ...]  #: name of each class value
+    foreground: tuple[int, ...]  #: classes of the devkit mask's foreground (road, sidewalk)
     metres_per_pixel: float
     origin_xy_m: tuple[float, float]  #: global (x, y) of the raster's south-west corner
 
@@ -73,9 +75,7 @@ class SimSource:
 
     @property
     def town(self) -> str:
-        town = getattr(self.config, "town", None)
-        name = getattr(town, "name", town)
-        return str(name if name is not None else "town")
+        return str(self.config.town_name)
 
     @property
     def seed(self) -> int:
@@ -95,19 +95,22 @@ class SimSource:
         from sim.scenario import town_map
 
         tm = town_map(self.config)
+        names = tuple(tm.class_names)
         return Raster(
-            raster=np.asarray(tm.raster),
+            classes=np.asarray(tm.classes, dtype=np.uint8),
+            class_names=names,
+            foreground=tuple(i for i, n in enumerate(names) if n in ("road", "sidewalk")),
             metres_per_pixel=float(tm.metres_per_pixel),
             origin_xy_m=(float(tm.origin_xy_m[0]), float(tm.origin_xy_m[1])),
         )
 
     def describe(self) -> dict[str, Any]:
-        return {"source": "sim", "config": _jsonable(self.config)}
+        return {"source": "sim", "config": self.config.to_dict()}
 
 
 @dataclass(frozen=True)
 class SyntheticSource:
-    """Cheap deterministic frames: a 200 m east-west road, vehicles driving east.
+    """Cheap deterministic frames: a wide east-west road, vehicles driving east, one a lane.
 
     Agents are the first `agents` vehicles; each agent's points lie inside the boxes of the
     vehicles within `range_m` (with their hit ids) or on the ground (static hits).
@@ -131,7 +134,7 @@ class SyntheticSource:
         rng = np.random.default_rng(np.random.SeedSequence([self.seed, scene_index]))
         n_agents = int(rng.integers(self.agents_min, self.agents_max + 1))
         n_veh = max(self.vehicles, n_agents)
-        lane_y = rng.choice([3.0, 6.0, 9.0], size=n_veh)
+        lane_y = 3.0 + 4.0 * rng.permutation(n_veh)  # a lane each: boxes never overlap
         start_x = np.sort(rng.uniform(10.0, 120.0, size=n_veh))
         speed = rng.uniform(0.0, 12.0, size=n_veh)
         models = rng.choice(
@@ -230,9 +233,15 @@ class SyntheticSource:
         return info, frames()
 
     def town_raster(self) -> Raster:
-        raster = np.zeros((120, 440), np.uint8)  # 0.5 m pixels, 220 x 60 m from (-10, -20)
-        raster[40:62, :] = 255  # road y in [1, 12] m, row 0 = north edge (y = 40 m)
-        return Raster(raster=raster, metres_per_pixel=0.5, origin_xy_m=(-10.0, -20.0))
+        classes = np.zeros((200, 440), np.uint8)  # 0.5 m pixels, 220 x 100 m from (-10, -20)
+        classes[40:160, :] = 1  # road y in [0, 60] m; row 0 = north edge (y = 80 m)
+        return Raster(
+            classes=classes,
+            class_names=("ground", "road"),
+            foreground=(1,),
+            metres_per_pixel=0.5,
+            origin_xy_m=(-10.0, -20.0),
+        )
 
     def describe(self) -> dict[str, Any]:
         return {"source": "synthetic", "config": _jsonable(self)}

@@ -35,6 +35,7 @@ from v2xsim.constants import (
     category_of_model,
     point_file_name,
 )
+from v2xsim.sources import Raster
 
 Record = dict[str, Any]
 Tables = dict[str, list[Record]]
@@ -351,8 +352,9 @@ def assign_splits(scene_names: Sequence[str], seed: int) -> dict[str, list[str]]
     return {s: [name for i, name in enumerate(scene_names) if which[i] == s] for s in SPLIT_NAMES}
 
 
-def map_record(town: str, log_tokens: Sequence[str]) -> Record:
-    """The map table record of the town raster `maps/<town>.png`."""
+def map_record(town: str, log_tokens: Sequence[str], raster: Raster) -> Record:
+    """The map table record: the devkit mask `maps/<town>.png` (0.1 m, origin (0, 0)) plus the
+    class raster `maps/<town>_classes.png` at its own resolution and origin."""
     return {
         "token": make_token("map", town),
         "log_tokens": list(log_tokens),
@@ -360,11 +362,18 @@ def map_record(town: str, log_tokens: Sequence[str]) -> Record:
         "filename": f"{MAPS_DIR}/{town}.png",
         "metres_per_pixel": MAP_METRES_PER_PIXEL,
         "origin_xy_m": [0.0, 0.0],
+        "classes_filename": f"{MAPS_DIR}/{town}_classes.png",
+        "classes_metres_per_pixel": float(raster.metres_per_pixel),
+        "classes_origin_xy_m": [float(v) for v in raster.origin_xy_m],
+        "class_names": list(raster.class_names),
     }
 
 
 def merge_tables(
-    fragments: Sequence[Mapping[str, list[Record]]], town: str, splits: Mapping[str, list[str]]
+    fragments: Sequence[Mapping[str, list[Record]]],
+    town: str,
+    splits: Mapping[str, list[str]],
+    raster: Raster,
 ) -> Tables:
     """The 13 final tables from every scene's fragment (in scene order) plus the shared tables."""
     split_of = {name: split for split, names in splits.items() for name in names}
@@ -380,5 +389,5 @@ def merge_tables(
             f"junction {scene['junction_id']}, {len(scene['agent_vehicle_ids'])} agents, "
             f"split={split}"
         )
-    tables["map"] = [map_record(town, [log["token"] for log in tables["log"]])]
+    tables["map"] = [map_record(town, [log["token"] for log in tables["log"]], raster)]
     return tables

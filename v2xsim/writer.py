@@ -27,7 +27,7 @@ from v2xsim.constants import (
     WORK_DIR,
 )
 from v2xsim.files import read_json, write_bytes_atomic, write_json_atomic, write_points
-from v2xsim.maps import write_map_png
+from v2xsim.maps import write_class_png, write_map_png
 from v2xsim.sources import SceneJobSource
 from v2xsim.tables import SceneTables, assign_splits, merge_tables, point_file_path
 
@@ -144,8 +144,10 @@ def finalize_dataset(
         summaries.append(doc["summary"])
     names = [s["name"] for s in summaries]
     splits = assign_splits(names, source.seed)
-    tables = merge_tables(fragments, source.town, splits)
-    write_map_png(dataroot / tables["map"][0]["filename"], source.town_raster())
+    raster = source.town_raster()
+    tables = merge_tables(fragments, source.town, splits, raster)
+    write_map_png(dataroot / tables["map"][0]["filename"], raster)
+    write_class_png(dataroot / tables["map"][0]["classes_filename"], raster)
     remove_temp_files(dataroot)
 
     marker = {

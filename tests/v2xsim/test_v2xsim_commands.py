@@ -1,0 +1,78 @@
+"""`v2xsim info`, `render`, and one-line errors on bad input."""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+
+import pytest
+from PIL import Image
+
+from v2xsim import V2XSim
+from v2xsim.commands import info as info_cmd
+from v2xsim.commands import render as render_cmd
+from v2xsim.errors import UserError
+from v2xsim.summary import summarise
+
+
+def _run(module, *argv: str) -> int:
+    parser = argparse.ArgumentParser()
+    module.add_arguments(parser)
+    return module.run(parser.parse_args(list(argv)))
+
+
+def test_info(dataset_dir, capsys):
+    assert _run(info_cmd, str(dataset_dir), "--json") == 0
+    doc = json.loads(capsys.readouterr().out)
+    ds = V2XSim("v1.0-trainval", dataset_dir)
+    assert doc["scenes"] == 4 and doc["frames"] == len(ds.sample)
+    assert doc["scans"] == sum(len(ds.sample_agents(s["token"])) for s in ds.sample)
+    assert doc["annotations"] == len(ds.sample_annotation)
+    assert sum(doc["scenes_per_split"].values()) == 4
+    assert doc["disk_bytes"] > sum(sd["num_points"] * 20 for sd in ds.sample_data) // 2
+    assert _run(info_cmd, str(dataset_dir)) == 0
+    text = capsys.readouterr().out
+    assert "scenes" in text and "points/scan" in text and "MiB" in text
+    assert summarise(ds).points_per_scan_min > 0
+
+
+def test_render(dataset_dir, tmp_path):
+    ds = V2XSim("v1.0-trainval", dataset_dir)
+    out = tmp_path / "bev.png"
+    assert (
+        _run(render_cmd, str(dataset_dir), "--sample", ds.sample[3]["token"], "--out", str(out))
+        == 0
+    )
+    with Image.open(out) as img:
+        assert img.size[0] > 300
+        pixels = img.convert("RGB").getcolors(maxcolors=1 << 20)
+    assert len(pixels) > 10  # points in several colours, boxes, axes
+    with pytest.raises(UserError, match="no sample"):
+        _run(render_cmd, str(dataset_dir), "--sample", "f" * 32, "--out", str(out))
+
+
+def test_corrupt_table_is_one_clear_error(dataset_copy):
+    (dataset_copy / "v1.0-trainval" / "scene.json").write_text("[{]")
+    with pytest.raises(UserError, match=r"corrupt JSON in .*scene\.json"):
+        _run(info_cmd, str(dataset_copy))
+
+
+def test_missing_dataset(tmp_path):
+    with pytest.raises(UserError, match="no dataset"):
+        _run(info_cmd, str(tmp_path / "none"))
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("benchmark.command") is None,
+    reason="the CLI also imports benchmark.command (another package), not there yet",
+)
+def test_cli_prints_one_line_errors(dataset_dir, tmp_path, capsys):
+    from v2xsim.cli import main
+
+    assert main(["info", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no dataset" in err[0]
+    assert main(["generate", "--agents", "6-2", "--out", str(tmp_path / "g")]) == 2
+    assert "must not exceed" in capsys.readouterr().err
+    assert main(["validate", str(dataset_dir)]) == 0

@@ -1,0 +1,148 @@
+"""Generation is deterministic, parallel = serial, and kill + --resume = an uninterrupted run."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import pytest
+from v2xsim_fixtures import SCENES, SOURCE, make_dataset, tree_digest
+
+from v2xsim import V2XSim
+from v2xsim.commands import generate as generate_cmd
+from v2xsim.errors import UserError
+from v2xsim.generation import GenerateOptions, generate_dataset
+from v2xsim.sources import SyntheticSource
+
+
+class Interrupted(Exception):
+    """Stands in for a kill: raised after some scenes are complete."""
+
+
+def test_same_seed_same_bytes(dataset_dir, tmp_path):
+    again = make_dataset(tmp_path / "again")
+    assert tree_digest(again) == tree_digest(dataset_dir)
+    other = make_dataset(tmp_path / "other", SyntheticSource(**{**SOURCE.__dict__, "seed": 4}))
+    assert tree_digest(other) != tree_digest(dataset_dir)
+
+
+def test_no_staging_left_and_marker_written(dataset_dir):
+    assert not (dataset_dir / ".v2xsim-work").exists()
+    marker = json.loads((dataset_dir / "v1.0-trainval" / "generation.json").read_text())
+    assert marker["complete"] and marker["scenes"] == SCENES
+    assert marker["frames"] == SCENES * SOURCE.frames
+
+
+def test_parallel_equals_serial(dataset_dir, tmp_path):
+    parallel = make_dataset(tmp_path / "parallel", workers=2)
+    assert tree_digest(parallel) == tree_digest(dataset_dir)
+
+
+def test_kill_and_resume_equals_uninterrupted(dataset_dir, tmp_path):
+    out = tmp_path / "killed"
+    done = []
+
+    def kill_after_two(summary):
+        done.append(summary.scene_index)
+        if len(done) == 2:
+            raise Interrupted
+
+    with pytest.raises(Interrupted):
+        generate_dataset(
+            SOURCE, GenerateOptions(out_dir=out, scenes=SCENES, progress=False), kill_after_two
+        )
+    # what a kill in the middle of scene 2 leaves: a half-written point file and a temp file
+    samples = out / "samples" / "LIDAR_TOP_id_1"
+    (samples / "scene_0002_0000.pcd.bin").write_bytes(b"\0" * 13)
+    (samples / ".scene_0002_0001.pcd.bin.tmp-12345").write_bytes(b"\0" * 40)
+    assert not (out / "v1.0-trainval").exists()
+    with pytest.raises(UserError, match="incomplete"):
+        V2XSim("v1.0-trainval", out)
+    with pytest.raises(UserError, match="not empty"):
+        make_dataset(out)
+    with pytest.raises(UserError, match="differ"):
+        make_dataset(out, scenes=SCENES + 1, resume=True)
+
+    calls = []
+    generate_dataset(
+        SOURCE,
+        GenerateOptions(out_dir=out, scenes=SCENES, progress=False, resume=True),
+        lambda s: calls.append(s.scene_index),
+    )
+    assert sorted(calls) == [2, 3]  # the complete scenes were kept
+    assert tree_digest(out) == tree_digest(dataset_dir)
+    # resuming a complete dataset changes nothing
+    make_dataset(out, resume=True)
+    assert tree_digest(out) == tree_digest(dataset_dir)
+
+
+def test_overwrite(dataset_dir, tmp_path):
+    out = make_dataset(tmp_path / "ow", SyntheticSource(seed=9, frames=2), scenes=2)
+    make_dataset(out, overwrite=True)
+    assert tree_digest(out) == tree_digest(dataset_dir)
+    (out / "my_thesis.tex").write_text("precious")
+    with pytest.raises(UserError, match="refuses"):
+        make_dataset(out, overwrite=True)
+    assert (out / "my_thesis.tex").exists()
+
+
+def test_ray_backend_without_ray(tmp_path):
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        with pytest.raises(UserError, match="pip install 'v2xsim\\[ray\\]'"):
+            make_dataset(tmp_path / "ray", backend="ray")
+    else:
+        ray_out = make_dataset(tmp_path / "ray", backend="ray")
+        assert tree_digest(ray_out) == tree_digest(make_dataset(tmp_path / "local"))
+
+
+def _parse(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    generate_cmd.add_arguments(parser)
+    return parser.parse_args(list(argv))
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [("6-2", "must not exceed"), ("1-9", "within 1-5"), ("0-3", "within 1-5"), ("a-b", "LOW-HIGH")],
+)
+def test_bad_agent_ranges(text, message, tmp_path):
+    with pytest.raises(UserError, match=message):
+        generate_cmd.run(_parse("--agents", text, "--out", str(tmp_path / "x")))
+    assert not (tmp_path / "x").exists()
+
+
+def test_agent_range_parsing():
+    assert generate_cmd.parse_agent_range("2-5") == (2, 5)
+    assert generate_cmd.parse_agent_range("3") == (3, 3)
+
+
+def test_flags_map_onto_sim_config(tmp_path):
+    cfg = generate_cmd.sim_config_from_args(
+        _parse(
+            "--frames",
+            "7",
+            "--agents",
+            "2-3",
+            "--seed",
+            "5",
+            "--vehicles",
+            "40",
+            "--blocks-x",
+            "3",
+            "--lidar-channels",
+            "16",
+            "--no-buildings",
+        )
+    )
+    assert cfg.scene.frames == 7 and (cfg.scene.agents_min, cfg.scene.agents_max) == (2, 3)
+    assert cfg.seed == 5 and cfg.traffic.vehicles == 40 and cfg.town.blocks_x == 3
+    assert cfg.lidar.channels == 16 and cfg.town.buildings is False
+    path = tmp_path / "cfg.json"
+    path.write_text(json.dumps(cfg.to_dict()))
+    again = generate_cmd.sim_config_from_args(_parse("--config", str(path), "--seed", "6"))
+    assert again.scene.frames == 7 and again.seed == 6
+    path.write_text("{not json")
+    with pytest.raises(UserError, match="cfg.json"):
+        generate_cmd.sim_config_from_args(_parse("--config", str(path)))

@@ -1,0 +1,147 @@
+"""Write -> read round trip: what V2XSim returns is what the frames held."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from v2xsim_fixtures import SCENES, SOURCE
+
+from sim.geometry import inverse_se3, transform_points
+from v2xsim import V2XSim
+from v2xsim.errors import UserError
+
+
+@pytest.fixture(scope="module")
+def ds(dataset_dir) -> V2XSim:
+    return V2XSim("v1.0-trainval", dataset_dir)
+
+
+def test_tables_and_lookups(ds):
+    assert len(ds.scene) == SCENES and len(ds.sample) == SCENES * SOURCE.frames
+    scene = ds.scene[1]
+    assert ds.get("scene", scene["token"]) is scene
+    assert ds.getind("scene", scene["token"]) == 1
+    assert ds.field2token("scene", "name", "scene_0001") == [scene["token"]]
+    tokens = ds.scene_sample_tokens(scene["token"])
+    assert len(tokens) == scene["nbr_samples"] == SOURCE.frames
+    assert [ds.get("sample", t)["frame_index"] for t in tokens] == list(range(SOURCE.frames))
+    with pytest.raises(KeyError):
+        ds.get("sample", "nope")
+
+
+def test_splits_cover_every_scene_once(ds):
+    names = [s["name"] for split in ("train", "val", "test") for s in ds.split_scenes(split)]
+    assert sorted(names) == sorted(s["name"] for s in ds.scene)
+    assert all(len(ds.split_scenes(s)) >= 1 for s in ("train", "val", "test"))
+    with pytest.raises(ValueError):
+        ds.split_scenes("dev")
+
+
+def test_round_trip_against_the_frames(ds):
+    """Points, poses, boxes and hit counts equal what the source's key frames held."""
+    filtered_any = False
+    for scene_index in (0, 3):
+        info, frames = SOURCE.scene(scene_index)
+        scene = ds.get("scene", ds.field2token("scene", "name", info.name)[0])
+        for frame, token in zip(frames, ds.scene_sample_tokens(scene["token"]), strict=True):
+            agents = [a.agent_index for a in frame.agents]
+            assert ds.sample_agents(token) == agents
+            for scan in frame.agents:
+                k = scan.agent_index
+                np.testing.assert_array_equal(ds.agent_points(token, k), scan.points_lidar)
+                global_SE3_lidar = scan.global_SE3_ego @ scan.ego_SE3_lidar
+                np.testing.assert_allclose(
+                    ds.global_SE3_lidar(token, k), global_SE3_lidar, atol=1e-6
+                )
+                glob = ds.agent_points(token, k, frame="global")
+                np.testing.assert_allclose(
+                    glob[:, :3],
+                    transform_points(global_SE3_lidar, scan.points_lidar)[:, :3],
+                    atol=1e-4,
+                )
+                ego = ds.agent_points(token, k, frame="ego")
+                np.testing.assert_allclose(
+                    ego[:, 2], scan.points_lidar[:, 2] + scan.ego_SE3_lidar[2, 3], atol=1e-5
+                )
+            hits = np.zeros(len(frame.vehicles), int)
+            for scan in frame.agents:
+                ids = scan.hit_ids[scan.hit_ids >= 0]
+                hits += np.bincount(ids, minlength=len(frame.vehicles))
+            k = agents[0]
+            lidar_SE3_global = inverse_se3(ds.global_SE3_lidar(token, k))
+            boxes = {b.instance_token: b for b in ds.agent_boxes(token, k, include_self=True)}
+            by_vehicle = {ds.get("instance", t)["vehicle_id"]: b for t, b in boxes.items()}
+            agent_xy = np.array([a.global_SE3_ego[:2, 3] for a in frame.agents])
+            in_range = [
+                v
+                for v, veh in enumerate(frame.vehicles)
+                if np.linalg.norm(agent_xy - veh.center_global_m[:2], axis=1).min() <= 70.0
+            ]
+            assert sorted(by_vehicle) == sorted(frame.vehicles[v].vehicle_id for v in in_range)
+            filtered_any |= len(in_range) < len(frame.vehicles)
+            for v in in_range:
+                veh = frame.vehicles[v]
+                box = by_vehicle[veh.vehicle_id]
+                assert box.num_lidar_pts == hits[v]
+                assert box.model == veh.model
+                np.testing.assert_allclose(
+                    box.center_m,
+                    transform_points(lidar_SE3_global, veh.center_global_m[None])[0],
+                    atol=1e-5,
+                )
+                np.testing.assert_allclose(box.size_wlh_m, veh.size_wlh_m, atol=1e-6)
+    assert filtered_any  # the annotation range left some far vehicle out
+
+
+def test_agent_boxes_leave_out_the_agent_itself(ds):
+    token = ds.sample[0]["token"]
+    for k in ds.sample_agents(token):
+        own = ds.agent_vehicle_id(token, k)
+        ids = [ds.get("instance", b.instance_token)["vehicle_id"] for b in ds.agent_boxes(token, k)]
+        assert own not in ids
+        assert len(ids) + 1 == len(ds.agent_boxes(token, k, include_self=True))
+
+
+def test_points_in_boxes_are_the_agents_hits(ds):
+    """Synthetic points on a vehicle lie inside its box: the box helper finds all of them and
+    no point of another vehicle (ground points under a box may be inside)."""
+    info, frames = SOURCE.scene(0)
+    frame = next(frames)
+    token = ds.scene_sample_tokens(ds.scene[0]["token"])[0]
+    for scan in frame.agents:
+        k = scan.agent_index
+        points = ds.agent_points(token, k)
+        boxes = ds.agent_boxes(token, k)
+        for box, pts in zip(boxes, ds.points_in_boxes(token, k), strict=True):
+            vid = ds.get("instance", box.instance_token)["vehicle_id"]
+            v = [i for i, veh in enumerate(frame.vehicles) if veh.vehicle_id == vid][0]
+            inside = box.contains(points)
+            assert len(pts) == inside.sum()
+            assert inside[scan.hit_ids == v].all()
+            assert not inside[(scan.hit_ids >= 0) & (scan.hit_ids != v)].any()
+
+
+def test_lidar_i_SE3_lidar_j_moves_points_between_agents(ds):
+    token = ds.sample[5]["token"]
+    i, j = ds.sample_agents(token)[:2]
+    T = ds.lidar_i_SE3_lidar_j(token, i, j)
+    pts_j = ds.agent_points(token, j)
+    via_global = transform_points(
+        inverse_se3(ds.global_SE3_lidar(token, i)), ds.agent_points(token, j, "global")
+    )
+    np.testing.assert_allclose(transform_points(T, pts_j)[:, :3], via_global[:, :3], atol=1e-4)
+    np.testing.assert_allclose(ds.lidar_i_SE3_lidar_j(token, i, i), np.eye(4), atol=1e-9)
+    np.testing.assert_allclose(T @ ds.lidar_i_SE3_lidar_j(token, j, i), np.eye(4), atol=1e-9)
+
+
+def test_bad_arguments(ds, tmp_path):
+    token = ds.sample[0]["token"]
+    with pytest.raises(ValueError, match="frame"):
+        ds.agent_points(token, 1, frame="world")
+    with pytest.raises(KeyError, match="agent 5"):
+        ds.agent_points(token, 5)
+    with pytest.raises(UserError, match="no dataset"):
+        V2XSim("v1.0-trainval", tmp_path / "missing")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(UserError, match="no dataset version"):
+        V2XSim("v1.0-trainval", tmp_path / "empty")

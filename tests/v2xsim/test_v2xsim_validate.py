@@ -1,0 +1,127 @@
+"""`validate` finds planted faults, and says nothing about a good dataset."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from v2xsim.commands import validate as validate_cmd
+from v2xsim.validation import validate_dataset
+
+VERSION = "v1.0-trainval"
+
+
+def _edit_table(root, name, edit):
+    path = root / VERSION / f"{name}.json"
+    table = json.loads(path.read_text())
+    edit(table)
+    path.write_text(json.dumps(table))
+
+
+def _run(path, *extra) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    validate_cmd.add_arguments(parser)
+    return validate_cmd.run(parser.parse_args([str(path), *extra]))
+
+
+def test_good_dataset_is_valid(dataset_dir, capsys):
+    assert validate_dataset(dataset_dir, VERSION) == []
+    assert _run(dataset_dir) == 0
+    assert "valid" in capsys.readouterr().out
+
+
+def test_missing_point_file(dataset_copy, capsys):
+    victim = sorted((dataset_copy / "samples" / "LIDAR_TOP_id_2").iterdir())[0]
+    victim.unlink()
+    problems = validate_dataset(dataset_copy, VERSION)
+    assert any("missing file" in p and victim.name in p for p in problems)
+    assert _run(dataset_copy) == 1
+    assert victim.name in capsys.readouterr().out
+
+
+def test_truncated_point_file(dataset_copy):
+    victim = sorted((dataset_copy / "samples" / "LIDAR_TOP_id_1").iterdir())[3]
+    data = victim.read_bytes()
+    victim.write_bytes(data[:-20])  # one whole point short: only the recorded count shows it
+    other = sorted((dataset_copy / "samples" / "LIDAR_TOP_id_1").iterdir())[4]
+    other.write_bytes(other.read_bytes()[:-7])
+    problems = validate_dataset(dataset_copy, VERSION)
+    assert any(victim.name in p and "truncated" in p for p in problems)
+    assert any(other.name in p and "truncated" in p for p in problems)
+
+
+def test_dangling_token(dataset_copy):
+    def edit(table):
+        table[5]["ego_pose_token"] = "0" * 32
+
+    _edit_table(dataset_copy, "sample_data", edit)
+    problems = validate_dataset(dataset_copy, VERSION)
+    assert any("ego_pose_token" in p and "0" * 32 in p for p in problems)
+
+
+def test_nan_box(dataset_copy):
+    path = dataset_copy / VERSION / "sample_annotation.json"
+    table = json.loads(path.read_text())
+    table[2]["translation"][1] = float("nan")
+    token = table[2]["token"]
+    path.write_text(json.dumps(table))  # writes NaN, as a careless tool would
+    problems = validate_dataset(dataset_copy, VERSION)
+    assert any(token in p and "non-finite" in p for p in problems)
+
+
+def test_bad_points_broken_chain_and_split(dataset_copy):
+    import numpy as np
+
+    victim = sorted((dataset_copy / "samples" / "LIDAR_TOP_id_1").iterdir())[0]
+    pts = np.fromfile(victim, dtype="<f4").reshape(-1, 5)
+    pts[0, 4] = 200.0  # ring out of range
+    pts.tofile(victim)
+
+    def edit_scene(table):
+        table[0]["nbr_samples"] += 1
+
+    _edit_table(dataset_copy, "scene", edit_scene)
+    splits = json.loads((dataset_copy / VERSION / "splits.json").read_text())
+    splits["val"].append(splits["train"][0])
+    (dataset_copy / VERSION / "splits.json").write_text(json.dumps(splits))
+    problems = validate_dataset(dataset_copy, VERSION)
+    assert any(victim.name in p and "ring" in p for p in problems)
+    assert any("nbr_samples" in p for p in problems)
+    assert any("exactly one" in p for p in problems)
+
+
+def test_agent_counts(dataset_copy):
+    """A sample whose agent channels are all gone (only the LIDAR_TOP alias left)."""
+    sample = json.loads((dataset_copy / VERSION / "sample.json").read_text())[0]
+    first = sample["token"]
+    keep = {sample["data"]["LIDAR_TOP"]}
+    path = dataset_copy / VERSION / "sample_data.json"
+    table = [
+        sd
+        for sd in json.loads(path.read_text())
+        if sd["sample_token"] != first or sd["token"] in keep
+    ]
+    path.write_text(json.dumps(table))
+    problems = validate_dataset(dataset_copy, VERSION)
+    assert any(first in p and "0 agent channels" in p for p in problems)
+
+
+def test_corrupt_json_names_the_file(dataset_copy):
+    (dataset_copy / VERSION / "instance.json").write_text('[{"token": ')
+    problems = validate_dataset(dataset_copy, VERSION)
+    assert len(problems) == 1 and "instance.json" in problems[0] and "corrupt JSON" in problems[0]
+
+
+def test_incomplete_dataset(dataset_copy):
+    (dataset_copy / VERSION / "generation.json").unlink()
+    assert any("incomplete" in p for p in validate_dataset(dataset_copy, VERSION))
+
+
+def test_missing_dataset(tmp_path):
+    from v2xsim.errors import UserError
+
+    with pytest.raises(UserError, match="no dataset"):
+        validate_dataset(tmp_path / "nothing", VERSION)

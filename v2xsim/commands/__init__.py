@@ -1,0 +1,1 @@
+"""The `v2xsim` subcommands: each module has `add_arguments(parser)` and `run(args) -> int`."""

@@ -1,0 +1,32 @@
+"""`v2xsim render DIR --sample TOKEN --out file.png`: BEV of every agent's points and the boxes."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from v2xsim.constants import DEFAULT_DATAROOT, DEFAULT_VERSION
+from v2xsim.errors import UserError
+from v2xsim.reader import V2XSim
+from v2xsim.rendering import render_sample_bev
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("dataroot", type=Path, nargs="?", default=DEFAULT_DATAROOT)
+    parser.add_argument("--version", default=DEFAULT_VERSION)
+    parser.add_argument("--sample", default=None, help="sample token (default: the first sample)")
+    parser.add_argument("--out", type=Path, required=True, help="PNG to write")
+    parser.add_argument(
+        "--agent", type=int, default=None, help="frame of this agent (default lowest)"
+    )
+    parser.add_argument("--range-m", type=float, default=50.0, help="half width of the picture")
+
+
+def run(args: argparse.Namespace) -> int:
+    ds = V2XSim(version=args.version, dataroot=args.dataroot)
+    token = args.sample or ds.sample[0]["token"]
+    if not ds.has_token("sample", token):
+        raise UserError(f"no sample with token {token!r} in {args.dataroot}")
+    out = render_sample_bev(ds, token, args.out, reference_agent=args.agent, range_m=args.range_m)
+    print(out)
+    return 0
