@@ -42,9 +42,9 @@ class AnchorConfig:
     def __post_init__(self) -> None:
         if not self.shapes_wlyaw:
             raise ValueError("AnchorConfig.shapes_wlyaw is empty; need at least one (w, l, yaw)")
-        for w, l, _ in self.shapes_wlyaw:
-            if w <= 0 or l <= 0:
-                raise ValueError(f"anchor size (w={w}, l={l}) must be > 0")
+        for w, length, _ in self.shapes_wlyaw:
+            if w <= 0 or length <= 0:
+                raise ValueError(f"anchor size (w={w}, l={length}) must be > 0")
 
     @property
     def num_anchors(self) -> int:

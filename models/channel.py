@@ -46,5 +46,5 @@ class MessageChannel(nn.Module):
         if self.pose_aware:
             theta = affine_theta(lidar_i_SE3_lidar_j[bi, ii, jj], self.grid).to(maps.device)
             received = warp_maps(received, theta)
-        out[bi, ii, jj] = received
+        out[bi, ii, jj] = received.to(out.dtype)
         return out

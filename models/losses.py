@@ -125,9 +125,8 @@ def kd_loss(
         c = s.shape[1]
         s = s.permute(0, 2, 3, 1).reshape(-1, c).float()
         t = t.permute(0, 2, 3, 1).reshape(-1, c).float()
-        term = F.kl_div(
-            F.log_softmax(s, dim=1), F.log_softmax(t, dim=1), reduction="mean", log_target=True
-        )
+        log_s, log_t = F.log_softmax(s, dim=1), F.log_softmax(t, dim=1)
+        term = (log_t.exp() * (log_t - log_s)).sum() / max(1, log_s.numel())
         total = term if total is None else total + term
     if total is None:
         raise ValueError("kd_loss needs at least one layer")

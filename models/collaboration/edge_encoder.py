@@ -19,7 +19,10 @@ class EdgeEncoder(nn.Module):
         super().__init__()
         sizes = (2 * channels, *hidden, 1)
         self.layers = nn.Sequential(
-            *(conv_bn_relu(c_in, c_out, kernel=1) for c_in, c_out in zip(sizes, sizes[1:]))
+            *(
+                conv_bn_relu(c_in, c_out, kernel=1)
+                for c_in, c_out in zip(sizes[:-1], sizes[1:], strict=True)
+            )
         )
 
     def forward(self, pair_maps: torch.Tensor) -> torch.Tensor:

@@ -1,0 +1,28 @@
+import pytest
+
+from models.bandwidth import message_bytes_per_frame
+from models.config import ModelConfig
+
+
+def test_paper_setting_values():
+    cfg = ModelConfig.paper()
+    assert message_bytes_per_frame("lower-bound", config=cfg) == 0
+    assert message_bytes_per_frame("disconet", config=cfg) == 256 * 32 * 32 * 4
+    r64 = message_bytes_per_frame("disconet", config=ModelConfig.paper(compression_ratio=64))
+    assert r64 == 4 * 32 * 32 * 4
+    v2v = message_bytes_per_frame("v2vnet", config=cfg)
+    assert v2v == 3 * 256 * 32 * 32 * 4 and v2v == 192 * r64  # the paper's "192 times less"
+    half = ModelConfig.paper(compression_ratio=16, message_dtype="float16")
+    assert message_bytes_per_frame("mean", config=half) == 16 * 32 * 32 * 2
+    assert message_bytes_per_frame("when2com", config=cfg) == 256 * 32 * 32 * 4 + (32 + 1024) * 4
+
+
+def test_early_and_late():
+    cfg = ModelConfig.cpu()
+    assert message_bytes_per_frame("upper-bound", config=cfg, num_points=12_500) == 200_000
+    assert message_bytes_per_frame("lower-bound", config=cfg, num_boxes=7, late=True) == 7 * 24
+    with pytest.raises(ValueError, match="num_points"):
+        message_bytes_per_frame("upper-bound", config=cfg)
+    with pytest.raises(ValueError, match="allowed"):
+        message_bytes_per_frame("late-fusion", config=cfg)
+    assert message_bytes_per_frame("disconet", config=cfg) == 128 * 16 * 16 * 4

@@ -1,0 +1,130 @@
+"""Collaboration modules and the channel on hand-made maps."""
+
+import numpy as np
+import pytest
+import torch
+from models_fixtures import poses_to_transforms, random_poses, tiny_config, two_frames
+
+from models.channel import MessageChannel
+from models.collaboration.base import pair_mask
+from models.collaboration.disconet import DiscoGraph
+from models.collaboration.max import MaxFusion
+from models.collaboration.mean import MeanFusion
+from models.collaboration.when2com import When2comFusion
+from models.compression import MessageCodec
+from models.registry import build_model
+from models.warping import affine_theta, warp_maps
+
+MASK = torch.tensor([[1, 0, 1, 0, 0], [1, 1, 1, 1, 1]], dtype=torch.bool)
+
+
+def _maps(seed=0, b=2, a=5, c=8, s=6) -> torch.Tensor:
+    maps = torch.rand(b, a, c, s, s, generator=torch.Generator().manual_seed(seed))
+    return maps * MASK[:, :, None, None, None]
+
+
+def _exchange_for(mask: torch.Tensor):
+    def exchange(maps: torch.Tensor) -> torch.Tensor:
+        """Pose-agnostic, uncompressed exchange: [b, i, j] = maps[b, j] where both present."""
+        pm = pair_mask(mask)[:, :, :, None, None, None]
+        return maps[:, None].expand(-1, maps.shape[1], -1, -1, -1, -1) * pm
+
+    return exchange
+
+
+_identity_exchange = _exchange_for(MASK)
+
+
+def test_channel_puts_own_map_on_diagonal_and_warped_messages_elsewhere():
+    cfg = tiny_config()
+    rng = np.random.default_rng(3)
+    transforms = poses_to_transforms(random_poses(rng, 2, 5))
+    channel = MessageChannel(MessageCodec(8, 1, "float32"), cfg.grid, pose_aware=True)
+    maps = _maps()
+    out = channel.exchange(maps, MASK, transforms)
+    assert out.shape == (2, 5, 5, 8, 6, 6)
+    for b in range(2):
+        for i in range(5):
+            for j in range(5):
+                if not (MASK[b, i] and MASK[b, j]):
+                    assert out[b, i, j].abs().max() == 0
+                elif i == j:
+                    torch.testing.assert_close(out[b, i, j], maps[b, i])
+                else:
+                    theta = affine_theta(transforms[b, i, j][None], cfg.grid)
+                    torch.testing.assert_close(out[b, i, j], warp_maps(maps[b, j][None], theta)[0])
+
+
+def test_float16_message_is_rounded():
+    codec = MessageCodec(8, 1, "float16")
+    x = torch.rand(2, 8, 3, 3) + 1.0
+    sent = codec.encode(x)
+    torch.testing.assert_close(sent, x.half().float())
+    assert (sent != x).any()
+
+
+def test_disconet_weights_sum_to_one_over_present_agents_and_zero_for_absent():
+    graph = DiscoGraph(8).eval()
+    maps = _maps()
+    result = graph(maps, MASK, _identity_exchange)
+    w = result.edge_weights  # [B, A, A, h, w]
+    pm = pair_mask(MASK)
+    assert (w >= 0).all()
+    assert w[~pm].abs().max() == 0
+    sums = w.sum(dim=2)  # over senders j
+    torch.testing.assert_close(sums[MASK], torch.ones_like(sums[MASK]))
+    assert sums[~MASK].abs().max() == 0
+    # H_i = sum_j W_ij * F_j (identity exchange)
+    expected = (w[:, :, :, None] * _identity_exchange(maps)).sum(2)
+    torch.testing.assert_close(result.fused, expected)
+
+
+def test_disconet_alone_agent_keeps_its_own_map():
+    mask = torch.tensor([[True, False, False]])
+    maps = torch.rand(1, 3, 8, 4, 4) * mask[:, :, None, None, None]
+    result = DiscoGraph(8).eval()(maps, mask, _exchange_for(mask))
+    torch.testing.assert_close(result.fused[0, 0], maps[0, 0])  # weight 1 on itself
+
+
+def test_mean_and_max_only_see_present_agents():
+    maps = _maps()
+    maps_garbage = maps.clone()
+    maps_garbage[0, 1] = 1e3  # an absent slot holding garbage must not leak in
+    mean = MeanFusion()(maps, MASK, _identity_exchange).fused
+    torch.testing.assert_close(mean[0, 0], (maps[0, 0] + maps[0, 2]) / 2)
+    torch.testing.assert_close(mean[1, 3], maps[1].mean(0))
+    mx = MaxFusion()(maps_garbage, MASK, _identity_exchange).fused
+    torch.testing.assert_close(mx[0, 2], torch.maximum(maps[0, 0], maps[0, 2]))
+    assert mx[0, 1].abs().max() == 0
+
+
+@pytest.mark.parametrize("selection", ["when2com", "who2com"])
+def test_when2com_selection_in_eval(selection):
+    fusion = When2comFusion(8, selection=selection, key_size=16, query_size=4, threshold=0.2)
+    maps = _maps()
+    fusion.train()
+    soft = fusion(maps, MASK, _identity_exchange).attention
+    torch.testing.assert_close(soft.sum(2)[MASK], torch.ones(int(MASK.sum())))
+    fusion.eval()
+    with torch.no_grad():
+        soft_eval = fusion.attention(maps, MASK)
+        hard = fusion(maps, MASK, _identity_exchange).attention
+    eye = torch.eye(5, dtype=torch.bool)
+    if selection == "who2com":
+        assert ((hard > 0).sum(2)[MASK] == 1).all()  # exactly one source a present agent
+        best = soft_eval.argmax(2)
+        assert (hard.argmax(2)[MASK] == best[MASK]).all()
+    else:
+        keep = (soft_eval > 0.2) | eye
+        torch.testing.assert_close(hard, soft_eval * keep)
+    assert hard[~pair_mask(MASK)].abs().max() == 0
+
+
+def test_pose_agnostic_methods_ignore_transforms():
+    bev, mask, transforms = two_frames()
+    for name, depends in [("when2com", False), ("when2com-pose-aware", True), ("disconet", True)]:
+        model = build_model(name, config=tiny_config()).eval()
+        with torch.no_grad():
+            a = model(bev, mask, transforms).features["H"]
+            b = model(bev, mask, torch.eye(4).expand_as(transforms)).features["H"]
+        assert torch.equal(a, b) != depends, name

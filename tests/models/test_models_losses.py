@@ -1,0 +1,95 @@
+import math
+
+import pytest
+import torch
+
+from models.losses import corner_loss, detection_loss, focal_loss, kd_loss
+from models.outputs import DetectorOutput
+
+
+def test_focal_loss_matches_hand_computation():
+    logits = torch.tensor([0.5, -1.0, 3.0])
+    targets = torch.tensor([1.0, 0.0, -1.0])
+    loss = focal_loss(logits, targets, alpha=0.25, gamma=2.0)
+    p = 1 / (1 + math.exp(-0.5))
+    pos = 0.25 * (1 - p) ** 2 * -math.log(p)  # 0.0168934
+    q = 1 / (1 + math.exp(1.0))
+    neg = 0.75 * q**2 * -math.log(1 - q)  # 0.0169935
+    assert loss.tolist() == pytest.approx([pos, neg, 0.0], rel=1e-5)
+    assert pos == pytest.approx(0.016893, abs=1e-6) and neg == pytest.approx(0.016994, abs=1e-6)
+
+
+def _output(b=1, a=2, k=2, h=3, w=3, seed=0) -> DetectorOutput:
+    g = torch.Generator().manual_seed(seed)
+    return DetectorOutput(
+        cls_logits=torch.randn(b, a, k, h, w, generator=g),
+        box_deltas=torch.randn(b, a, k, 6, h, w, generator=g),
+    )
+
+
+def test_detection_loss_ignores_absent_agents_and_normalises_by_positives():
+    out = _output()
+    cls_t = torch.zeros(1, 2, 2, 3, 3)
+    cls_t[0, 0, 1, 2, 0] = 1
+    reg_t = torch.zeros(1, 2, 2, 6, 3, 3)
+    mask = torch.tensor([[True, False]])
+    total, parts = detection_loss(out, cls_t, reg_t, mask)
+    expected_cls = focal_loss(out.cls_logits[0, 0], cls_t[0, 0]).sum()
+    pred = out.box_deltas[0, 0, 1, :, 2, 0]
+    beta = 1 / 9
+    expected_box = torch.where(pred.abs() < beta, 0.5 * pred**2 / beta, pred.abs() - 0.5 * beta)
+    assert parts["num_positives"] == 1
+    assert parts["cls"].item() == pytest.approx(expected_cls.item(), rel=1e-5)
+    assert parts["box"].item() == pytest.approx(expected_box.sum().item(), rel=1e-5)
+    assert total.item() == pytest.approx((expected_cls + expected_box.sum()).item(), rel=1e-5)
+    # a positive marked on the absent agent changes nothing
+    cls_t[0, 1, 0, 0, 0] = 1
+    total2, parts2 = detection_loss(out, cls_t, reg_t, mask)
+    assert parts2["num_positives"] == 1 and total2.item() == pytest.approx(total.item())
+
+
+def test_corner_loss_zero_on_target_and_positive_elsewhere():
+    anchors = torch.tensor([[0.0, 0.0, 2.0, 4.0, 0.0], [3.0, 1.0, 3.0, 12.0, 1.0]])
+    target = torch.tensor([[0.1, -0.2, 0.05, 0.1, 0.0, 1.0], [0.0, 0.1, 0.0, 0.0, 0.6, 0.8]])
+    assert corner_loss(target, target, anchors).abs().max() < 1e-5
+    shifted = target.clone()
+    shifted[:, 0] += 0.5  # x moves by 0.5 * anchor w: every corner moves by that much
+    loss = corner_loss(shifted, target, anchors)
+    assert loss.tolist() == pytest.approx([4 * 0.5 * 2.0, 4 * 0.5 * 3.0], rel=1e-4)
+    out = _output(k=1, h=1, w=2)
+    cls_t = torch.tensor([1.0, 0.0]).view(1, 1, 1, 1, 2).expand(1, 2, 1, 1, 2).clone()
+    _, parts = detection_loss(
+        out, cls_t, torch.zeros(1, 2, 1, 6, 1, 2), torch.ones(1, 2, dtype=torch.bool),
+        anchors=torch.tensor([[[[0.0, 0, 2, 4, 0]], [[1.0, 0, 2, 4, 0]]]]), box_loss="corner",
+    )  # fmt: skip
+    assert parts["box"] > 0 and parts["num_positives"] == 2
+
+
+@pytest.mark.filterwarnings("ignore:reduction")
+def test_kd_loss_zero_when_equal_grows_with_difference_and_skips_absent():
+    g = torch.Generator().manual_seed(0)
+    teacher = {
+        "H": torch.randn(2, 3, 8, 4, 4, generator=g),
+        "M1": torch.randn(2, 3, 4, 8, 8, generator=g),
+    }
+    mask = torch.tensor([[True, True, False], [True, False, False]])
+    assert kd_loss(teacher, teacher, ("H", "M1"), mask).item() == pytest.approx(0.0, abs=1e-7)
+    noise = {k: torch.randn(v.shape, generator=g) for k, v in teacher.items()}
+    small = {k: v + 0.1 * noise[k] for k, v in teacher.items()}
+    large = {k: v + 1.0 * noise[k] for k, v in teacher.items()}
+    l_small, l_large = (
+        kd_loss(small, teacher, ("H", "M1"), mask),
+        kd_loss(large, teacher, ("H", "M1"), mask),
+    )
+    assert 0 < l_small < l_large
+    # absent agents' maps do not count
+    garbage = {k: v.clone() for k, v in teacher.items()}
+    garbage["H"][0, 2] += 100.0
+    assert kd_loss(garbage, teacher, ("H",), mask).item() == pytest.approx(0.0, abs=1e-7)
+    # the reference's KLDivLoss(mean) value: mean over every element of present cells
+    s = small["H"][mask].permute(0, 2, 3, 1).reshape(-1, 8)
+    t = teacher["H"][mask].permute(0, 2, 3, 1).reshape(-1, 8)
+    ref = torch.nn.KLDivLoss(reduction="mean")(torch.log_softmax(s, 1), torch.softmax(t, 1))
+    assert kd_loss(small, teacher, ("H",), mask).item() == pytest.approx(ref.item(), rel=1e-5)
+    with pytest.raises(ValueError, match="M4"):
+        kd_loss(small, teacher, ("M4",), mask)

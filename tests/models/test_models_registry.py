@@ -1,0 +1,109 @@
+"""Every registered method: shapes, masks, gradients, batching independence."""
+
+import pytest
+import torch
+from models_fixtures import tiny_config, two_frames
+
+from models.anchors import BOX_CODE_SIZE
+from models.config import BackboneConfig, ModelConfig
+from models.registry import METHODS, MethodSpec, build_model
+
+ALL = sorted(METHODS)
+
+
+def test_registry_lists_the_papers_methods():
+    expected = {
+        "lower-bound", "upper-bound", "disconet", "sum", "mean", "max", "cat",
+        "weighted-average", "v2vnet", "when2com", "when2com-pose-aware", "who2com",
+        "who2com-pose-aware",
+    }  # fmt: skip
+    assert expected <= set(METHODS)
+    assert all(isinstance(s, MethodSpec) and s.name == n for n, s in METHODS.items())
+    assert METHODS["upper-bound"].input_view == "holistic"
+    assert METHODS["upper-bound"].is_teacher_candidate
+    assert METHODS["disconet"].uses_kd_default
+    assert not METHODS["when2com"].pose_aware and METHODS["when2com-pose-aware"].pose_aware
+
+
+def test_unknown_method_names_the_allowed_ones():
+    with pytest.raises(ValueError, match="allowed: .*disconet"):
+        build_model("discnet", config=tiny_config())
+    with pytest.raises(TypeError):
+        build_model("disconet", tiny_config())  # keyword-only config
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_output_shapes_and_absent_agents_are_zero(name):
+    bev, mask, transforms = two_frames()
+    model = build_model(name, config=tiny_config()).eval()
+    with torch.no_grad():
+        out = model(bev, mask, transforms)
+    assert out.cls_logits.shape == (2, 5, 6, 32, 32)
+    assert out.box_deltas.shape == (2, 5, 6, BOX_CODE_SIZE, 32, 32)
+    sizes = {"F": (32, 4), "H": (32, 4), "M1": (32, 4), "M2": (16, 8), "M3": (8, 16), "M4": (4, 32)}
+    for key, (c, s) in sizes.items():
+        assert out.features[key].shape == (2, 5, c, s, s), key
+    absent = ~mask
+    for t in [out.cls_logits, out.box_deltas, *out.features.values()]:
+        assert torch.isfinite(t).all()
+        assert t[absent].abs().max() == 0
+    if name == "disconet":
+        assert out.edge_weights.shape == (2, 5, 5, 4, 4)
+    if METHODS[name].collaboration == "intermediate":
+        assert out.message_bytes > 0
+    else:
+        assert out.edge_weights is None and out.message_bytes == 0
+        torch.testing.assert_close(out.features["H"], out.features["F"])
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_gradient_reaches_every_trainable_parameter(name):
+    bev, mask, transforms = two_frames()
+    model = build_model(name, config=tiny_config(compression_ratio=2)).train()
+    out = model(bev, mask, transforms)
+    loss = out.cls_logits.pow(2).mean() + out.box_deltas.pow(2).mean()
+    loss.backward()
+    missing = [
+        n for n, p in model.named_parameters()
+        if p.requires_grad and (p.grad is None or not torch.isfinite(p.grad).all() or p.grad.abs().sum() == 0)
+    ]  # fmt: skip
+    assert not missing, missing
+    if METHODS[name].collaboration == "intermediate":
+        assert any(n.startswith("channel.codec.encoder") for n, _ in model.named_parameters())
+    if name in ("disconet", "weighted-average"):
+        assert any("edge_encoder" in n for n, _ in model.named_parameters())
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_frame_alone_equals_frame_batched_beside_a_full_frame(name):
+    bev, mask, transforms = two_frames()
+    model = build_model(name, config=tiny_config(compression_ratio=4)).eval()
+    with torch.no_grad():
+        both = model(bev, mask, transforms)
+        alone = model(bev[:1], mask[:1], transforms[:1])
+    torch.testing.assert_close(alone.cls_logits[0], both.cls_logits[0], atol=1e-5, rtol=1e-4)
+    torch.testing.assert_close(alone.box_deltas[0], both.box_deltas[0], atol=1e-5, rtol=1e-4)
+    torch.testing.assert_close(alone.features["H"][0], both.features["H"][0], atol=1e-5, rtol=1e-4)
+
+
+def test_agent_slot_order_does_not_matter():
+    """Permuting the agent slots permutes the outputs (transforms permuted consistently)."""
+    bev, mask, transforms = two_frames()
+    perm = torch.tensor([3, 0, 4, 1, 2])
+    model = build_model("disconet", config=tiny_config()).eval()
+    with torch.no_grad():
+        out = model(bev, mask, transforms)
+        out_p = model(bev[:, perm], mask[:, perm], transforms[:, perm][:, :, perm])
+    torch.testing.assert_close(out_p.cls_logits, out.cls_logits[:, perm], atol=1e-5, rtol=1e-4)
+
+
+def test_paper_and_cpu_presets():
+    paper = ModelConfig.paper()
+    assert paper.backbone == BackboneConfig(13, 256, (32, 64, 128, 256, 512), 3)
+    assert (paper.backbone.collab_channels, paper.backbone.collab_size) == (256, 32)
+    cpu = ModelConfig.cpu()
+    assert cpu.grid.shape == (13, 128, 128) and cpu.backbone.collab_size == 16
+    with pytest.raises(ValueError, match="compression_ratio"):
+        ModelConfig.cpu(compression_ratio=3)
+    with pytest.raises(ValueError, match="grid shape"):
+        ModelConfig(backbone=BackboneConfig.cpu())

@@ -1,0 +1,67 @@
+"""Warping is right: agent j's occupancy warped into agent i's frame matches i's own grid."""
+
+import numpy as np
+import pytest
+import torch
+
+from models.bev_geometry import BevGridSpec, points_to_occupancy
+from models.warping import affine_theta, warp_maps
+from sim.geometry import inverse_se3, se3_from_yaw, transform_points
+
+GRID = BevGridSpec(cell_m=0.5)  # 128 x 128
+
+
+def _scene_points_in_j() -> np.ndarray:
+    """Dense ground points of an asymmetric layout (an L, a bar, a square) in agent j's frame."""
+    rects = [(-10, 4, -6, 16), (-10, -6, 8, -2), (6, 0, 12, 6), (-2, -14, 2, -9)]
+    pts = []
+    for x0, y0, x1, y1 in rects:
+        xs, ys = np.meshgrid(np.arange(x0 + 0.05, x1, 0.1), np.arange(y0 + 0.05, y1, 0.1))
+        pts.append(np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], 1))
+    return np.concatenate(pts)
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    return float((a & b).sum() / max(1, (a | b).sum()))
+
+
+def _warped_iou(lidar_i_SE3_lidar_j: np.ndarray) -> float:
+    pts_j = _scene_points_in_j()
+    occ_j = points_to_occupancy(pts_j, GRID)
+    occ_i = points_to_occupancy(transform_points(lidar_i_SE3_lidar_j, pts_j), GRID)
+    theta = affine_theta(torch.from_numpy(lidar_i_SE3_lidar_j)[None], GRID)
+    warped = warp_maps(torch.from_numpy(occ_j)[None], theta)[0].numpy()
+    return _iou(warped.max(0) > 0.5, occ_i.max(0) > 0.5)
+
+
+@pytest.mark.parametrize(
+    "yaw_rad, t_xy",
+    [(0.0, (-2.25, 8.0)), (0.05, (0.0, 0.0)), (0.6, (4.0, 2.0)), (-2.4, (-5.0, 3.0)),
+     (np.pi / 2 + 0.3, (7.3, -1.2))],
+)  # fmt: skip
+def test_warped_grid_matches_receivers_grid(yaw_rad, t_xy):
+    t = se3_from_yaw(yaw_rad, np.array([t_xy[0], t_xy[1], 0.3]))
+    assert _warped_iou(t) > 0.8
+
+
+@pytest.mark.parametrize("yaw_rad", [0.0, np.pi / 2, -np.pi / 2, np.pi])
+def test_whole_cell_motions_are_exact(yaw_rad):
+    """Whole-cell translations and quarter turns map cells onto cells: the warp is exact."""
+    assert _warped_iou(se3_from_yaw(yaw_rad, np.array([5.0, -3.0, 0.0]))) == pytest.approx(1.0)
+
+
+def test_inverse_transform_does_not_match():
+    """The test can fail: using T(i -> j) instead of T(j -> i) is caught."""
+    t = se3_from_yaw(0.6, np.array([4.0, 2.0, 0.0]))
+    pts_j = _scene_points_in_j()
+    occ_j = points_to_occupancy(pts_j, GRID)
+    occ_i = points_to_occupancy(transform_points(t, pts_j), GRID)
+    theta = affine_theta(torch.from_numpy(inverse_se3(t))[None], GRID)
+    warped = warp_maps(torch.from_numpy(occ_j)[None], theta)[0].numpy()
+    assert _iou(warped.max(0) > 0.5, occ_i.max(0) > 0.5) < 0.5
+
+
+def test_identity_is_identity_at_coarse_levels():
+    maps = torch.rand(3, 4, 16, 16)
+    theta = affine_theta(torch.eye(4).expand(3, 4, 4), GRID)
+    torch.testing.assert_close(warp_maps(maps, theta), maps, atol=1e-5, rtol=0)
