@@ -8,6 +8,7 @@ never changes a byte of the result.
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import shutil
 import time
@@ -60,7 +61,8 @@ class GenerateResult:
 
 
 def _job_description(source: SceneJobSource, options: GenerateOptions) -> dict[str, Any]:
-    return {
+    """What fixes the dataset's bytes, as plain JSON values (so it compares with job.json)."""
+    job = {
         "version": options.version,
         "scenes": options.scenes,
         "annotation_range_m": float(options.annotation_range_m),
@@ -68,6 +70,7 @@ def _job_description(source: SceneJobSource, options: GenerateOptions) -> dict[s
         "seed": source.seed,
         **source.describe(),
     }
+    return json.loads(json.dumps(job))
 
 
 def _diff(a: Any, b: Any, prefix: str = "") -> list[str]:

@@ -1,0 +1,146 @@
+"""`v2xsim generate` on a tiny real simulation (SUMO + ray-cast LiDAR): 2-3 scenes x 4-12 frames."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from nuscenes.nuscenes import NuScenes
+from nuscenes.utils.data_classes import LidarPointCloud
+from v2xsim_fixtures import tree_digest
+
+from sim.config import SceneConfig, SimConfig, TownConfig, TrafficConfig
+from v2xsim import V2XSim
+from v2xsim.generation import GenerateOptions, generate_dataset
+from v2xsim.sources import SimSource
+from v2xsim.validation import validate_dataset
+
+CONFIG = SimConfig(
+    town=TownConfig(blocks_x=3, blocks_y=3),
+    traffic=TrafficConfig(vehicles=40, warmup_s=2.0),
+    scene=SceneConfig(frames=4),
+    seed=1,
+)
+SOURCE = SimSource(CONFIG)
+
+
+@pytest.fixture(scope="module")
+def real_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("real") / "data"
+    generate_dataset(SOURCE, GenerateOptions(out_dir=out, scenes=2, progress=False))
+    return out
+
+
+def test_real_dataset_is_valid_and_devkit_loads_it(real_dir):
+    assert validate_dataset(real_dir, "v1.0-trainval") == []
+    nusc = NuScenes("v1.0-trainval", str(real_dir), verbose=False)
+    assert len(nusc.sample) == 8
+    for sd in nusc.sample_data:
+        pc = LidarPointCloud.from_file(str(real_dir / sd["filename"]))
+        assert pc.points.shape[1] == sd["num_points"] > 1000
+    ds = V2XSim("v1.0-trainval", real_dir)
+    token = ds.sample[0]["token"]
+    agents = ds.sample_agents(token)
+    assert 2 <= len(agents) <= 5 and agents == list(range(1, len(agents) + 1))
+    boxes = ds.agent_boxes(token, agents[0])
+    assert boxes and any(b.num_lidar_pts > 0 for b in boxes)
+    # every box some agent hits holds points of some agent (hit ids agree with the geometry)
+    for box in boxes:
+        if box.num_lidar_pts == 0:
+            continue
+        held = 0
+        for k in agents:
+            T = ds.lidar_i_SE3_lidar_j(token, agents[0], k)
+            pts = ds.agent_points(token, k)
+            moved = pts[:, :3] @ T[:3, :3].T + T[:3, 3]
+            held += int(box.contains(moved, margin_m=0.05).sum())
+        assert held >= box.num_lidar_pts * 0.9
+    prov = real_dir / "provenance" / "scene_0000"
+    assert {"net.net.xml", "routes.rou.xml", "sim_config.json", "seed.json"} <= {
+        p.name for p in prov.iterdir()
+    }
+    assert (
+        SimConfig.from_dict(__import__("json").loads((prov / "sim_config.json").read_text()))
+        == CONFIG
+    )
+
+
+def test_real_parallel_and_resume_equal_serial(real_dir, tmp_path):
+    par = tmp_path / "par"
+    generate_dataset(SOURCE, GenerateOptions(out_dir=par, scenes=2, workers=2, progress=False))
+    assert tree_digest(par) == tree_digest(real_dir)
+
+    class Stop(Exception):
+        pass
+
+    def stop(_summary):
+        raise Stop
+
+    res = tmp_path / "res"
+    with pytest.raises(Stop):
+        generate_dataset(SOURCE, GenerateOptions(out_dir=res, scenes=2, progress=False), stop)
+    generate_dataset(SOURCE, GenerateOptions(out_dir=res, scenes=2, progress=False, resume=True))
+    assert tree_digest(res) == tree_digest(real_dir)
+
+
+def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
+    """A real `kill -9` of `v2xsim generate` in the middle of a run, then --resume."""
+    cfg = dataclasses.replace(CONFIG, scene=SceneConfig(frames=12))
+    args = [
+        "--scenes",
+        "3",
+        "--frames",
+        "12",
+        "--blocks-x",
+        "3",
+        "--blocks-y",
+        "3",
+        "--vehicles",
+        "40",
+        "--warmup-s",
+        "2",
+        "--seed",
+        "1",
+        "--no-progress",
+    ]
+    code = "import sys; from v2xsim.cli import main; sys.exit(main(sys.argv[1:]))"
+    killed = tmp_path / "killed"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, "generate", *args, "--out", str(killed)],
+        env=env,
+        stderr=subprocess.DEVNULL,
+    )
+    scenes_dir = killed / ".v2xsim-work" / "scenes"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        if scenes_dir.is_dir() and len(list(scenes_dir.glob("*.json"))) >= 1:
+            break
+        time.sleep(0.01)
+    time.sleep(0.15)  # into the next scene
+    if proc.poll() is not None:
+        pytest.skip("the run finished before it could be killed")
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (killed / "v1.0-trainval").exists()
+    subprocess.run(
+        [sys.executable, "-c", code, "generate", *args, "--out", str(killed), "--resume"],
+        env=env,
+        check=True,
+        stderr=subprocess.DEVNULL,
+    )
+    whole = tmp_path / "whole"
+    generate_dataset(SimSource(cfg), GenerateOptions(out_dir=whole, scenes=3, progress=False))
+    assert tree_digest(killed) == tree_digest(whole)
+    assert np.isfinite(
+        V2XSim("v1.0-trainval", killed).agent_points(
+            V2XSim("v1.0-trainval", killed).sample[0]["token"], 1
+        )
+    ).all()
