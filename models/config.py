@@ -67,7 +67,8 @@ class ModelConfig:
     """Everything a method's network needs.
 
     - ``grid``: the BEV crop (for warping: metres -> affine_grid units); its shape must match
-      ``backbone`` (in_channels, grid_size, grid_size).
+      ``backbone`` (in_channels, grid_size, grid_size). None (the default): the paper's
+      64 m x 64 m x 5 m crop at ``cell_m = 64 / grid_size``.
     - ``compression_ratio`` r: the message is ``Cc / r`` channels (r = 1: no autoencoder).
     - ``message_dtype``: values sent as float32 or float16 (rounded, gradient passes through).
     - ``pose_aware``: False turns warping off for every method (an ablation); the pose-agnostic
@@ -79,7 +80,7 @@ class ModelConfig:
 
     backbone: BackboneConfig = field(default_factory=BackboneConfig)
     anchors: AnchorConfig = field(default_factory=AnchorConfig)
-    grid: BevGridSpec = field(default_factory=BevGridSpec)
+    grid: BevGridSpec | None = None
     compression_ratio: int = 1
     message_dtype: str = "float32"
     pose_aware: bool = True
@@ -89,6 +90,8 @@ class ModelConfig:
     when2com_query_size: int = 32
 
     def __post_init__(self) -> None:
+        if self.grid is None:
+            object.__setattr__(self, "grid", BevGridSpec(cell_m=64.0 / self.backbone.grid_size))
         if self.compression_ratio not in COMPRESSION_RATIOS:
             raise ValueError(
                 f"compression_ratio={self.compression_ratio}; allowed: {COMPRESSION_RATIOS}"

@@ -5,6 +5,7 @@ import torch
 from models_fixtures import tiny_config, two_frames
 
 from models.anchors import BOX_CODE_SIZE
+from models.bev_geometry import BevGridSpec
 from models.config import BackboneConfig, ModelConfig
 from models.registry import METHODS, MethodSpec, build_model
 
@@ -105,5 +106,6 @@ def test_paper_and_cpu_presets():
     assert cpu.grid.shape == (13, 128, 128) and cpu.backbone.collab_size == 16
     with pytest.raises(ValueError, match="compression_ratio"):
         ModelConfig.cpu(compression_ratio=3)
+    assert ModelConfig(backbone=BackboneConfig.cpu()).grid == cpu.grid  # grid from grid_size
     with pytest.raises(ValueError, match="grid shape"):
-        ModelConfig(backbone=BackboneConfig.cpu())
+        ModelConfig(backbone=BackboneConfig.cpu(), grid=BevGridSpec())

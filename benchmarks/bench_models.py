@@ -1,0 +1,175 @@
+"""Speed and memory of the networks per frame of 5 agents (issue 4).
+
+For each setting (paper: 13 x 256 x 256, widths 32..512; cpu: 13 x 128 x 128, widths 16..256),
+method and precision (float32; channels_last + bfloat16 autocast where the CPU supports it):
+
+- training step: student forward, frozen teacher (upper-bound) forward, detection + KD loss
+  (λ_kd 1e5 on H, M1..M3; KD only for methods that use it by default), backward, Adam step;
+- inference per agent: the student's eval forward of the 5-agent frame / 5;
+- peak memory: the peak resident set of a fresh process that ran only that case.
+
+Every case runs in its own spawned process (clean peak memory, no cross-talk). Timings are the
+median (and min) over ``--iters`` steps after ``--warmup``. Other jobs on the machine make them
+noisy: compare figures from one run.
+
+    .venv/bin/python benchmarks/bench_models.py                       # cpu setting, DiscoNet
+    .venv/bin/python benchmarks/bench_models.py --settings cpu,paper --methods disconet,v2vnet
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import resource
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+NUM_AGENTS = 5
+
+
+def _bf16_supported() -> bool:
+    import torch
+
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
+
+
+def _case(setting: str, method: str, precision: str, iters: int, warmup: int, threads: int):
+    sys.path.insert(0, str(ROOT))
+    import numpy as np
+    import torch
+
+    from models.config import ModelConfig
+    from models.losses import detection_loss, kd_loss
+    from models.registry import METHODS, build_model
+
+    torch.set_num_threads(threads)
+    torch.manual_seed(0)
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    config = ModelConfig.paper() if setting == "paper" else ModelConfig.cpu()
+    c, h, w = config.grid.shape
+    k = config.anchors.num_anchors
+    rng = np.random.default_rng(0)
+    bev = torch.from_numpy((rng.random((1, NUM_AGENTS, c, h, w)) < 0.03).astype(np.float32))
+    teacher_bev = torch.from_numpy((rng.random((1, NUM_AGENTS, c, h, w)) < 0.08).astype(np.float32))
+    mask = torch.ones(1, NUM_AGENTS, dtype=torch.bool)
+    yaw = rng.uniform(-np.pi, np.pi, NUM_AGENTS)
+    poses = np.tile(np.eye(4), (NUM_AGENTS, 1, 1))
+    poses[:, 0, 0], poses[:, 0, 1], poses[:, 1, 0], poses[:, 1, 1] = (
+        np.cos(yaw), -np.sin(yaw), np.sin(yaw), np.cos(yaw),
+    )  # fmt: skip
+    poses[:, :2, 3] = rng.uniform(-15, 15, (NUM_AGENTS, 2))
+    transforms = torch.from_numpy(np.einsum("ixy,jyz->ijxz", np.linalg.inv(poses), poses))
+    transforms = transforms.float()[None]
+    cls_t = torch.from_numpy((rng.random((1, NUM_AGENTS, k, h, w)) < 2e-3).astype(np.float32))
+    reg_t = torch.from_numpy(rng.normal(0, 0.1, (1, NUM_AGENTS, k, 6, h, w)).astype(np.float32))
+
+    student = build_model(method, config=config).train()
+    use_kd = METHODS[method].uses_kd_default
+    teacher = build_model("upper-bound", config=config).eval()
+    for p in teacher.parameters():
+        p.requires_grad_(False)
+    bf16 = precision == "bf16"
+    if bf16:
+        student = student.to(memory_format=torch.channels_last)
+        teacher = teacher.to(memory_format=torch.channels_last)
+        bev = bev.contiguous()
+    optimizer = torch.optim.Adam(student.parameters(), lr=1e-3)
+
+    def train_step() -> None:
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            out = student(bev, mask, transforms)
+            loss, _ = detection_loss(out, cls_t, reg_t, mask)
+            if use_kd:
+                with torch.no_grad():
+                    t_out = teacher(teacher_bev, mask, transforms)
+                loss = loss + 1e5 * kd_loss(out.features, t_out.features, agent_mask=mask)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+
+    def infer() -> None:
+        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            student(bev, mask, transforms)
+
+    def timed(fn) -> list[float]:
+        for _ in range(warmup):
+            fn()
+        out = []
+        for _ in range(iters):
+            t0 = time.perf_counter()
+            fn()
+            out.append(time.perf_counter() - t0)
+        return out
+
+    train_s = timed(train_step)
+    student.eval()
+    infer_s = timed(infer)
+    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return {
+        "setting": setting,
+        "method": method,
+        "precision": "bf16+channels_last" if bf16 else "float32",
+        "kd": use_kd,
+        "threads": threads,
+        "train_step_s_median": statistics.median(train_s),
+        "train_step_s_min": min(train_s),
+        "infer_per_agent_s_median": statistics.median(infer_s) / NUM_AGENTS,
+        "infer_per_agent_s_min": min(infer_s) / NUM_AGENTS,
+        "peak_rss_mib": rss1 / 1024,
+        "rss_before_model_mib": rss0 / 1024,
+        "parameters": sum(p.numel() for p in student.parameters()),
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--settings", default="cpu", help="comma list of cpu, paper")
+    parser.add_argument("--methods", default="disconet", help="comma list of method names")
+    parser.add_argument("--precisions", default="float32,bf16", help="comma list: float32, bf16")
+    parser.add_argument("--iters", type=int, default=5)
+    parser.add_argument("--warmup", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--json", type=Path, default=None, help="also write the rows here")
+    args = parser.parse_args()
+    precisions = args.precisions.split(",")
+    if "bf16" in precisions and not _bf16_supported():
+        print("bfloat16 is not supported by this CPU's oneDNN: skipping bf16 rows")
+        precisions = [p for p in precisions if p != "bf16"]
+    ctx = mp.get_context("spawn")
+    rows = []
+    header = (
+        f"{'setting':7} {'method':20} {'precision':19} {'train step s':>17} "
+        f"{'infer/agent s':>15} {'peak MiB':>9}"
+    )
+    print(header)
+    for setting in args.settings.split(","):
+        for method in args.methods.split(","):
+            for precision in precisions:
+                with ctx.Pool(1) as pool:
+                    row = pool.apply(
+                        _case,
+                        (setting, method, precision, args.iters, args.warmup, args.threads),
+                    )
+                rows.append(row)
+                print(
+                    f"{setting:7} {method:20} {row['precision']:19} "
+                    f"{row['train_step_s_median']:8.3f} ({row['train_step_s_min']:.3f}) "
+                    f"{row['infer_per_agent_s_median']:8.4f} {row['peak_rss_mib']:9.0f}",
+                    flush=True,
+                )
+    if args.json is not None:
+        tmp = args.json.with_suffix(".tmp")
+        tmp.write_text(json.dumps(rows, indent=2))
+        tmp.replace(args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
