@@ -155,6 +155,11 @@ class LidarCaster:
         n = len(self.pattern.directions)
         self._origins = np.empty((n, 3), np.float32)
         self._dists = np.full(n, config.range_m, np.float32)
+        self._pattern5 = np.zeros((n, 5), np.float32)
+        self._pattern5[:, :3] = self.pattern.directions
+        self._pattern5[:, 4] = self.pattern.ring
+        gap_deg = (config.upper_fov_deg - config.lower_fov_deg) / max(config.channels - 1, 1)
+        self._elevation_pad = 0.5 * np.radians(gap_deg) + 1e-6  # half the gap between beams
 
     def cast(
         self,
@@ -170,15 +175,19 @@ class LidarCaster:
         """
         cfg = self.config
         pattern = self.pattern
-        dirs_global = np.ascontiguousarray(
-            pattern.directions @ global_R_sensor.T.astype(np.float32)
+        noisy = (
+            cfg.dropoff_general_rate > 0 or cfg.dropoff_zero_intensity > 0 or cfg.noise_stddev_m > 0
         )
+        if noisy and rng is None:
+            raise ValueError("lidar noise/drop-off is on: cast() needs an rng, got None")
+        dirs_global = pattern.directions @ np.asarray(global_R_sensor, np.float32).T
         self._origins[:] = np.asarray(origin_m, np.float32)
-        hit = self._static.run(self._origins, dirs_global, dists=self._dists.copy(), output=1)
-        dist = hit["tfar"]
-        static_hit = hit["primID"] >= 0
-        ids = np.full(len(dist), STATIC_HIT_ID, np.int32)
-        is_hit = static_hit
+        # misses keep their initial tfar = range_m; embree reports only hits nearer than that
+        dist = self._static.run(
+            self._origins, dirs_global, dists=self._dists.copy(), query="DISTANCE"
+        )
+        is_hit = dist < cfg.range_m
+        ids: np.ndarray | None = None
 
         if obstacles is not None and len(obstacles.hit_ids):
             rays, reachable = self._candidate_rays(origin_m, global_R_sensor, obstacles)
@@ -186,45 +195,38 @@ class LidarCaster:
                 local = obstacles.subset(reachable)
                 scene = embree_scene(local.vertices, vehicle_faces(len(local.hit_ids)))
                 dyn = scene.run(
-                    np.ascontiguousarray(self._origins[rays]),
-                    np.ascontiguousarray(dirs_global[rays]),
-                    dists=np.ascontiguousarray(dist[rays]),
+                    self._origins[: len(rays)],
+                    dirs_global.take(rays, axis=0),
+                    dists=dist.take(rays),
                     output=1,
                 )
                 got = dyn["primID"] >= 0
                 hit_rays = rays[got]
                 dist[hit_rays] = dyn["tfar"][got]
-                ids[hit_rays] = local.hit_ids[dyn["primID"][got] // FACES_PER_VEHICLE]
-                is_hit = is_hit.copy()
                 is_hit[hit_rays] = True
+                ids = np.full(len(dist), STATIC_HIT_ID, np.int32)
+                ids[hit_rays] = local.hit_ids[dyn["primID"][got] // FACES_PER_VEHICLE]
 
-        keep = is_hit
-        if cfg.dropoff_general_rate > 0 or cfg.dropoff_zero_intensity > 0 or cfg.noise_stddev_m > 0:
-            if rng is None:
-                raise ValueError("lidar noise/drop-off is on: cast() needs an rng, got None")
-        d = dist
-        intensity = np.exp(-cfg.atmosphere_attenuation_rate * d)
-        if cfg.dropoff_general_rate > 0:
-            keep = keep & (rng.random(len(d)) >= cfg.dropoff_general_rate)
-        if cfg.dropoff_zero_intensity > 0:
-            limit = cfg.dropoff_intensity_limit
-            p_keep = np.where(
-                intensity > limit,
-                1.0,
-                1.0
-                - cfg.dropoff_zero_intensity
-                + cfg.dropoff_zero_intensity * intensity / max(limit, 1e-9),
-            )
-            keep = keep & (rng.random(len(d)) < p_keep)
-        idx = np.flatnonzero(keep)
-        d_kept = d[idx]
-        if cfg.noise_stddev_m > 0:
-            d_kept = d_kept + rng.normal(0.0, cfg.noise_stddev_m, len(idx)).astype(np.float32)
-        points = np.empty((len(idx), 5), np.float32)
-        points[:, :3] = pattern.directions[idx] * d_kept[:, None]
-        points[:, 3] = intensity[idx]
-        points[:, 4] = pattern.ring[idx]
-        return Sweep(points, ids[idx])
+        if cfg.dropoff_general_rate > 0:  # CARLA drops these rays before casting
+            is_hit &= rng.random(len(dist)) >= cfg.dropoff_general_rate
+        idx = np.flatnonzero(is_hit)
+        d = dist[idx]
+        intensity = np.exp(np.float32(-cfg.atmosphere_attenuation_rate) * d)
+        if cfg.dropoff_zero_intensity > 0:  # CARLA: keep p = 1 - z + z * I / limit below the limit
+            z, limit = cfg.dropoff_zero_intensity, max(cfg.dropoff_intensity_limit, 1e-9)
+            p_keep = np.where(intensity > limit, 1.0, 1.0 - z + z * intensity / limit)
+            keep = np.flatnonzero(rng.random(len(idx)) < p_keep)
+            idx, d, intensity = idx[keep], d[keep], intensity[keep]
+        if cfg.noise_stddev_m > 0:  # CARLA: Gaussian noise along the ray, after the intensity
+            d = d + rng.normal(0.0, cfg.noise_stddev_m, len(idx)).astype(np.float32)
+        # (column-wise products: numpy's broadcast over (N, 3) x (N, 1) is several times slower)
+        points = self._pattern5.take(idx, axis=0)  # (N, 5): direction, 0, ring
+        points[:, 0] *= d
+        points[:, 1] *= d
+        points[:, 2] *= d
+        points[:, 3] = intensity
+        hit_ids = ids.take(idx) if ids is not None else np.full(len(idx), STATIC_HIT_ID, np.int32)
+        return Sweep(points, hit_ids)
 
     def _candidate_rays(
         self, origin_m: np.ndarray, global_R_sensor: np.ndarray, obstacles: Obstacles
@@ -232,59 +234,62 @@ class LidarCaster:
         """Indices of the rays whose (channel, azimuth) cell can reach an obstacle.
 
         Each obstacle is bounded by a vertical cylinder (radius = half its box diagonal, from the
-        ground to its roof); it covers an azimuth interval and an elevation interval as seen from
-        the sensor. Returns (ray indices, indices of the obstacles within range).
+        ground to its roof), which covers a rectangle of channels x azimuth steps as seen from
+        the sensor; the union of the rectangles is painted with a 2-D difference array.
+        Returns (sorted ray indices, indices of the obstacles within range).
         """
         cfg, pattern = self.config, self.pattern
         rel = obstacles.center_xy_m - np.asarray(origin_m[:2], float)
-        # sensor-frame xy of each obstacle centre (the sensor may yaw only, so use R's xy block)
-        rot = np.asarray(global_R_sensor, float)[:2, :2]
-        local = rel @ rot  # = (R^T rel^T)^T
+        rot = np.asarray(global_R_sensor, float)[:2, :2]  # the sensor yaws only
+        local = rel @ rot  # sensor-frame xy of each centre
         dist = np.hypot(local[:, 0], local[:, 1])
-        radius = obstacles.radius_m
-        reachable = dist - radius < cfg.range_m
-        reachable_idx = np.flatnonzero(reachable)
-        if not len(reachable_idx):
-            return np.zeros(0, np.int64), reachable_idx
-        local, dist, radius = local[reachable], dist[reachable], radius[reachable]
-        height = obstacles.height_m[reachable]
+        reachable = np.flatnonzero(dist - obstacles.radius_m < cfg.range_m)
+        if not len(reachable):
+            return np.zeros(0, np.int64), reachable
+        local, dist = local[reachable], dist[reachable]
+        radius, height = obstacles.radius_m[reachable], obstacles.height_m[reachable]
         sensor_z = float(origin_m[2])
+        channels, steps = pattern.channels, pattern.steps
 
-        steps = pattern.steps
+        # rows: channels whose elevation lies in the cylinder's elevation interval (+ half a gap)
+        near = np.maximum(dist - radius, 0.05)
+        lo_el = np.arctan2(-sensor_z, near)  # its ground circle at the nearest point
+        top = height - sensor_z  # its roof, nearest point if above the sensor, else farthest
+        hi_el = np.where(top > 0, np.arctan2(top, near), np.arctan2(top, dist + radius))
+        pad = self._elevation_pad
+        neg_el = -pattern.elevation_rad  # increasing with channel index
+        r0 = np.searchsorted(neg_el, -(hi_el + pad), side="left")
+        r1 = np.searchsorted(neg_el, -(lo_el - pad), side="right")
+
+        # columns: the azimuth interval the cylinder subtends (wrapping at 360 deg)
         step_rad = np.radians(cfg.horizontal_fov_deg) / steps
         centre_az = np.mod(np.arctan2(local[:, 1], local[:, 0]), 2 * np.pi)
         inside = dist <= radius * 1.05
-        half = np.where(inside, np.pi, np.arcsin(np.clip(radius / np.maximum(dist, 1e-6), 0, 1)))
-        near = np.maximum(dist - radius, 0.05)
-        far = dist + radius
-        # elevation bounds of the cylinder: lowest = its ground circle at its nearest point;
-        # highest = its roof at the nearest point (if above the sensor) or farthest point
-        lo_el = np.arctan2(-sensor_z, near)
-        top = height - sensor_z
-        hi_el = np.where(top > 0, np.arctan2(top, near), np.arctan2(top, far))
-        el = pattern.elevation_rad  # decreasing with channel index
-        mask = np.zeros((pattern.channels, steps), bool)
-        col_lo = np.floor((centre_az - half) / step_rad).astype(np.int64)
-        col_hi = np.ceil((centre_az + half) / step_rad).astype(np.int64)
-        pad = 0.5 * np.radians(
-            (cfg.upper_fov_deg - cfg.lower_fov_deg) / max(pattern.channels - 1, 1)
-        )  # tolerance
-        partial_fov = cfg.horizontal_fov_deg < 360.0  # then be conservative: every column
-        for k in range(len(dist)):  # one slice per obstacle (tens), not per point
-            rows = np.flatnonzero((el <= hi_el[k] + pad) & (el >= lo_el[k] - pad))
-            if not len(rows):
-                continue
-            r0, r1 = rows[0], rows[-1] + 1
-            if inside[k] or partial_fov or col_hi[k] - col_lo[k] >= steps:
-                mask[r0:r1, :] = True
-                continue
-            a, b = col_lo[k], col_hi[k]
-            if a < 0:
-                mask[r0:r1, a % steps :] = True
-                mask[r0:r1, : b + 1] = True
-            elif b >= steps:
-                mask[r0:r1, a:] = True
-                mask[r0:r1, : b - steps + 1] = True
-            else:
-                mask[r0:r1, a : b + 1] = True
-        return np.flatnonzero(mask.reshape(-1)), reachable_idx
+        half = np.arcsin(np.clip(radius / np.maximum(dist, 1e-6), 0.0, 1.0))
+        a = np.floor((centre_az - half) / step_rad).astype(np.int64)
+        b = np.ceil((centre_az + half) / step_rad).astype(np.int64) + 1  # exclusive
+        full = inside | (b - a >= steps) | (cfg.horizontal_fov_deg < 360.0)
+        a = np.where(full, 0, a)
+        b = np.where(full, steps, b)
+        wrap_lo, wrap_hi = a < 0, b > steps
+        # split wrapping intervals in two: [a, b) -> [a mod S, S) + [0, b mod S)
+        c0 = np.concatenate(
+            [np.where(wrap_lo, a + steps, a), np.zeros(int((wrap_lo | wrap_hi).sum()), np.int64)]
+        )
+        c1 = np.concatenate(
+            [
+                np.where(wrap_lo, steps, np.where(wrap_hi, steps, b)),
+                np.where(wrap_lo, b, b - steps)[wrap_lo | wrap_hi],
+            ]
+        )
+        rr0 = np.concatenate([r0, r0[wrap_lo | wrap_hi]])
+        rr1 = np.concatenate([r1, r1[wrap_lo | wrap_hi]])
+        ok = (rr1 > rr0) & (c1 > c0)
+        rr0, rr1, c0, c1 = rr0[ok], rr1[ok], c0[ok], c1[ok]
+        diff = np.zeros((channels + 1, steps + 1), np.int32)
+        np.add.at(diff, (rr0, c0), 1)
+        np.add.at(diff, (rr0, c1), -1)
+        np.add.at(diff, (rr1, c0), -1)
+        np.add.at(diff, (rr1, c1), 1)
+        covered = np.cumsum(np.cumsum(diff, axis=0), axis=1)[:channels, :steps] > 0
+        return np.flatnonzero(covered), reachable

@@ -100,3 +100,47 @@ def test_town_map_is_shared(small_config):
 def test_bad_scene_index(small_config):
     with pytest.raises(ValueError, match="scene_index must be an integer >= 0, got -1"):
         Scenario(small_config, -1)
+
+
+def test_two_scene_cast_matches_one_bare_embree_scene(frames):
+    """Culling rays and vehicles for the per-frame scene loses nothing: same points and ids as
+    one embree scene holding the world and every other vehicle."""
+    from sim.lidar import Obstacles, embree_scene, lidar_pattern
+    from sim.vehicles import FACES_PER_VEHICLE, vehicle_faces
+
+    scenario, keyframes = frames
+    frame = keyframes[-1]
+    town = scenario.town
+    agent = frame.agents[0]
+    ids = [v.vehicle_id for v in frame.vehicles]
+    own = ids.index(agent.vehicle_id)
+    others = [i for i in range(len(ids)) if i != own]
+    boxes = Obstacles.from_boxes(
+        np.stack([frame.vehicles[i].center_global_m[:2] for i in others]),
+        np.array([frame.vehicles[i].yaw_rad for i in others]),
+        np.stack([frame.vehicles[i].size_wlh_m for i in others]),
+        np.array(others),
+    )
+    scene = embree_scene(
+        np.concatenate([town.world_vertices, boxes.vertices]),
+        np.concatenate([town.world_faces, vehicle_faces(len(others)) + len(town.world_vertices)]),
+    )
+    pattern = lidar_pattern(scenario.config.lidar)
+    global_SE3_lidar = agent.global_SE3_ego @ agent.ego_SE3_lidar
+    rot = global_SE3_lidar[:3, :3].astype(np.float32)
+    dirs = np.ascontiguousarray(pattern.directions @ rot.T)
+    origins = np.repeat(global_SE3_lidar[None, :3, 3].astype(np.float32), len(dirs), 0)
+    hit = scene.run(origins, dirs, dists=np.full(len(dirs), 70.0, np.float32), output=1)
+    got = hit["primID"] >= 0
+    assert got.sum() == len(agent.points_lidar)
+    expected = pattern.directions[got] * hit["tfar"][got, None]
+    np.testing.assert_allclose(agent.points_lidar[:, :3], expected, atol=1e-3)
+    prim = hit["primID"][got]
+    world_faces = len(town.world_faces)
+    expected_ids = np.where(
+        prim >= world_faces,
+        np.array(others)[np.maximum(prim - world_faces, 0) // FACES_PER_VEHICLE],
+        STATIC_HIT_ID,
+    )
+    np.testing.assert_array_equal(agent.hit_ids, expected_ids)
+    assert (agent.hit_ids >= 0).any()

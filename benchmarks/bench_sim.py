@@ -1,0 +1,145 @@
+"""Speed and memory of sim/: SUMO stepping, one LiDAR sweep, a 5-agent key frame, a scene.
+
+Run: .venv/bin/python benchmarks/bench_sim.py [--vehicles 300] [--repeats 50]
+Prints one line per figure (medians over repeats) and the targets from issue 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import statistics
+import time
+
+import numpy as np
+
+from sim.config import SceneConfig, SimConfig, TrafficConfig
+from sim.geometry import rotation_z
+from sim.lidar import LidarCaster, Obstacles, embree_scene
+from sim.scenario import Scenario, _key_frame
+from sim.traffic import TrafficSim, scene_inputs, warmup_steps
+from sim.vehicles import vehicle_faces
+
+
+def _median_ms(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--vehicles", type=int, default=300)
+    parser.add_argument("--repeats", type=int, default=50)
+    args = parser.parse_args()
+
+    config = SimConfig(traffic=TrafficConfig(vehicles=args.vehicles))
+    scenario = Scenario(config, 0)
+    town = scenario.town
+    print(
+        f"town: {len(town.junction_ids)} junctions, {len(town.buildings)} buildings, "
+        f"{len(town.world_faces)} static triangles"
+    )
+
+    # SUMO stepping
+    inputs = scene_inputs(town, config, np.random.default_rng(0))
+    with TrafficSim(inputs, town.net_path) as sim:
+        sim.step(warmup_steps(config))
+        t0 = time.perf_counter()
+        sim.step(400)
+        steps_per_s = 400 / (time.perf_counter() - t0)
+        state = sim.state()
+        state_ms = _median_ms(sim.state, 20)
+    print(
+        f"SUMO: {steps_per_s:,.0f} steps/s with {len(state.vehicle_ids)} vehicles "
+        f"(state readout {state_ms:.2f} ms)"
+    )
+
+    # one sweep from a vehicle near the busiest junction
+    dist = np.hypot(*(state.center_xy_m[:, None, :] - town.junction_xy_m[None]).transpose(2, 0, 1))
+    junction = int(np.argmax((dist < 45).sum(0)))
+    order = np.argsort(dist[:, junction])
+    ego = int(order[0])
+    caster = LidarCaster(config.lidar, town.world_vertices, town.world_faces)
+    n = len(state.vehicle_ids)
+    origin = np.array([*state.center_xy_m[ego], state.size_wlh_m[ego, 2] + 0.05])
+    rot = rotation_z(float(state.yaw_rad[ego]))
+    everyone = Obstacles.from_boxes(
+        state.center_xy_m, state.yaw_rad, state.size_wlh_m, np.arange(n)
+    )
+    others = everyone.subset(np.arange(n) != ego)
+
+    alone_ms = _median_ms(lambda: caster.cast(origin, rot), args.repeats)
+
+    def sweep_with_update() -> None:
+        obstacles = Obstacles.from_boxes(
+            state.center_xy_m, state.yaw_rad, state.size_wlh_m, np.arange(n)
+        ).subset(np.arange(n) != ego)
+        caster.cast(origin, rot, obstacles)
+
+    update_ms = _median_ms(sweep_with_update, args.repeats)
+    sweep = caster.cast(origin, rot, others)
+    print(
+        f"sweep: {len(caster.pattern.directions)} rays, {len(sweep.points)} points, "
+        f"{int((sweep.hit_ids >= 0).sum())} on vehicles"
+    )
+    print(f"sweep, static world only: {alone_ms:.2f} ms")
+    print(f"sweep with per-frame vehicle update: {update_ms:.2f} ms   (target <= 5 ms)")
+
+    # bare embree: the same rays on prebuilt scenes of the same meshes (one run() call each)
+    dirs = np.ascontiguousarray(caster.pattern.directions @ rot.T.astype(np.float32))
+    origins = np.repeat(origin[None].astype(np.float32), len(dirs), 0)
+    dists = np.full(len(dirs), config.lidar.range_m, np.float32)
+    bare_static = embree_scene(town.world_vertices, town.world_faces)
+    bare_static_ms = _median_ms(
+        lambda: bare_static.run(origins, dirs, dists=dists.copy(), output=1), args.repeats
+    )
+    verts = np.concatenate([town.world_vertices, others.vertices])
+    faces = np.concatenate(
+        [town.world_faces, vehicle_faces(len(others.hit_ids)) + len(town.world_vertices)]
+    )
+    bare = embree_scene(verts, faces)
+    bare_ms = _median_ms(
+        lambda: bare.run(origins, dirs, dists=dists.copy(), output=1), args.repeats
+    )
+    check = bare.run(origins, dirs, dists=dists.copy(), output=1)
+    print(
+        f"bare embree, static world: {bare_static_ms:.2f} ms; ratio sweep (static only) / bare "
+        f"= {alone_ms / bare_static_ms:.2f}   (target <= 1.3)"
+    )
+    print(
+        f"bare embree, world + the same vehicles prebuilt: {bare_ms:.2f} ms "
+        f"({int((check['primID'] >= 0).sum())} hits, ours {len(sweep.points)}); ratio sweep with "
+        f"vehicle update / bare = {update_ms / bare_ms:.2f}"
+    )
+
+    # a 5-agent key frame
+    agents = tuple(state.vehicle_ids[i] for i in order[:5])
+    rng = np.random.default_rng(0)
+    frame_ms = _median_ms(
+        lambda: _key_frame(0, state, agents, caster, config.lidar.mount_clearance_m, rng),
+        max(5, args.repeats // 5),
+    )
+    print(f"5-agent key frame ({n} vehicles): {frame_ms:.1f} ms   (target <= 40 ms)")
+
+    # a whole default scene (SUMO run + 100 key frames with LiDAR)
+    t0 = time.perf_counter()
+    scene = Scenario(config, 1)
+    info = scene.info
+    t1 = time.perf_counter()
+    count = sum(1 for _ in scene.frames())
+    t2 = time.perf_counter()
+    print(
+        f"scene ({SceneConfig().frames} frames, {len(info.agent_vehicle_ids)} agents): "
+        f"traffic {t1 - t0:.2f} s + {count} key frames {t2 - t1:.2f} s = {t2 - t0:.2f} s"
+    )
+
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(f"peak memory (max RSS): {peak_mb:.0f} MB   (target <= 1536 MB)")
+
+
+if __name__ == "__main__":
+    main()
