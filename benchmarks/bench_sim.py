@@ -17,7 +17,7 @@ from sim.config import SceneConfig, SimConfig, TrafficConfig
 from sim.geometry import rotation_z
 from sim.lidar import LidarCaster, Obstacles, embree_scene
 from sim.scenario import Scenario, _key_frame
-from sim.traffic import TrafficSim, scene_inputs, warmup_steps
+from sim.traffic import TrafficSim, scene_inputs
 from sim.vehicles import vehicle_faces
 
 
@@ -47,7 +47,7 @@ def main() -> None:
     # SUMO stepping
     inputs = scene_inputs(town, config, np.random.default_rng(0))
     with TrafficSim(inputs, town.net_path) as sim:
-        sim.step(warmup_steps(config))
+        sim.step(inputs.warmup_steps)
         t0 = time.perf_counter()
         sim.step(400)
         steps_per_s = 400 / (time.perf_counter() - t0)

@@ -115,6 +115,9 @@ class TrafficConfig:
 
     vehicles: int = 300
     warmup_s: float = 10.0
+    #: each scene warms up for warmup_s plus a seeded draw from [0, warmup_jitter_s], so scenes
+    #: start at different moments of the traffic-light cycles
+    warmup_jitter_s: float = 10.0
     #: probability of each of the 21 models in `sim.vehicles.CAR_MODELS` order; None = uniform
     model_probabilities: tuple[float, ...] | None = None
     #: vehicles' routes are random walks at least this many seconds long at the speed limit,
@@ -124,6 +127,7 @@ class TrafficConfig:
     def __post_init__(self) -> None:
         _positive_int("traffic vehicles", self.vehicles, 1)
         _non_negative_float("traffic warmup_s", self.warmup_s)
+        _non_negative_float("traffic warmup_jitter_s", self.warmup_jitter_s)
         _positive_float("traffic route_margin", self.route_margin)
         if self.model_probabilities is not None:
             from sim.vehicles import CAR_MODELS

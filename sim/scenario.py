@@ -21,7 +21,7 @@ from sim.geometry import rotation_z, se3_from_yaw
 from sim.lidar import LidarCaster, Obstacles
 from sim.records import AgentScan, KeyFrame, SceneInfo, VehicleState
 from sim.town import Town, TownMap, build_town
-from sim.traffic import SumoInputs, TrafficSim, TrafficState, scene_inputs, warmup_steps
+from sim.traffic import SumoInputs, TrafficSim, TrafficState, scene_inputs
 from sim.vehicles import vtypes_xml
 
 _CASTERS: dict[tuple, LidarCaster] = {}
@@ -73,7 +73,7 @@ class Scenario:
             scene = self.config.scene
             states = []
             with TrafficSim(self.inputs, self.town.net_path) as sim:
-                sim.step(warmup_steps(self.config))
+                sim.step(self.inputs.warmup_steps)
                 for frame in range(scene.frames):
                     if frame:
                         sim.step(scene.steps_per_keyframe)
@@ -130,7 +130,7 @@ class Scenario:
                 "seed_sequence_entropy": [self.config.seed, self.scene_index, 0x5CE4E],
                 "sumo_seed": self.inputs.seed,
                 "tls_offsets": [list(t) for t in self.inputs.tls_offsets],
-                "warmup_steps": warmup_steps(self.config),
+                "warmup_steps": self.inputs.warmup_steps,
                 "junction_id": self.town.junction_ids[junction],
                 "agent_vehicle_ids": list(agents),
             }

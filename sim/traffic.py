@@ -21,7 +21,7 @@ import numpy as np
 
 from sim.config import SimConfig
 from sim.town import Town, sumo_home
-from sim.vehicles import CAR_MODELS, car_model, sumo_to_box, vtypes_xml
+from sim.vehicles import CAR_MODELS, sumo_to_box, vtypes_xml
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,7 @@ class SumoInputs:
     routes_xml: str  #: vTypes + vehicles with their routes
     sumocfg_xml: str
     seed: int  #: SUMO's --seed
+    warmup_steps: int  #: SUMO steps before the scene's first key frame
     tls_offsets: tuple[tuple[str, int, float], ...]  #: (tls id, phase, remaining s) at t = 0
 
 
@@ -59,7 +60,9 @@ def model_probabilities(config: SimConfig) -> np.ndarray:
 def random_routes(town: Town, config: SimConfig, rng: np.random.Generator) -> str:
     """`<routes>` XML text: the 21 vTypes and `config.traffic.vehicles` seeded random walks."""
     graph = town.graph
-    horizon_s = config.traffic.warmup_s + config.scene.duration_s + 1.0
+    horizon_s = (
+        config.traffic.warmup_s + config.traffic.warmup_jitter_s + config.scene.duration_s + 1.0
+    )
     min_length_m = (
         config.traffic.route_margin * town.config.speed_limit_mps * horizon_s
         + 2 * town.config.block_length_m
@@ -128,8 +131,13 @@ def scene_inputs(town: Town, config: SimConfig, rng: np.random.Generator) -> Sum
     tls = tuple(
         (jid, int(rng.integers(0, 1 << 16)), float(rng.random())) for jid in town.junction_ids
     )
+    step_s = config.scene.step_s
+    jitter_steps = int(math.floor(config.traffic.warmup_jitter_s / step_s + 1e-9))
+    warmup = int(math.ceil(config.traffic.warmup_s / step_s - 1e-9)) + int(
+        rng.integers(0, jitter_steps + 1)
+    )
     cfg = sumocfg_xml(config, seed, "net.net.xml", "routes.rou.xml")
-    return SumoInputs(town.net_xml, routes, cfg, seed, tls)
+    return SumoInputs(town.net_xml, routes, cfg, seed, warmup, tls)
 
 
 _ACTIVE: list[TrafficSim] = []
@@ -225,13 +233,3 @@ class TrafficSim:
         size = np.stack([self._sizes[m] for m in models]) if n else np.zeros((0, 3))
         centre, yaw = sumo_to_box(front, angle, size[:, 1])
         return TrafficState(self.time_s, ids, tuple(models), centre, yaw, size, speed, tuple(edges))
-
-
-def warmup_steps(config: SimConfig) -> int:
-    """SUMO steps of warm-up before a scene's first key frame."""
-    return int(math.ceil(config.traffic.warmup_s / config.scene.step_s - 1e-9))
-
-
-def check_model(name: str) -> None:
-    """ValueError unless `name` is one of the 21 models (vType id = model name)."""
-    car_model(name)

@@ -17,10 +17,10 @@ def _network_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
 
 @pytest.fixture(scope="session")
 def small_config() -> SimConfig:
-    """3 x 3 junctions, 60 vehicles, 2 s warm-up, 3 key frames."""
+    """3 x 3 junctions, 60 vehicles, 2-4 s warm-up, 3 key frames."""
     return SimConfig(
         town=TownConfig(blocks_x=3, blocks_y=3),
-        traffic=TrafficConfig(vehicles=60, warmup_s=2.0),
+        traffic=TrafficConfig(vehicles=60, warmup_s=2.0, warmup_jitter_s=2.0),
         lidar=LidarConfig(),
         scene=SceneConfig(frames=3, agents_min=2, agents_max=3, agent_radius_m=60.0),
         seed=7,

@@ -20,7 +20,11 @@ def test_scene_info_and_frames(frames, small_config):
     info = scenario.info
     assert info.name == "scene_0000"
     assert 2 <= len(info.agent_vehicle_ids) <= 3
-    assert info.start_time_us == 2_000_000  # after the 2 s warm-up
+    warmup_s = small_config.traffic.warmup_s
+    jitter_s = small_config.traffic.warmup_jitter_s
+    assert warmup_s * 1e6 <= info.start_time_us <= (warmup_s + jitter_s) * 1e6
+    assert info.start_time_us == scenario.inputs.warmup_steps * 50_000
+    assert keyframes[0].timestamp_us == info.start_time_us
     assert info.junction_id in scenario.town.junction_ids
     assert {
         "net.net.xml",
