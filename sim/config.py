@@ -79,6 +79,9 @@ class TownConfig:
     building_gap_range_m: tuple[float, float] = (0.5, 6.0)  #: space between neighbours
     building_depth_m: float = 28.0  #: how far behind the setback buildings reach
     building_fill_probability: float = 0.85  #: chance a non-corner lot is built on
+    street_poles: bool = False  #: optional lamp poles along the kerbs
+    pole_spacing_m: float = 25.0
+    pole_height_m: float = 6.0
     map_metres_per_pixel: float = 0.5
 
     def __post_init__(self) -> None:
@@ -100,6 +103,8 @@ class TownConfig:
             0.0 <= self.building_fill_probability <= 1.0,
             f"town building_fill_probability must be in [0, 1], got {self.building_fill_probability!r}",
         )
+        _positive_float("town pole_spacing_m", self.pole_spacing_m)
+        _positive_float("town pole_height_m", self.pole_height_m)
         _positive_float("town map_metres_per_pixel", self.map_metres_per_pixel)
         road_width_m = 2 * self.lanes_per_direction * self.lane_width_m
         _require(

@@ -276,6 +276,19 @@ def _lots(zone: Polygon, config: TownConfig, rng: np.random.Generator) -> list[B
     return out
 
 
+def _pole_positions(road, config: TownConfig) -> np.ndarray:
+    """(P, 2) lamp-pole positions every pole_spacing_m along the kerbs, 0.6 m onto the sidewalk."""
+    kerb = road.buffer(0.6, join_style="mitre")
+    out = []
+    for poly in _polygons(kerb):
+        for ring in [poly.exterior, *poly.interiors]:
+            count = int(ring.length // config.pole_spacing_m)
+            for d in np.arange(count) * config.pole_spacing_m:
+                p = ring.interpolate(float(d))
+                out.append((p.x, p.y))
+    return np.array(out, float).reshape(-1, 2)
+
+
 def _build(config: TownConfig, seed: int, cache_dir: Path | None) -> Town:
     import sumolib
 
@@ -357,6 +370,9 @@ def _build(config: TownConfig, seed: int, cache_dir: Path | None) -> Town:
         add(*_extrude(block, 0.0, config.curb_height_m))
     for b in buildings:
         add(*_extrude(b.footprint, config.curb_height_m, b.height_m))
+    poles = _pole_positions(road, config) if config.street_poles else np.zeros((0, 2))
+    for xy in poles:
+        add(*_extrude(box(*(xy - 0.12), *(xy + 0.12)), config.curb_height_m, config.pole_height_m))
 
     return Town(
         config=config,

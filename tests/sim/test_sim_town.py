@@ -64,3 +64,13 @@ def _sees_vehicle(buildings: bool) -> int:
 def test_corner_buildings_occlude():
     assert _sees_vehicle(buildings=False) > 5
     assert _sees_vehicle(buildings=True) == 0
+
+
+def test_optional_street_poles_stand_on_the_sidewalk():
+    plain = build_town(TownConfig(blocks_x=3, blocks_y=3), seed=1)
+    poles = build_town(TownConfig(blocks_x=3, blocks_y=3, street_poles=True), seed=1)
+    extra = poles.world_vertices[len(plain.world_vertices) :]
+    assert len(poles.world_faces) > len(plain.world_faces)
+    tops = extra[extra[:, 2] > 5.9]
+    assert len(tops) > 0
+    assert not any(plain.road_area.contains(shapely.Point(x, y)) for x, y, _ in tops[::7])
