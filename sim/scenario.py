@@ -178,19 +178,22 @@ def _key_frame(
     velocity = state.speed_mps[:, None] * np.stack(
         [np.cos(state.yaw_rad), np.sin(state.yaw_rad)], 1
     )
-    vehicles = tuple(
-        VehicleState(
-            vehicle_id=state.vehicle_ids[i],
-            model=state.models[i],
-            center_global_m=np.array(
-                [state.center_xy_m[i, 0], state.center_xy_m[i, 1], state.size_wlh_m[i, 2] / 2.0]
-            ),
-            size_wlh_m=state.size_wlh_m[i].copy(),
-            yaw_rad=float(state.yaw_rad[i]),
-            speed_mps=float(state.speed_mps[i]),
-            velocity_global_mps=velocity[i].copy(),
+    centre = np.column_stack([state.center_xy_m, state.size_wlh_m[:, 2] / 2.0])
+    size = state.size_wlh_m.copy()
+    yaw, speed = state.yaw_rad.tolist(), state.speed_mps.tolist()
+    vehicles = (
+        tuple(  # rows are views of this frame's own arrays (cheap; never shared across frames)
+            VehicleState(
+                vehicle_id=state.vehicle_ids[i],
+                model=state.models[i],
+                center_global_m=centre[i],
+                size_wlh_m=size[i],
+                yaw_rad=yaw[i],
+                speed_mps=speed[i],
+                velocity_global_mps=velocity[i],
+            )
+            for i in range(n)
         )
-        for i in range(n)
     )
     everyone = Obstacles.from_boxes(
         state.center_xy_m, state.yaw_rad, state.size_wlh_m, np.arange(n)
