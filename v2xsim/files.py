@@ -12,6 +12,11 @@ import numpy as np
 from v2xsim.constants import POINT_BYTES, POINT_DIMS
 from v2xsim.errors import UserError
 
+try:
+    import orjson as _orjson
+except ImportError:  # optional: json is used instead
+    _orjson = None
+
 
 def _temp_path(path: Path) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
@@ -35,11 +40,22 @@ def write_json_atomic(path: Path, value: Any) -> None:
     write_bytes_atomic(path, dumps_json(value))
 
 
+def _loads(data: bytes) -> Any:
+    """orjson when installed (about 5x faster on the big tables), else json; json also takes
+    what orjson refuses (NaN written by other tools), so both give the same result."""
+    if _orjson is not None:
+        try:
+            return _orjson.loads(data)
+        except _orjson.JSONDecodeError:
+            pass
+    return json.loads(data)
+
+
 def read_json(path: Path) -> Any:
     """Load a JSON file; a missing, unreadable or corrupt file is a one-line `UserError` naming it."""
     try:
         with open(path, "rb") as f:
-            return json.loads(f.read())
+            return _loads(f.read())
     except FileNotFoundError:
         raise UserError(f"missing file {path}") from None
     except OSError as exc:

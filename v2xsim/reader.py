@@ -7,6 +7,9 @@ frame, "global" = SUMO network metres. T(j -> i) = inv(cs_i) . inv(pose_i) . pos
 
 from __future__ import annotations
 
+import contextlib
+import gc
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +38,17 @@ from v2xsim.errors import UserError
 from v2xsim.files import read_json, read_points
 
 FRAMES = ("sensor", "ego", "global")
+
+
+@contextlib.contextmanager
+def _gc_paused() -> Iterator[None]:
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,8 +109,11 @@ class V2XSim:
                 "rerun `v2xsim generate --resume`"
             )
         self.generation: dict[str, Any] = read_json(root / COMPLETE_MARKER)
-        for name in TABLE_NAMES:
-            setattr(self, name, self._load_table(name))
+        with _gc_paused():  # ~1M small dicts: the cyclic GC would rescan them again and again
+            for name in TABLE_NAMES:
+                setattr(self, name, self._load_table(name))
+            self.splits: dict[str, list[str]] = read_json(root / SPLITS_FILE)
+            self._make_reverse_index()
         self.category: list[dict]
         self.attribute: list[dict]
         self.visibility: list[dict]
@@ -110,8 +127,6 @@ class V2XSim:
         self.sample_data: list[dict]
         self.sample_annotation: list[dict]
         self.map: list[dict]
-        self.splits: dict[str, list[str]] = read_json(root / SPLITS_FILE)
-        self._make_reverse_index()
 
     @property
     def table_root(self) -> Path:
