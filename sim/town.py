@@ -82,6 +82,10 @@ def netgenerate_args(config: TownConfig) -> list[str]:
         "--default-junction-type", "traffic_light",
         "--tls.default-type", "static",
         "--no-turnarounds", "true",
+        # shift the grid so the built-up area (outer ring included) starts at (0, 0): nuScenes
+        # map masks cannot show negative coordinates
+        "--offset.x", f"{config.outer_margin_m:.3f}",
+        "--offset.y", f"{config.outer_margin_m:.3f}",
         "--seed", "0",
     ]  # fmt: skip
 

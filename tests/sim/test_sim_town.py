@@ -13,9 +13,14 @@ def test_grid_network_and_polygons():
     assert len(town.junction_ids) == 9
     assert 'type="traffic_light"' in town.net_xml
     assert generate_network(config) == town.net_path  # cached: same file again
+    o = config.outer_margin_m  # the grid starts at (o, o); the built-up area at (0, 0)
+    np.testing.assert_allclose(town.bounds_xy_m, [0.0, 0.0, 200.0 + 2 * o, 200.0 + 2 * o])
+    np.testing.assert_allclose(
+        town.junction_xy_m[town.junction_ids.index("B1")], [o + 100, o + 100]
+    )
     # two lanes each way: road is 12.8 m wide at a block's middle
-    assert town.road_area.contains(shapely.Point(50.0, 6.0))
-    assert not town.road_area.contains(shapely.Point(50.0, 7.0))
+    assert town.road_area.contains(shapely.Point(o + 50.0, o + 6.0))
+    assert not town.road_area.contains(shapely.Point(o + 50.0, o + 7.0))
     assert len(town.buildings) > 20
     heights = np.array([b.height_m for b in town.buildings])
     assert heights.min() >= 5.0 and heights.max() <= 30.0
@@ -24,7 +29,7 @@ def test_grid_network_and_polygons():
     assert not any(b.footprint.intersects(front) for b in town.buildings)
     # every corner of the centre junction is built up, right behind sidewalk + setback
     for dx, dy in ((-1, -1), (-1, 1), (1, -1), (1, 1)):
-        kerb_corner = shapely.Point(100.0 + dx * 6.4, 100.0 + dy * 6.4)
+        kerb_corner = shapely.Point(o + 100.0 + dx * 6.4, o + 100.0 + dy * 6.4)
         nearest_m = min(b.footprint.distance(kerb_corner) for b in town.buildings)
         assert nearest_m < 1.5 * np.hypot(4.5, 4.5)
 
@@ -34,7 +39,8 @@ def test_town_map_raster():
     town_map = town.town_map()
     assert town_map.classes.dtype == np.uint8
     assert town_map.classes.shape == (560, 560)  # (200 + 2 * 40) m at 0.5 m a pixel
-    junction, sidewalk = town_map.to_pixel(np.array([[100.0, 100.0], [50.0, 8.0]]))
+    np.testing.assert_allclose(town_map.origin_xy_m, [0.0, 0.0])
+    junction, sidewalk = town_map.to_pixel(np.array([[140.0, 140.0], [90.0, 48.0]]))
     assert town_map.classes[junction[0], junction[1]] == MAP_ROAD
     assert town_map.classes[sidewalk[0], sidewalk[1]] == MAP_SIDEWALK
     b = town.buildings[0].footprint.representative_point()
@@ -54,10 +60,14 @@ def _sees_vehicle(buildings: bool) -> int:
     )
     town = build_town(config, seed=1)
     caster = LidarCaster(LidarConfig(), town.world_vertices, town.world_faces)
+    o = config.outer_margin_m
     other = Obstacles.from_boxes(
-        np.array([[104.8, 70.0]]), np.array([np.pi / 2]), np.array([[2.0, 4.6, 1.6]]), np.array([0])
+        np.array([[o + 104.8, o + 70.0]]),
+        np.array([np.pi / 2]),
+        np.array([[2.0, 4.6, 1.6]]),
+        np.array([0]),
     )
-    sweep = caster.cast(np.array([70.0, 95.2, 1.7]), rotation_z(0.0), other)
+    sweep = caster.cast(np.array([o + 70.0, o + 95.2, 1.7]), rotation_z(0.0), other)
     return int((sweep.hit_ids == 0).sum())
 
 
