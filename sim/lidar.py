@@ -240,7 +240,8 @@ class LidarCaster:
         """
         cfg, pattern = self.config, self.pattern
         rel = obstacles.center_xy_m - np.asarray(origin_m[:2], float)
-        rot = np.asarray(global_R_sensor, float)[:2, :2]  # the sensor yaws only
+        rot = np.asarray(global_R_sensor, float)[:2, :2]
+        level = abs(float(global_R_sensor[2, 2]) - 1.0) < 1e-9  # the sensor yaws only
         local = rel @ rot  # sensor-frame xy of each centre
         dist = np.hypot(local[:, 0], local[:, 1])
         reachable = np.flatnonzero(dist - obstacles.radius_m < cfg.range_m)
@@ -260,6 +261,8 @@ class LidarCaster:
         neg_el = -pattern.elevation_rad  # increasing with channel index
         r0 = np.searchsorted(neg_el, -(hi_el + pad), side="left")
         r1 = np.searchsorted(neg_el, -(lo_el - pad), side="right")
+        if not level:  # a tilted sensor: no culling (every ray may reach every obstacle)
+            r0, r1 = np.zeros_like(r0), np.full_like(r1, channels)
 
         # columns: the azimuth interval the cylinder subtends (wrapping at 360 deg)
         step_rad = np.radians(cfg.horizontal_fov_deg) / steps
@@ -268,7 +271,7 @@ class LidarCaster:
         half = np.arcsin(np.clip(radius / np.maximum(dist, 1e-6), 0.0, 1.0))
         a = np.floor((centre_az - half) / step_rad).astype(np.int64)
         b = np.ceil((centre_az + half) / step_rad).astype(np.int64) + 1  # exclusive
-        full = inside | (b - a >= steps) | (cfg.horizontal_fov_deg < 360.0)
+        full = inside | (b - a >= steps) | (cfg.horizontal_fov_deg < 360.0) | (not level)
         a = np.where(full, 0, a)
         b = np.where(full, steps, b)
         wrap_lo, wrap_hi = a < 0, b > steps

@@ -148,3 +148,43 @@ def test_two_scene_cast_matches_one_bare_embree_scene(frames):
     )
     np.testing.assert_array_equal(agent.hit_ids, expected_ids)
     assert (agent.hit_ids >= 0).any()
+
+
+_DIGEST = """
+import hashlib, sys
+import numpy as np
+from sim.config import SimConfig
+from sim.scenario import Scenario
+config = SimConfig.from_dict(__import__("json").loads(sys.stdin.read()))
+scenario = Scenario(config, 0)
+h = hashlib.sha256(",".join(scenario.info.agent_vehicle_ids).encode())
+for frame in scenario.frames():
+    for agent in frame.agents:
+        h.update(agent.points_lidar.tobytes())
+        h.update(agent.hit_ids.tobytes())
+print(h.hexdigest())
+"""
+
+
+def test_same_arrays_in_another_process(frames, small_config):
+    """Determinism does not depend on the process (hash seeds, caches, run order)."""
+    import hashlib
+    import subprocess
+    import sys
+
+    scenario, keyframes = frames
+    h = hashlib.sha256(",".join(scenario.info.agent_vehicle_ids).encode())
+    for frame in keyframes:
+        for agent in frame.agents:
+            h.update(agent.points_lidar.tobytes())
+            h.update(agent.hit_ids.tobytes())
+    result = subprocess.run(
+        [sys.executable, "-c", _DIGEST],
+        input=small_config.to_json(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**__import__("os").environ, "PYTHONHASHSEED": "12345"},
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip() == h.hexdigest()

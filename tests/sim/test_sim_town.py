@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import shapely
 
@@ -84,3 +86,24 @@ def test_optional_street_poles_stand_on_the_sidewalk():
     tops = extra[extra[:, 2] > 5.9]
     assert len(tops) > 0
     assert not any(plain.road_area.contains(shapely.Point(x, y)) for x, y, _ in tops[::7])
+
+
+def test_network_cache_is_safe_with_parallel_processes(tmp_path):
+    import subprocess
+    import sys
+
+    code = (
+        "from pathlib import Path; from sim.config import TownConfig; "
+        "from sim.town import generate_network; "
+        f"print(generate_network(TownConfig(blocks_x=4, blocks_y=3), Path({str(tmp_path)!r})))"
+    )
+    procs = [
+        subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+        for _ in range(3)
+    ]
+    paths = {p.communicate(timeout=120)[0].strip() for p in procs}
+    assert all(p.returncode == 0 for p in procs)
+    assert len(paths) == 1
+    files = list((tmp_path / "networks").iterdir())
+    assert [f.name for f in files] == [Path(paths.pop()).name]  # no temporary files left
+    assert files[0].read_text().rstrip().endswith("</net>")
