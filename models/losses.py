@@ -25,6 +25,7 @@ def focal_loss(
     negatives, α_t = α for positives, 1 - α for negatives (RetinaNet). Equivalent to the
     reference's 2-class softmax focal loss on the logit difference.
     """
+    logits = logits.float()  # bf16 autocast outputs: the log terms need float32
     valid = targets >= 0
     y = (targets > 0).to(logits.dtype)
     ce = F.binary_cross_entropy_with_logits(logits, y, reduction="none")
@@ -84,10 +85,10 @@ def detection_loss(
     cls_t = torch.where(mask, cls_targets, torch.full_like(cls_targets, -1))
     positive = cls_t > 0  # [B, A, K, H, W]
     num_pos = positive.sum()
-    norm = num_pos.clamp(min=1).to(out.cls_logits.dtype)
+    norm = num_pos.clamp(min=1).float()
     cls = focal_loss(out.cls_logits, cls_t, alpha=alpha, gamma=gamma).sum() / norm
     b, a, k, h, w = positive.nonzero(as_tuple=True)
-    pred = out.box_deltas[b, a, k, :, h, w]  # [P, 6]
+    pred = out.box_deltas[b, a, k, :, h, w].float()  # [P, 6]
     tgt = reg_targets[b, a, k, :, h, w].to(pred.dtype)
     if box_loss == "smooth_l1":
         box = box_regression_loss(pred, tgt).sum() / norm

@@ -40,6 +40,8 @@ def two_frames() -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     rng = np.random.default_rng(0)
     bev = torch.from_numpy((rng.random((2, 5, 13, 32, 32)) > 0.9).astype(np.float32))
     mask = torch.tensor([[1, 0, 1, 0, 0], [1, 1, 1, 1, 1]], dtype=torch.bool)
-    bev[~mask] = 0.0
     transforms = poses_to_transforms(random_poses(rng, 2, 5))
+    # the benchmark may leave anything in absent agents' slots: NaN must not leak
+    transforms[~(mask[:, :, None] & mask[:, None, :])] = float("nan")
+    bev[~mask] = float("nan")
     return bev, mask, transforms
