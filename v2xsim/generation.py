@@ -12,7 +12,7 @@ import json
 import multiprocessing
 import shutil
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -141,7 +141,8 @@ def _run_job(
 
 def _ray_jobs(
     out_dir: Path, source: SceneJobSource, todo: list[int], annotation_range_m: float
-):  # -> Iterator[SceneSummary]
+) -> Iterator[SceneSummary]:
+    """The scene jobs as Ray tasks, yielded as they finish (each writes its own files)."""
     try:
         import ray
     except ImportError:

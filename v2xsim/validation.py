@@ -62,13 +62,13 @@ def _finite(values: Any, n: int) -> bool:
         return False
 
 
-def _find_channels(config: Any) -> int | None:
-    """The LiDAR channel count somewhere in the generation config (key 'channels'), if any."""
+def _find_int(config: Any, wanted: str) -> int | None:
+    """The first int under key `wanted` anywhere in the generation config, if any."""
     if isinstance(config, dict):
         for key, value in config.items():
-            if key == "channels" and isinstance(value, int):
+            if key == wanted and isinstance(value, int) and not isinstance(value, bool):
                 return value
-            found = _find_channels(value)
+            found = _find_int(value, wanted)
             if found is not None:
                 return found
     return None
@@ -140,9 +140,14 @@ def validate_dataset(dataroot: Path, version: str, check_points: bool = True) ->
             p.add("token", f"{name}: {dup} duplicate tokens")
     _check_references(tables, index, p)
     _check_chains(tables, index, p)
-    _check_samples(tables, index, p)
     _check_geometry(tables, p)
-    channels = _find_channels(generation.get("generation", {})) or DEFAULT_MAX_CHANNELS
+    config = generation.get("generation", {})
+    channels = _find_int(config, "channels") or DEFAULT_MAX_CHANNELS
+    agents_range = (
+        _find_int(config, "agents_min") or 1,
+        _find_int(config, "agents_max") or MAX_AGENT_INDEX,
+    )
+    _check_samples(tables, index, agents_range, p)
     _check_files(dataroot, tables, channels, check_points, p)
     _check_splits(root, tables, p)
     return p.finish()
@@ -220,7 +225,7 @@ def _check_chains(tables: dict, index: dict, p: _Problems) -> None:
             )
 
 
-def _check_samples(tables: dict, index: dict, p: _Problems) -> None:
+def _check_samples(tables: dict, index: dict, agents_range: tuple[int, int], p: _Problems) -> None:
     sensor_channel = {r["token"]: r.get("channel") for r in tables["sensor"]}
     cs_channel = {
         r["token"]: sensor_channel.get(r.get("sensor_token")) for r in tables["calibrated_sensor"]

@@ -13,6 +13,7 @@ from v2xsim.commands import generate as generate_cmd
 from v2xsim.errors import UserError
 from v2xsim.generation import GenerateOptions, generate_dataset
 from v2xsim.sources import SyntheticSource
+from v2xsim.validation import validate_dataset
 
 
 class Interrupted(Exception):
@@ -58,6 +59,7 @@ def test_kill_and_resume_equals_uninterrupted(dataset_dir, tmp_path):
     assert not (out / "v1.0-trainval").exists()
     with pytest.raises(UserError, match="incomplete"):
         V2XSim("v1.0-trainval", out)
+    assert any("incomplete" in p for p in validate_dataset(out, "v1.0-trainval"))
     with pytest.raises(UserError, match="not empty"):
         make_dataset(out)
     with pytest.raises(UserError, match="differ"):

@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from v2xsim.constants import (
     DEFAULT_ANNOTATION_RANGE_M,
@@ -17,6 +18,9 @@ from v2xsim.errors import UserError
 from v2xsim.files import read_json
 from v2xsim.generation import BACKENDS, GenerateOptions, generate_dataset
 from v2xsim.sources import SimSource
+
+if TYPE_CHECKING:
+    from sim.config import SimConfig
 
 
 def parse_agent_range(text: str) -> tuple[int, int]:
@@ -60,7 +64,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=DEFAULT_DATAROOT, help="dataset folder")
     parser.add_argument("--version", default=DEFAULT_VERSION, help="table folder name")
     parser.add_argument("--workers", type=int, default=1, help="scene jobs run in parallel")
-    parser.add_argument("--backend", choices=BACKENDS, default="local", help="local or ray")
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="local processes, or Ray tasks (optional extra v2xsim[ray]; ray.init() joins the "
+        "cluster RAY_ADDRESS names; --out must then be storage every node sees)",
+    )
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--resume", action="store_true", help="continue an interrupted run")
     mode.add_argument("--overwrite", action="store_true", help="replace a dataset in --out")
@@ -82,7 +92,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         group.add_argument(flag, type=kind, default=None, help=help_text)
 
 
-def sim_config_from_args(args: argparse.Namespace):  # -> sim.config.SimConfig
+def sim_config_from_args(args: argparse.Namespace) -> SimConfig:
     """The SimConfig the flags describe (ValueError from sim names any bad value)."""
     from sim.config import SimConfig
 
