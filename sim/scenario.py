@@ -21,7 +21,16 @@ from sim.geometry import rotation_z, se3_from_yaw
 from sim.lidar import LidarCaster, Obstacles
 from sim.records import AgentScan, KeyFrame, SceneInfo, VehicleState
 from sim.town import Town, TownMap, build_town
-from sim.traffic import SumoInputs, TrafficSim, TrafficState, scene_inputs
+from sim.traffic import (
+    NET_FILE,
+    ROUTE_FILE,
+    SUMOCFG_FILE,
+    TLS_FILE,
+    SumoInputs,
+    TrafficSim,
+    TrafficState,
+    scene_inputs,
+)
 from sim.vehicles import vtypes_xml
 
 _CASTERS: dict[tuple, LidarCaster] = {}
@@ -129,7 +138,7 @@ class Scenario:
                 "scene_index": self.scene_index,
                 "seed_sequence_entropy": [self.config.seed, self.scene_index, 0x5CE4E],
                 "sumo_seed": self.inputs.seed,
-                "tls_offsets": [list(t) for t in self.inputs.tls_offsets],
+                "tls_offsets_s": dict(self.inputs.tls_offsets),
                 "warmup_steps": self.inputs.warmup_steps,
                 "junction_id": self.town.junction_ids[junction],
                 "agent_vehicle_ids": list(agents),
@@ -142,10 +151,11 @@ class Scenario:
                 agent_vehicle_ids=agents,
                 start_time_us=int(round(states[0].time_s * 1e6)),
                 provenance={
-                    "net.net.xml": self.inputs.net_xml,
-                    "routes.rou.xml": self.inputs.routes_xml,
+                    NET_FILE: self.inputs.net_xml,
+                    ROUTE_FILE: self.inputs.routes_xml,
+                    TLS_FILE: self.inputs.tls_xml,
+                    SUMOCFG_FILE: self.inputs.sumocfg_xml,
                     "vtypes.xml": "<additional>\n" + vtypes_xml() + "\n</additional>\n",
-                    "scene.sumocfg": self.inputs.sumocfg_xml,
                     "sim_config.json": self.config.to_json(),
                     "seed.json": json.dumps(seed_record, indent=1, sort_keys=True),
                 },

@@ -3,8 +3,8 @@
 Routes are seeded random walks over the grid's driving graph (straight on, left or right at
 every junction, never a U-turn), each long enough that its vehicle cannot reach the end during
 warm-up + scene even at the speed limit: vehicles stay in the network, so agents never leave.
-All vehicles depart at t = 0 at random free positions; traffic-light phases are offset at
-random so that junctions are not in lock step. libsumo allows one simulation per process:
+All vehicles depart at t = 0 at random free positions; traffic-light programs get random
+offsets (an additional file) so that junctions are not in lock step. libsumo allows one simulation per process:
 `TrafficSim` is a context manager that always closes it.
 """
 
@@ -15,6 +15,7 @@ import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -33,7 +34,8 @@ class SumoInputs:
     sumocfg_xml: str
     seed: int  #: SUMO's --seed
     warmup_steps: int  #: SUMO steps before the scene's first key frame
-    tls_offsets: tuple[tuple[str, int, float], ...]  #: (tls id, phase, remaining s) at t = 0
+    tls_xml: str  #: additional file: every traffic light's program with a seeded offset
+    tls_offsets: tuple[tuple[str, float], ...]  #: (tls id, offset s) as in tls_xml
 
 
 @dataclass(frozen=True)
@@ -96,12 +98,22 @@ def random_routes(town: Town, config: SimConfig, rng: np.random.Generator) -> st
     return "\n".join(lines) + "\n"
 
 
-def sumocfg_xml(config: SimConfig, seed: int, net_file: str, route_file: str) -> str:
+#: File names of a scene's SUMO inputs (relative to the .sumocfg).
+NET_FILE, ROUTE_FILE, TLS_FILE, SUMOCFG_FILE = (
+    "net.net.xml",
+    "routes.rou.xml",
+    "tls.add.xml",
+    "scene.sumocfg",
+)
+
+
+def sumocfg_xml(config: SimConfig, seed: int) -> str:
     """A .sumocfg for the scene's run (relative file names; SUMO step = scene.step_s)."""
     return f"""<configuration>
     <input>
-        <net-file value="{net_file}"/>
-        <route-files value="{route_file}"/>
+        <net-file value="{NET_FILE}"/>
+        <route-files value="{ROUTE_FILE}"/>
+        <additional-files value="{TLS_FILE}"/>
     </input>
     <time>
         <begin value="0"/>
@@ -128,16 +140,54 @@ def scene_inputs(town: Town, config: SimConfig, rng: np.random.Generator) -> Sum
     """Everything SUMO needs for one scene's run, drawn from `rng`."""
     routes = random_routes(town, config, rng)
     seed = int(rng.integers(0, 2**31 - 1))
-    tls = tuple(
-        (jid, int(rng.integers(0, 1 << 16)), float(rng.random())) for jid in town.junction_ids
-    )
+    tls_xml, offsets = offset_traffic_lights(town.net_xml, rng)
     step_s = config.scene.step_s
     jitter_steps = int(math.floor(config.traffic.warmup_jitter_s / step_s + 1e-9))
     warmup = int(math.ceil(config.traffic.warmup_s / step_s - 1e-9)) + int(
         rng.integers(0, jitter_steps + 1)
     )
-    cfg = sumocfg_xml(config, seed, "net.net.xml", "routes.rou.xml")
-    return SumoInputs(town.net_xml, routes, cfg, seed, warmup, tls)
+    cfg = sumocfg_xml(config, seed)
+    return SumoInputs(town.net_xml, routes, cfg, seed, warmup, tls_xml, offsets)
+
+
+def offset_traffic_lights(
+    net_xml: str, rng: np.random.Generator
+) -> tuple[str, tuple[tuple[str, float], ...]]:
+    """An additional file re-declaring every `<tlLogic>` of the net with a random offset.
+
+    All grid junctions share one program, so without offsets they switch in lock step. The
+    copies use programID "v2xsim"; SUMO runs the program loaded last, so the plain `sumo -c`
+    replay of a scene's files sees the same lights.
+    """
+    root = ElementTree.fromstring(net_xml)
+    lines = ["<additional>"]
+    offsets = []
+    for logic in root.iter("tlLogic"):
+        cycle_s = sum(float(p.get("duration", "0")) for p in logic.iter("phase"))
+        offset_s = round(float(rng.uniform(0.0, cycle_s)), 2)
+        copy = ElementTree.Element("tlLogic", dict(logic.attrib))
+        copy.set("programID", "v2xsim")
+        copy.set("offset", f"{offset_s:.2f}")
+        for phase in logic.iter("phase"):
+            ElementTree.SubElement(copy, "phase", dict(phase.attrib))
+        lines.append("    " + ElementTree.tostring(copy, encoding="unicode"))
+        offsets.append((logic.get("id", ""), offset_s))
+    lines.append("</additional>")
+    return "\n".join(lines) + "\n", tuple(offsets)
+
+
+def write_inputs(inputs: SumoInputs, folder: Path, net_path: Path | None = None) -> Path:
+    """Write a scene's SUMO inputs into `folder` (the net as a link to `net_path` if given);
+    returns the .sumocfg path: `sumo -c <it>` replays the scene's traffic."""
+    folder.mkdir(parents=True, exist_ok=True)
+    if net_path is not None:
+        os.symlink(net_path, folder / NET_FILE)
+    else:
+        (folder / NET_FILE).write_text(inputs.net_xml)
+    (folder / ROUTE_FILE).write_text(inputs.routes_xml)
+    (folder / TLS_FILE).write_text(inputs.tls_xml)
+    (folder / SUMOCFG_FILE).write_text(inputs.sumocfg_xml)
+    return folder / SUMOCFG_FILE
 
 
 _ACTIVE: list[TrafficSim] = []
@@ -163,13 +213,10 @@ class TrafficSim:
         os.environ.setdefault("SUMO_HOME", str(sumo_home()))
         self._tmp = tempfile.TemporaryDirectory(prefix="v2xsim_sumo_")
         folder = Path(self._tmp.name)
-        os.symlink(self._net_path, folder / "net.net.xml")
-        (folder / "routes.rou.xml").write_text(self.inputs.routes_xml)
-        (folder / "scene.sumocfg").write_text(self.inputs.sumocfg_xml)
-        libsumo.start(["sumo", "-c", str(folder / "scene.sumocfg")])
+        write_inputs(self.inputs, folder, self._net_path)
+        libsumo.start(["sumo", "-c", str(folder / SUMOCFG_FILE)])
         _ACTIVE.append(self)
         self.step_s = libsumo.simulation.getDeltaT()
-        self._offset_lights()
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -184,20 +231,6 @@ class TrafficSim:
             if self._tmp is not None:
                 self._tmp.cleanup()
                 self._tmp = None
-
-    def _offset_lights(self) -> None:
-        import libsumo
-
-        tls_ids = set(libsumo.trafficlight.getIDList())
-        for tls_id, phase_draw, fraction in self.inputs.tls_offsets:
-            if tls_id not in tls_ids:
-                continue
-            logic = libsumo.trafficlight.getAllProgramLogics(tls_id)[0]
-            phase = phase_draw % len(logic.phases)
-            libsumo.trafficlight.setPhase(tls_id, phase)
-            libsumo.trafficlight.setPhaseDuration(
-                tls_id, max(0.1, fraction * logic.phases[phase].duration)
-            )
 
     def step(self, count: int = 1) -> None:
         """Advance `count` SUMO steps."""

@@ -188,3 +188,41 @@ def test_same_arrays_in_another_process(frames, small_config):
     )
     assert result.returncode == 0, result.stderr[-2000:]
     assert result.stdout.strip() == h.hexdigest()
+
+
+def test_provenance_replays_with_plain_sumo(frames, tmp_path):
+    """`sumo -c scene.sumocfg` on the provenance files reproduces the recorded traffic."""
+    import subprocess
+    from xml.etree import ElementTree
+
+    from sim.town import sumo_binary
+
+    scenario, keyframes = frames
+    info = scenario.info
+    for name in ("net.net.xml", "routes.rou.xml", "tls.add.xml", "scene.sumocfg"):
+        (tmp_path / name).write_text(info.provenance[name])
+    end_s = keyframes[-1].timestamp_us / 1e6
+    subprocess.run(
+        [str(sumo_binary("sumo")), "-c", str(tmp_path / "scene.sumocfg"), "--end", f"{end_s + 0.01}",
+         "--fcd-output", str(tmp_path / "fcd.xml"), "--precision", "6"],
+        check=True, capture_output=True, timeout=120,
+    )  # fmt: skip
+    steps = {
+        round(float(t.get("time")) * 1e6): {v.get("id"): v for v in t.iter("vehicle")}
+        for t in ElementTree.parse(tmp_path / "fcd.xml").getroot().iter("timestep")
+    }
+    step_us = round(scenario.config.scene.step_s * 1e6)
+    for frame in (keyframes[0], keyframes[-1]):
+        # fcd labels the state after a step with the step's begin time; libsumo's getTime (our
+        # timestamp) is the time after the step: the same state is one step earlier in fcd
+        replayed = steps[frame.timestamp_us - step_us]
+        assert set(replayed) == {v.vehicle_id for v in frame.vehicles}
+        for v in frame.vehicles:
+            row = replayed[v.vehicle_id]
+            angle = np.radians(float(row.get("angle")))
+            front = v.center_global_m[:2] + 0.5 * v.size_wlh_m[1] * np.array(
+                [np.cos(v.yaw_rad), np.sin(v.yaw_rad)]
+            )
+            np.testing.assert_allclose(front, [float(row.get("x")), float(row.get("y"))], atol=1e-3)
+            assert np.cos(angle - (np.pi / 2 - v.yaw_rad)) == pytest.approx(1.0, abs=1e-6)
+            assert row.get("type") == v.model
