@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib.metadata
 import os
+import re
 import subprocess
 import tempfile
 from dataclasses import dataclass
@@ -55,20 +57,6 @@ def default_cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "v2xsim"
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write `text` to `path` via a temporary file in the same folder and os.replace."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def netgenerate_args(config: TownConfig) -> list[str]:
     """netgenerate options (without the output file) of the grid network."""
     return [
@@ -92,10 +80,9 @@ def netgenerate_args(config: TownConfig) -> list[str]:
 
 def generate_network(config: TownConfig, cache_dir: Path | None = None) -> Path:
     """The .net.xml of the grid town, generated once per option set and cached on disk."""
-    import sumo
-
     args = netgenerate_args(config)
-    key = hashlib.sha256(" ".join([getattr(sumo, "__version__", "?"), *args]).encode()).hexdigest()
+    key = hashlib.sha256(" ".join([importlib.metadata.version("eclipse-sumo"), *args]).encode())
+    key = key.hexdigest()
     path = (cache_dir or default_cache_dir()) / "networks" / f"grid_{key[:16]}.net.xml"
     if path.exists():
         return path
@@ -112,6 +99,9 @@ def generate_network(config: TownConfig, cache_dir: Path | None = None) -> Path:
         )
         if result.returncode != 0 or not out.exists():
             raise RuntimeError(f"netgenerate failed: {result.stderr.strip()[-500:]}")
+        # drop the header comment (generation time, temporary paths): same options, same bytes
+        text = re.sub(r"<!-- generated on .*?-->\s*", "", out.read_text(), count=1, flags=re.S)
+        out.write_text(text)
         os.replace(out, path)
     return path
 

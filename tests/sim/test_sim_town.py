@@ -107,3 +107,10 @@ def test_network_cache_is_safe_with_parallel_processes(tmp_path):
     files = list((tmp_path / "networks").iterdir())
     assert [f.name for f in files] == [Path(paths.pop()).name]  # no temporary files left
     assert files[0].read_text().rstrip().endswith("</net>")
+
+
+def test_network_bytes_do_not_depend_on_where_or_when(tmp_path):
+    config = TownConfig(blocks_x=2, blocks_y=2)
+    a = generate_network(config, tmp_path / "a").read_bytes()
+    b = generate_network(config, tmp_path / "b").read_bytes()
+    assert a == b and b"generated on" not in a
