@@ -16,7 +16,7 @@ import numpy as np
 from sim.config import SceneConfig, SimConfig, TrafficConfig
 from sim.geometry import rotation_z
 from sim.lidar import LidarCaster, Obstacles, embree_scene
-from sim.scenario import Scenario, _key_frame
+from sim.scenario import Scenario, key_frame_from_state
 from sim.traffic import TrafficSim, scene_inputs
 from sim.vehicles import vehicle_faces
 
@@ -120,7 +120,7 @@ def main() -> None:
     agents = tuple(state.vehicle_ids[i] for i in order[:5])
     rng = np.random.default_rng(0)
     frame_ms = _median_ms(
-        lambda: _key_frame(0, state, agents, caster, config.lidar.mount_clearance_m, rng),
+        lambda: key_frame_from_state(0, state, agents, caster, config.lidar.mount_clearance_m, rng),
         max(5, args.repeats // 5),
     )
     print(f"5-agent key frame ({n} vehicles): {frame_ms:.1f} ms   (target <= 40 ms)")

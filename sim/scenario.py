@@ -171,12 +171,12 @@ class Scenario:
         lidar_rng = np.random.default_rng(self._lidar_seq)
         clearance = self.config.lidar.mount_clearance_m
         for frame_index, state in enumerate(states):
-            yield _key_frame(
+            yield key_frame_from_state(
                 frame_index, state, info.agent_vehicle_ids, caster, clearance, lidar_rng
             )
 
 
-def _key_frame(
+def key_frame_from_state(
     frame_index: int,
     state: TrafficState,
     agent_ids: tuple[str, ...],
@@ -184,6 +184,11 @@ def _key_frame(
     clearance_m: float,
     rng: np.random.Generator,
 ) -> KeyFrame:
+    """One key frame from a traffic state: every vehicle's box, every agent's sweep.
+
+    Agent k = position k in `agent_ids` (1-based); each agent casts against the static world and
+    every other vehicle (never itself) from its roof, `clearance_m` above its height.
+    """
     n = len(state.vehicle_ids)
     velocity = state.speed_mps[:, None] * np.stack(
         [np.cos(state.yaw_rad), np.sin(state.yaw_rad)], 1
