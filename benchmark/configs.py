@@ -114,16 +114,18 @@ CPU = BenchConfig(
     name="cpu",
     description=(
         "two CPU cores, `bench all` in <= 90 min on a 100-scene dataset: 13x128x128 BEV at 0.5 m, "
-        "widths 8..128, every 5th key frame, a fixed step budget per method"
+        "widths 8..128 (message 64 x 16 x 16), every 5th key frame, 4 epochs x 300 steps of 4 "
+        "frames per network, bfloat16 autocast"
     ),
     grid=BevGridSpec(cell_m=0.5),
     data=DataConfig(frame_stride=5, max_train_frames=1600, max_test_frames=220),
     model=ModelSizes(widths=(8, 16, 32, 64, 128)),
     train=TrainConfig(
-        epochs=3,
+        epochs=4,
         batch_frames=4,
-        milestones=(2,),
-        steps_per_epoch=100,
+        milestones=(3,),
+        steps_per_epoch=300,
+        autocast_bf16=True,
     ),
 )
 

@@ -248,7 +248,7 @@ def run_bench(
 
     from benchmark.cache import anchors_khw5, build_cache, dataset_fingerprint
     from benchmark.data import FrameDataset
-    from benchmark.train import setup_distributed, train_job
+    from benchmark.train import checkpoint_path, load_checkpoint, setup_distributed, train_job
     from v2xsim.constants import DEFAULT_DATAROOT, DEFAULT_VERSION
 
     dataroot = Path(dataroot) if dataroot is not None else DEFAULT_DATAROOT
@@ -260,6 +260,13 @@ def run_bench(
     say(f"config {config.name} = {config.to_dict()}")
     ds = open_dataset(dataroot, version)
     fingerprint = dataset_fingerprint(dataroot, version)
+    jobs = JobFactory(config, fingerprint)
+    rows = plan_rows(target, jobs)
+    order = training_order(rows)
+    for job in order:  # fail fast on a checkpoint of another config / dataset / network
+        path = checkpoint_path(out, job.run_name)
+        if path.is_file():
+            load_checkpoint(path, config, job)
     t0 = time.perf_counter()
     if info.is_main:
         cache = build_cache(ds, fingerprint, config, out / "cache", progress=progress)
@@ -284,9 +291,6 @@ def run_bench(
         )
     say(_describe_budget(config, len(train_set), len(test_set)))
 
-    jobs = JobFactory(config, fingerprint)
-    rows = plan_rows(target, jobs)
-    order = training_order(rows)
     say("networks: " + ", ".join(j.run_name for j in order))
     train_seconds: dict[str, float] = {}
     for job in order:

@@ -397,20 +397,17 @@ def train_job(
     )
 
 
-def _float_output(out):
-    """Cast an autocast (bfloat16) output's tensors back to float32 for the losses."""
+def _float_output(out, feature_names: tuple[str, ...] = ()):
+    """The output with the tensors the losses read in float32 (autocast leaves bfloat16)."""
     if out is None:
         return None
-    changes = {}
-    for f in dataclasses.fields(out):
-        v = getattr(out, f.name)
-        if isinstance(v, torch.Tensor) and v.is_floating_point():
-            changes[f.name] = v.float()
-        elif isinstance(v, dict):
-            changes[f.name] = {
-                k: t.float() if isinstance(t, torch.Tensor) else t for k, t in v.items()
-            }
-    return dataclasses.replace(out, **changes)
+    feats = dict(out.features)
+    for name in feature_names:
+        if name in feats:
+            feats[name] = feats[name].float()
+    return dataclasses.replace(
+        out, cls_logits=out.cls_logits.float(), box_deltas=out.box_deltas.float(), features=feats
+    )
 
 
 def _mean_across_ranks(total: float, count: int, info: DistInfo) -> float:

@@ -1,0 +1,130 @@
+"""`v2xsim bench` end to end on a tiny generated dataset, and its one-line errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from v2xsim.cli import main
+from v2xsim.generation import GenerateOptions, generate_dataset
+from v2xsim.sources import SyntheticSource
+
+
+@pytest.fixture(scope="module")
+def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("data") / "v2xsim"
+    generate_dataset(
+        SyntheticSource(seed=0, frames=3), GenerateOptions(out_dir=root, scenes=10, progress=False)
+    )
+    return root
+
+
+def _bench(capsys, *args: str) -> tuple[int, str, str]:
+    rc = main(["bench", *args])
+    captured = capsys.readouterr()
+    return rc, captured.out, captured.err
+
+
+@pytest.mark.slow
+def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "bench"
+    rc, stdout, err = _bench(
+        capsys, "all", "--config", "smoke", "--data", str(tiny_dataset), "--out", str(out)
+    )
+    assert rc == 0, err
+    assert "config 'smoke'" in stdout and "training budget per network" in stdout
+    doc = json.loads((out / "all" / "results.json").read_text())
+    assert doc["config_name"] == "smoke" and doc["config"]["grid"]["cell_m"] == 2.0
+    labels = [r["label"] for r in doc["results"]]
+    assert labels == [
+        "Upper-bound",
+        "Upper-bound + late",
+        "When2com*",
+        "When2com",
+        "Who2com*",
+        "Who2com",
+        "V2VNet",
+        "DiscoNet",
+        "DiscoNet(16)",
+        "Lower-bound + late",
+        "Lower-bound",
+    ]
+    by_label = {r["label"]: r for r in doc["results"]}
+    assert by_label["Lower-bound"]["bytes_per_frame"] == 0
+    assert by_label["Upper-bound"]["bytes_per_frame"] > 0 and by_label["Upper-bound"]["early"]
+    assert (
+        by_label["DiscoNet(16)"]["bytes_per_frame"] * 16 == by_label["DiscoNet"]["bytes_per_frame"]
+    )
+    assert by_label["V2VNet"]["bytes_per_frame"] > by_label["DiscoNet"]["bytes_per_frame"]
+    for r in doc["results"]:
+        assert r["ap_50"] is None or 0.0 <= r["ap_50"] <= 1.0
+    md = (out / "all" / "results.md").read_text()
+    assert "DiscoNet(16)" in md and "AP@0.5" in md
+    for picture in ("ap_vs_bandwidth.png", "bev_disconet.png", "edge_weights_disconet.png"):
+        assert (out / "all" / picture).stat().st_size > 1000
+    # who2com shares when2com's trained weights: no separate checkpoint
+    ckpts = sorted(p.stem for p in (out / "checkpoints").glob("*.pt"))
+    assert ckpts == sorted(
+        [
+            "upper-bound",
+            "when2com-pose-aware",
+            "when2com",
+            "v2vnet",
+            "disconet",
+            "disconet-r16",
+            "lower-bound",
+        ]
+    )
+
+    # a second command reuses every checkpoint (disconet and its teacher), trains nothing
+    mtimes = {p: p.stat().st_mtime_ns for p in (out / "checkpoints").glob("*.pt")}
+    rc, stdout, err = _bench(
+        capsys, "disconet", "--config", "smoke", "--data", str(tiny_dataset), "--out", str(out)
+    )
+    assert rc == 0, err
+    assert "upper-bound: reused" in stdout and "disconet: reused" in stdout
+    assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
+    single = json.loads((out / "disconet" / "results.json").read_text())
+    assert [r["label"] for r in single["results"]] == ["DiscoNet"]
+    assert (
+        single["results"][0]["ap_50"] == by_label["DiscoNet"]["ap_50"]
+    )  # same weights, same score
+
+    # the same --out with another config: a clear one-line error about the checkpoint
+    rc, _, err = _bench(
+        capsys, "lower-bound", "--config", "cpu", "--data", str(tiny_dataset), "--out", str(out)
+    )
+    assert rc == 2 and "trained with config 'smoke'" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (
+            ["no-such-method", "--config", "smoke"],
+            "unknown method 'no-such-method'; allowed: lower-bound",
+        ),
+        (["disconet", "--config", "huge"], "unknown config 'huge'; allowed: smoke, cpu, paper"),
+    ],
+)
+def test_bad_method_or_config(args: list[str], message: str, tiny_dataset: Path, capsys) -> None:
+    rc, _, err = _bench(capsys, *args, "--data", str(tiny_dataset))
+    assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_missing_or_broken_dataset(tmp_path: Path, capsys, tiny_dataset: Path) -> None:
+    rc, _, err = _bench(
+        capsys, "disconet", "--config", "smoke", "--data", str(tmp_path / "nothing")
+    )
+    assert rc == 2 and "no dataset at" in err and len(err.strip().splitlines()) == 1
+    broken = tmp_path / "broken"
+    (broken / "v1.0-trainval").mkdir(parents=True)
+    for f in (tiny_dataset / "v1.0-trainval").iterdir():
+        if f.name != "sample_data.json":
+            (broken / "v1.0-trainval" / f.name).write_bytes(f.read_bytes())
+    rc, _, err = _bench(
+        capsys, "disconet", "--config", "smoke", "--data", str(broken), "--out", str(tmp_path / "o")
+    )
+    assert rc == 2 and str(broken) in err and len(err.strip().splitlines()) == 1

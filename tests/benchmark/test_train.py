@@ -1,0 +1,135 @@
+"""Training: a killed run resumes to the same weights, checkpoints refuse another config."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from bench_fixtures import FakeReader
+
+from benchmark.cache import anchors_khw5, build_cache
+from benchmark.configs import SMOKE, BenchConfig
+from benchmark.data import FrameDataset, collate_frames
+from benchmark.inference import predict, score
+from benchmark.runner import JobFactory
+from benchmark.train import (
+    checkpoint_path,
+    dense_box_targets,
+    load_checkpoint,
+    load_trained,
+    train_job,
+)
+
+TWO_EPOCHS = dataclasses.replace(
+    SMOKE, train=dataclasses.replace(SMOKE.train, epochs=2, steps_per_epoch=2, milestones=(1,))
+)
+
+
+def _train_set(tmp: Path, config: BenchConfig) -> FrameDataset:
+    cache = build_cache(FakeReader(frames=2), "fake", config, tmp / "cache", progress=False)
+    return FrameDataset(cache, "train", config.grid, anchors_khw5(config), max_frames=4)
+
+
+def _weights(path: Path) -> dict[str, torch.Tensor]:
+    return torch.load(path, map_location="cpu", weights_only=False)["model"]
+
+
+def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path: Path) -> None:
+    torch.set_num_threads(1)
+    data = _train_set(tmp_path, TWO_EPOCHS)
+    job = JobFactory(TWO_EPOCHS, "fake").plain("lower-bound")
+    full = train_job(job, TWO_EPOCHS, data, tmp_path / "a", seed=3, progress=False)
+    assert full.epochs == 2 and len(full.epoch_losses) == 2
+
+    killed = train_job(
+        job, TWO_EPOCHS, data, tmp_path / "b", seed=3, progress=False, stop_after_epochs=1
+    )
+    assert killed.epochs == 1
+    assert load_checkpoint(killed.checkpoint, TWO_EPOCHS, job)["epoch"] == 1
+    with pytest.raises(ValueError, match="--resume"):
+        train_job(job, TWO_EPOCHS, data, tmp_path / "b", seed=3, progress=False)
+    resumed = train_job(job, TWO_EPOCHS, data, tmp_path / "b", seed=3, resume=True, progress=False)
+    assert resumed.epochs == 2
+    assert resumed.epoch_losses == full.epoch_losses
+    a, b = _weights(full.checkpoint), _weights(resumed.checkpoint)
+    assert a.keys() == b.keys()
+    for name in a:
+        torch.testing.assert_close(a[name], b[name], rtol=0, atol=0, msg=name)
+    # a finished checkpoint is reused, not retrained
+    again = train_job(job, TWO_EPOCHS, data, tmp_path / "b", seed=3, progress=False)
+    assert again.reused
+
+
+def test_same_seed_same_scores_other_seed_other_weights(tmp_path: Path) -> None:
+    torch.set_num_threads(1)
+    data = _train_set(tmp_path, SMOKE)
+    job = JobFactory(SMOKE, "fake").plain("lower-bound")
+    one = train_job(job, SMOKE, data, tmp_path / "one", seed=0, progress=False)
+    two = train_job(job, SMOKE, data, tmp_path / "two", seed=0, progress=False)
+    other = train_job(job, SMOKE, data, tmp_path / "other", seed=1, progress=False)
+    assert one.epoch_losses == two.epoch_losses != other.epoch_losses
+    cache = data.cache
+    test = FrameDataset(cache, "test", SMOKE.grid, anchors_khw5(SMOKE), max_frames=3)
+    runs = []
+    for d in ("one", "two"):
+        model = load_trained(tmp_path / d, SMOKE, job)
+        preds = predict(model, test, job.input_grid, 0.0, 0.5, progress=False)
+        runs.append(score(preds, test, (0.5, 0.7), False, 0.5).ap)
+        assert sum(len(b) for p in preds for b in p.boxes) > 0
+    assert runs[0] == runs[1]
+
+
+def test_checkpoint_from_another_config_is_refused(tmp_path: Path) -> None:
+    data = _train_set(tmp_path, SMOKE)
+    job = JobFactory(SMOKE, "fake").plain("lower-bound")
+    train_job(job, SMOKE, data, tmp_path, progress=False)
+    other = dataclasses.replace(
+        SMOKE, name="other", train=dataclasses.replace(SMOKE.train, lr=5e-4)
+    )
+    with pytest.raises(ValueError, match="trained with config 'smoke'"):
+        train_job(
+            JobFactory(other, "fake").plain("lower-bound"), other, data, tmp_path, progress=False
+        )
+    with pytest.raises(ValueError, match="another dataset"):
+        load_trained(tmp_path, SMOKE, JobFactory(SMOKE, "other-data").plain("lower-bound"))
+    checkpoint_path(tmp_path, "broken").write_bytes(b"not a checkpoint")
+    broken = dataclasses.replace(job, run_name="broken")
+    with pytest.raises(ValueError, match="unreadable"):
+        load_checkpoint(checkpoint_path(tmp_path, "broken"), SMOKE, broken)
+
+
+def test_distillation_trains_student_from_the_frozen_teacher(tmp_path: Path) -> None:
+    data = _train_set(tmp_path, SMOKE)
+    jobs = JobFactory(SMOKE, "fake")
+    student = jobs.plain("disconet")
+    assert student.teacher is not None and student.teacher.run_name == "upper-bound"
+    assert student.kd_layers == SMOKE.train.kd_layers
+    with pytest.raises(ValueError, match="not trained yet"):
+        train_job(student, SMOKE, data, tmp_path, progress=False)
+    teacher = train_job(student.teacher, SMOKE, data, tmp_path, progress=False)
+    before = {k: v.clone() for k, v in _weights(teacher.checkpoint).items()}
+    result = train_job(student, SMOKE, data, tmp_path, progress=False)
+    # the KD term (lambda 1e5) dominates the student's loss; the teacher stays untouched
+    assert (
+        result.epoch_losses[0]
+        > 10 * train_job(student.teacher, SMOKE, data, tmp_path, progress=False).epoch_losses[0]
+    )
+    after = _weights(teacher.checkpoint)
+    for name in before:
+        torch.testing.assert_close(before[name], after[name], rtol=0, atol=0)
+
+
+def test_dense_box_targets_scatter_the_positives(tmp_path: Path) -> None:
+    data = _train_set(tmp_path, SMOKE)
+    batch = collate_frames([data[0], data[1]])
+    k = batch.cls_targets.shape[2]
+    dense = dense_box_targets(batch, k)
+    positive = batch.cls_targets > 0
+    assert int(positive.sum()) == len(batch.positive_index) > 0
+    b, a, kk, h, w = positive.nonzero(as_tuple=True)
+    gathered = dense[b, a, kk, :, h, w]
+    assert np.isclose(gathered.abs().sum().item(), batch.box_targets.abs().sum().item(), rtol=1e-5)
+    assert not batch.cls_targets[~batch.agent_mask].any()
