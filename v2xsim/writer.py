@@ -26,6 +26,7 @@ from v2xsim.constants import (
     TABLE_NAMES,
     WORK_DIR,
 )
+from v2xsim.errors import UserError
 from v2xsim.files import read_json, write_bytes_atomic, write_json_atomic, write_points
 from v2xsim.maps import write_class_png, write_map_png
 from v2xsim.sources import SceneJobSource
@@ -61,7 +62,27 @@ def write_scene(
     annotation_range_m: float,
     on_frame: Callable[[], None] | None = None,
 ) -> SceneSummary:
-    """Simulate scene `scene_index` of `source` and write its points, provenance and fragment."""
+    """Simulate scene `scene_index` of `source` and write its points, provenance and fragment.
+
+    A scene the simulation cannot make (sim's RuntimeError, e.g. too little traffic for the
+    agents asked for) is a one-line `UserError` naming the scene.
+    """
+    try:
+        return _write_scene(dataroot, source, scene_index, annotation_range_m, on_frame)
+    except RuntimeError as exc:
+        message = str(exc)
+        if not message.startswith(f"scene {scene_index}"):
+            message = f"scene {scene_index}: {message}"
+        raise UserError(message) from exc
+
+
+def _write_scene(
+    dataroot: Path,
+    source: SceneJobSource,
+    scene_index: int,
+    annotation_range_m: float,
+    on_frame: Callable[[], None] | None = None,
+) -> SceneSummary:
     info, frames = source.scene(scene_index)
     builder = SceneTables(info, source.town, annotation_range_m)
     n_frames = n_scans = n_points = 0

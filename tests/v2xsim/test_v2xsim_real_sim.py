@@ -144,3 +144,14 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
             V2XSim("v1.0-trainval", killed).sample[0]["token"], 1
         )
     ).all()
+
+
+def test_too_little_traffic_is_a_one_line_error(tmp_path):
+    from v2xsim.errors import UserError
+
+    cfg = dataclasses.replace(CONFIG, traffic=TrafficConfig(vehicles=1, warmup_s=2.0))
+    with pytest.raises(UserError, match="^scene 0: (?!scene)"):
+        generate_dataset(
+            SimSource(cfg), GenerateOptions(out_dir=tmp_path / "x", scenes=1, progress=False)
+        )
+    assert not (tmp_path / "x" / "v1.0-trainval").exists()
