@@ -82,3 +82,19 @@ def test_noise_and_dropoff_are_seeded():
     assert 0.6 * len(clean) < len(a) < 0.8 * len(clean)  # about 30 % dropped
     with pytest.raises(ValueError, match="needs an rng"):
         LidarCaster(config, *_wall_world(20.0)).cast(np.zeros(3), np.eye(3))
+
+
+def test_caster_works_in_a_forked_child():
+    """Workers started with fork (after the parent used embree) still cast correctly."""
+    import multiprocessing
+
+    LidarCaster(LidarConfig(), *_wall_world(20.0)).cast(np.zeros(3), np.eye(3))  # parent's device
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        counts = pool.map(_count_points_in_child, [20.0])
+    assert counts == [
+        len(LidarCaster(LidarConfig(), *_wall_world(20.0)).cast(np.zeros(3), np.eye(3)).points)
+    ]
+
+
+def _count_points_in_child(x_m: float) -> int:
+    return len(LidarCaster(LidarConfig(), *_wall_world(x_m)).cast(np.zeros(3), np.eye(3)).points)
