@@ -82,6 +82,13 @@ def _diff(a: Any, b: Any, prefix: str = "") -> list[str]:
     return [] if a == b else [f"{prefix[:-1]} {a!r} vs {b!r}"]
 
 
+def _same_job(previous: Any, job: dict[str, Any], what: str) -> None:
+    if previous != job:
+        raise UserError(
+            f"--resume with options that differ from {what}: " + "; ".join(_diff(previous, job)[:5])
+        )
+
+
 def prepare_output(source: SceneJobSource, options: GenerateOptions) -> set[int]:
     """Check / prepare the output folder; returns the scene indices already complete."""
     if options.scenes < 1:
@@ -115,17 +122,14 @@ def prepare_output(source: SceneJobSource, options: GenerateOptions) -> set[int]
             "generation or --overwrite to replace it"
         )
     if options.resume and entries:
+        marker_path = out / options.version / COMPLETE_MARKER
         job_path = out / WORK_DIR / JOB_FILE
+        if marker_path.exists():  # already complete (maybe killed while cleaning up)
+            _same_job(read_json(marker_path).get("generation"), job, "the dataset")
+            return set(range(options.scenes))
         if not job_path.exists():
-            if (out / options.version / COMPLETE_MARKER).exists():
-                return set(range(options.scenes))  # already complete
             raise UserError(f"--resume: {out} holds no interrupted v2xsim generation ({job_path})")
-        previous = read_json(job_path)
-        if previous != job:
-            raise UserError(
-                "--resume with options that differ from the interrupted run: "
-                + "; ".join(_diff(previous, job)[:5])
-            )
+        _same_job(read_json(job_path), job, "the interrupted run")
         remove_temp_files(out)
         return {i for i in completed_scenes(out) if i < options.scenes}
     out.mkdir(parents=True, exist_ok=True)
@@ -171,7 +175,8 @@ def generate_dataset(
     out = options.out_dir
     done = prepare_output(source, options)
     marker_path = out / options.version / COMPLETE_MARKER
-    if marker_path.exists() and not (out / WORK_DIR).exists():
+    if marker_path.exists():  # resumed a complete dataset: at most the staging is left to remove
+        shutil.rmtree(out / WORK_DIR, ignore_errors=True)
         return GenerateResult(out, read_json(marker_path), 0, time.perf_counter() - start)
     todo = [i for i in range(options.scenes) if i not in done]
     bar = tqdm(

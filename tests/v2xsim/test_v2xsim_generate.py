@@ -73,7 +73,21 @@ def test_kill_and_resume_equals_uninterrupted(dataset_dir, tmp_path):
     )
     assert sorted(calls) == [2, 3]  # the complete scenes were kept
     assert tree_digest(out) == tree_digest(dataset_dir)
-    # resuming a complete dataset changes nothing
+    # resuming a complete dataset changes nothing, and must be asked with the same options
+    make_dataset(out, resume=True)
+    assert tree_digest(out) == tree_digest(dataset_dir)
+    with pytest.raises(UserError, match="differ from the dataset"):
+        make_dataset(out, scenes=SCENES - 1, resume=True)
+
+
+def test_killed_while_cleaning_up(dataset_dir, tmp_path):
+    """Killed after the tables were published but before the staging was removed."""
+    import shutil
+
+    out = tmp_path / "late"
+    shutil.copytree(dataset_dir, out)
+    (out / ".v2xsim-work" / "scenes").mkdir(parents=True)
+    (out / ".v2xsim-work" / "job.json").write_text("{}")
     make_dataset(out, resume=True)
     assert tree_digest(out) == tree_digest(dataset_dir)
 
