@@ -10,7 +10,8 @@ method and precision (float32; channels_last + bfloat16 autocast where the CPU s
 
 Every case runs in its own spawned process (clean peak memory, no cross-talk). Timings are the
 median (and min) over ``--iters`` steps after ``--warmup``. Other jobs on the machine make them
-noisy: compare figures from one run.
+noisy: the 1-minute load average before and after each case is printed; compare figures from
+one quiet run.
 
     .venv/bin/python benchmarks/bench_models.py                       # cpu setting, DiscoNet
     .venv/bin/python benchmarks/bench_models.py --settings cpu,paper --methods disconet,v2vnet
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
+import os
 import resource
 import statistics
 import sys
@@ -108,6 +110,7 @@ def _case(setting: str, method: str, precision: str, iters: int, warmup: int, th
             out.append(time.perf_counter() - t0)
         return out
 
+    load_before = os.getloadavg()[0]
     train_s = timed(train_step)
     student.eval()
     infer_s = timed(infer)
@@ -123,6 +126,7 @@ def _case(setting: str, method: str, precision: str, iters: int, warmup: int, th
         "infer_per_agent_s_median": statistics.median(infer_s) / NUM_AGENTS,
         "infer_per_agent_s_min": min(infer_s) / NUM_AGENTS,
         "peak_rss_mib": rss1 / 1024,
+        "load_avg_1min_before_after": [load_before, os.getloadavg()[0]],
         "rss_before_model_mib": rss0 / 1024,
         "parameters": sum(p.numel() for p in student.parameters()),
     }
@@ -146,7 +150,7 @@ def main() -> int:
     rows = []
     header = (
         f"{'setting':7} {'method':20} {'precision':19} {'train step s':>17} "
-        f"{'infer/agent s':>15} {'peak MiB':>9}"
+        f"{'infer/agent s':>15} {'peak MiB':>9} {'load':>9}"
     )
     print(header)
     for setting in args.settings.split(","):
@@ -161,7 +165,9 @@ def main() -> int:
                 print(
                     f"{setting:7} {method:20} {row['precision']:19} "
                     f"{row['train_step_s_median']:8.3f} ({row['train_step_s_min']:.3f}) "
-                    f"{row['infer_per_agent_s_median']:8.4f} {row['peak_rss_mib']:9.0f}",
+                    f"{row['infer_per_agent_s_median']:8.4f} {row['peak_rss_mib']:9.0f} "
+                    f"{row['load_avg_1min_before_after'][0]:4.1f}-"
+                    f"{row['load_avg_1min_before_after'][1]:.1f}",
                     flush=True,
                 )
     if args.json is not None:
