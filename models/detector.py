@@ -17,10 +17,23 @@ from models.head import DetectionHead
 from models.outputs import DetectorOutput
 
 
-def _scatter(values: torch.Tensor, b_idx: torch.Tensor, a_idx: torch.Tensor, b: int, a: int):
-    out = values.new_zeros((b, a) + values.shape[1:])
-    out[b_idx, a_idx] = values
-    return out
+class _Slots:
+    """Gather present agents' slots into [N, ...] and scatter [N, ...] back to [B, A, ...]."""
+
+    def __init__(self, agent_mask: torch.Tensor) -> None:
+        self.b, self.a = agent_mask.shape
+        self.all_present = bool(agent_mask.all())
+        self.b_idx, self.a_idx = agent_mask.nonzero(as_tuple=True)
+
+    def gather(self, x: torch.Tensor) -> torch.Tensor:
+        return x.flatten(0, 1) if self.all_present else x[self.b_idx, self.a_idx]
+
+    def scatter(self, values: torch.Tensor) -> torch.Tensor:
+        if self.all_present:  # no padding slot: a view, no copy
+            return values.view((self.b, self.a) + values.shape[1:])
+        out = values.new_zeros((self.b, self.a) + values.shape[1:])
+        out[self.b_idx, self.a_idx] = values
+        return out
 
 
 class CollaborativeDetector(nn.Module):
@@ -54,9 +67,9 @@ class CollaborativeDetector(nn.Module):
             raise ValueError(f"bev shape {tuple(bev.shape)} does not match agent_mask {(b, a)}")
         level = self.config.backbone.collab_level
         agent_mask = agent_mask.to(torch.bool)
-        b_idx, a_idx = agent_mask.nonzero(as_tuple=True)
-        levels = self.encoder(bev[b_idx, a_idx])
-        own = _scatter(levels[level], b_idx, a_idx, b, a)
+        slots = _Slots(agent_mask)
+        levels = self.encoder(slots.gather(bev))
+        own = slots.scatter(levels[level])
 
         def exchange(maps: torch.Tensor) -> torch.Tensor:
             if self.channel is None:
@@ -64,15 +77,15 @@ class CollaborativeDetector(nn.Module):
             return self.channel.exchange(maps, agent_mask, lidar_i_SE3_lidar_j)
 
         result = self.collaboration(own, agent_mask, exchange)
-        levels[level] = result.fused[b_idx, a_idx]
+        levels[level] = slots.gather(result.fused)
         decoded = self.decoder(levels)
         cls_logits, box_deltas = self.head(decoded[-1])
         features = {"F": own, "H": result.fused}
         for n, m in enumerate(decoded, start=1):
-            features[f"M{n}"] = _scatter(m, b_idx, a_idx, b, a)
+            features[f"M{n}"] = slots.scatter(m)
         return DetectorOutput(
-            cls_logits=_scatter(cls_logits, b_idx, a_idx, b, a),
-            box_deltas=_scatter(box_deltas, b_idx, a_idx, b, a),
+            cls_logits=slots.scatter(cls_logits),
+            box_deltas=slots.scatter(box_deltas),
             features=features,
             edge_weights=result.edge_weights,
             attention=result.attention,

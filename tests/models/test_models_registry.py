@@ -82,9 +82,16 @@ def test_frame_alone_equals_frame_batched_beside_a_full_frame(name):
     with torch.no_grad():
         both = model(bev, mask, transforms)
         alone = model(bev[:1], mask[:1], transforms[:1])
-    torch.testing.assert_close(alone.cls_logits[0], both.cls_logits[0], atol=1e-5, rtol=1e-4)
-    torch.testing.assert_close(alone.box_deltas[0], both.box_deltas[0], atol=1e-5, rtol=1e-4)
-    torch.testing.assert_close(alone.features["H"][0], both.features["H"][0], atol=1e-5, rtol=1e-4)
+        full = model(bev[1:], mask[1:], transforms[1:])  # every slot present: the no-copy path
+    for single, index in [(alone, 0), (full, 1)]:
+        for key in ("cls_logits", "box_deltas"):
+            torch.testing.assert_close(
+                getattr(single, key)[0], getattr(both, key)[index], atol=1e-5, rtol=1e-4
+            )
+        for key in ("H", "M4"):
+            torch.testing.assert_close(
+                single.features[key][0], both.features[key][index], atol=1e-5, rtol=1e-4
+            )
 
 
 def test_agent_slot_order_does_not_matter():
