@@ -1,16 +1,17 @@
 """A CARLA-style ray-cast LiDAR (`sensor.lidar.ray_cast` semantics) on embree (embreex).
 
-One sweep = `channels` x `points_per_sweep_per_channel` rays (32 x 391 = 12,500 by default).
+One sweep = `channels` x `points_per_sweep_per_channel` rays (32 x 391 = 12,512 by default).
 Channel i points at elevation upper - i * (upper - lower) / (channels - 1) (ring i, 0 = top);
 azimuth step j at j * horizontal_fov / steps, counter-clockwise from the sensor's +x (forward).
 A hit at distance d has intensity exp(-0.004 d); rays reach at most `range_m`. Optional
 Gaussian range noise and CARLA's drop-off (a general rate, then intensity-based), both off by
 default and drawn from the caller's generator.
 
-The static world is one embree scene built once. Vehicles move, so each sweep builds a small
-second scene holding only the vehicles that can be in range (never the sensor's own vehicle),
-casts only the rays whose (channel, azimuth) cell can reach one of them, and keeps the nearer
-of the two hits.
+The static world is one embree scene built once. Vehicles are instances of one template
+scene, also built once: the body+cabin mesh of a unit box. Each vehicle's pose and size is an
+affine map, so instead of moving meshes (and rebuilding a BVH every frame) the rays that can
+reach a vehicle are moved into its unit-box frame and cast against the template, limited to
+the static hit distance; the nearest hit wins. The sensor's own vehicle is never among them.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 
 from sim.config import LidarConfig
 from sim.records import STATIC_HIT_ID
-from sim.vehicles import FACES_PER_VEHICLE, VERTICES_PER_VEHICLE, vehicle_faces, vehicle_vertices
+from sim.vehicles import vehicle_faces, vehicle_vertices
 
 try:  # the fast backend; a failed import is raised only when a caster is built
     from embreex import rtcore as _rtcore
@@ -95,18 +96,16 @@ def lidar_pattern(config: LidarConfig) -> LidarPattern:
 
 @dataclass(frozen=True)
 class Obstacles:
-    """Vehicles the LiDAR may hit this frame (global frame), as stacked body+cabin meshes.
+    """Vehicles the LiDAR may hit this frame (global frame): M boxes, each drawn as the
+    body+cabin mesh of `sim.vehicles` filling it.
 
-    `vertices` (M * 16, 3) from `sim.vehicles.vehicle_vertices`; `hit_ids` (M,) int32 is what a
-    point on vehicle m reports (its index in `KeyFrame.vehicles`); `center_xy_m` (M, 2),
-    `radius_m` (M,) (half the box diagonal) and `height_m` (M,) bound each one.
+    `hit_ids` (M,) int32 is what a point on vehicle m reports (its index in `KeyFrame.vehicles`).
     """
 
-    vertices: np.ndarray
-    hit_ids: np.ndarray
-    center_xy_m: np.ndarray
-    radius_m: np.ndarray
-    height_m: np.ndarray
+    center_xy_m: np.ndarray  #: (M, 2) box centres
+    yaw_rad: np.ndarray  #: (M,)
+    size_wlh_m: np.ndarray  #: (M, 3) width, length, height
+    hit_ids: np.ndarray  #: (M,) int32
 
     @classmethod
     def from_boxes(
@@ -116,24 +115,25 @@ class Obstacles:
         size_wlh_m: np.ndarray,
         hit_ids: np.ndarray,
     ) -> Obstacles:
-        """Obstacles of N vehicle boxes: centres (N, 2), yaws (N,), sizes (N, 3) w, l, h."""
-        size = np.asarray(size_wlh_m, float).reshape(-1, 3)
-        centre = np.asarray(center_xy_m, float).reshape(-1, 2)
-        verts = vehicle_vertices(centre, np.asarray(yaw_rad, float).reshape(-1), size)
+        """Obstacles of M vehicle boxes: centres (M, 2), yaws (M,), sizes (M, 3) w, l, h."""
         return cls(
-            vertices=verts.reshape(-1, 3).astype(np.float32),
+            center_xy_m=np.asarray(center_xy_m, float).reshape(-1, 2),
+            yaw_rad=np.asarray(yaw_rad, float).reshape(-1),
+            size_wlh_m=np.asarray(size_wlh_m, float).reshape(-1, 3),
             hit_ids=np.asarray(hit_ids, np.int32).reshape(-1),
-            center_xy_m=centre,
-            radius_m=0.5 * np.hypot(size[:, 0], size[:, 1]),
-            height_m=size[:, 2].copy(),
         )
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """(M * 16, 3) float32 global mesh vertices (pair with `vehicle_faces(M)`)."""
+        verts = vehicle_vertices(self.center_xy_m, self.yaw_rad, self.size_wlh_m)
+        return verts.reshape(-1, 3).astype(np.float32)
 
     def subset(self, keep: np.ndarray) -> Obstacles:
         """The obstacles selected by a (M,) bool mask or index array."""
         idx = np.flatnonzero(keep) if np.asarray(keep).dtype == bool else np.asarray(keep)
-        v = self.vertices.reshape(-1, VERTICES_PER_VEHICLE, 3)[idx].reshape(-1, 3)
         return Obstacles(
-            v, self.hit_ids[idx], self.center_xy_m[idx], self.radius_m[idx], self.height_m[idx]
+            self.center_xy_m[idx], self.yaw_rad[idx], self.size_wlh_m[idx], self.hit_ids[idx]
         )
 
 
@@ -152,14 +152,16 @@ class LidarCaster:
         self.config = config
         self.pattern = lidar_pattern(config)
         self._static = embree_scene(world_vertices, world_faces)
+        # the body+cabin mesh of a unit box (length along x, width along y, height along z):
+        # every vehicle is this template under its own scale, yaw and position (an instance)
+        unit = vehicle_vertices(np.zeros((1, 2)), np.zeros(1), np.ones((1, 3)))[0]
+        self._template = embree_scene(unit, vehicle_faces(1))
         n = len(self.pattern.directions)
         self._origins = np.empty((n, 3), np.float32)
         self._dists = np.full(n, config.range_m, np.float32)
         self._pattern5 = np.zeros((n, 5), np.float32)
         self._pattern5[:, :3] = self.pattern.directions
         self._pattern5[:, 4] = self.pattern.ring
-        gap_deg = (config.upper_fov_deg - config.lower_fov_deg) / max(config.channels - 1, 1)
-        self._elevation_pad = 0.5 * np.radians(gap_deg) + 1e-6  # half the gap between beams
 
     def cast(
         self,
@@ -190,22 +192,8 @@ class LidarCaster:
         ids: np.ndarray | None = None
 
         if obstacles is not None and len(obstacles.hit_ids):
-            rays, reachable = self._candidate_rays(origin_m, global_R_sensor, obstacles)
-            if len(rays):
-                local = obstacles.subset(reachable)
-                scene = embree_scene(local.vertices, vehicle_faces(len(local.hit_ids)))
-                dyn = scene.run(
-                    self._origins[: len(rays)],
-                    dirs_global.take(rays, axis=0),
-                    dists=dist.take(rays),
-                    output=1,
-                )
-                got = dyn["primID"] >= 0
-                hit_rays = rays[got]
-                dist[hit_rays] = dyn["tfar"][got]
-                is_hit[hit_rays] = True
-                ids = np.full(len(dist), STATIC_HIT_ID, np.int32)
-                ids[hit_rays] = local.hit_ids[dyn["primID"][got] // FACES_PER_VEHICLE]
+            ids = self._cast_vehicles(origin_m, global_R_sensor, dirs_global, dist, obstacles)
+            is_hit |= ids != STATIC_HIT_ID
 
         if cfg.dropoff_general_rate > 0:  # CARLA drops these rays before casting
             is_hit &= rng.random(len(dist)) >= cfg.dropoff_general_rate
@@ -228,49 +216,131 @@ class LidarCaster:
         hit_ids = ids.take(idx) if ids is not None else np.full(len(idx), STATIC_HIT_ID, np.int32)
         return Sweep(points, hit_ids)
 
-    def _candidate_rays(
-        self, origin_m: np.ndarray, global_R_sensor: np.ndarray, obstacles: Obstacles
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Indices of the rays whose (channel, azimuth) cell can reach an obstacle.
+    def _cast_vehicles(
+        self,
+        origin_m: np.ndarray,
+        global_R_sensor: np.ndarray,
+        dirs_global: np.ndarray,
+        dist: np.ndarray,
+        obstacles: Obstacles,
+    ) -> np.ndarray:
+        """Cast the rays that can reach a vehicle against its instanced template mesh.
 
-        Each obstacle is bounded by a vertical cylinder (radius = half its box diagonal, from the
-        ground to its roof), which covers a rectangle of channels x azimuth steps as seen from
-        the sensor; the union of the rectangles is painted with a 2-D difference array.
-        Returns (sorted ray indices, indices of the obstacles within range).
+        Every (ray, vehicle) pair is moved into the vehicle's unit-box frame,
+        p' = S^-1 R^T (p - c) with S = diag(length, width, height); the map is affine, so the
+        ray parameter t (metres along the unit world direction) is unchanged. One embree call
+        casts all pairs against the template, each pair limited to its ray's current distance.
+        Updates `dist` in place where a vehicle is nearer; returns (R,) int32 hit ids
+        (STATIC_HIT_ID where no vehicle was hit).
+        """
+        ids = np.full(len(dist), STATIC_HIT_ID, np.int32)
+        rays, vehicle, near_m = self._candidate_pairs(origin_m, global_R_sensor, obstacles)
+        # a pair whose ray already stops (static world) before the vehicle's cylinder cannot hit
+        reach = np.flatnonzero(dist.take(rays) > near_m)
+        rays, vehicle = rays.take(reach), vehicle.take(reach)
+        if not len(rays):
+            return ids
+        c, s = np.cos(obstacles.yaw_rad), np.sin(obstacles.yaw_rad)
+        inv_l, inv_w, inv_h = (1.0 / obstacles.size_wlh_m[:, i] for i in (1, 0, 2))
+        rel = np.asarray(origin_m, float)[:2] - obstacles.center_xy_m  # (M, 2)
+        origin_local = np.stack(  # (M, 3) the sensor in each unit-box frame
+            [
+                (c * rel[:, 0] + s * rel[:, 1]) * inv_l,
+                (-s * rel[:, 0] + c * rel[:, 1]) * inv_w,
+                float(origin_m[2]) * inv_h,
+            ],
+            axis=1,
+        ).astype(np.float32)
+        # per-vehicle rows of the direction map (M, 4): cos/l, sin/l, -sin/w, cos/w
+        coef = np.stack([c * inv_l, s * inv_l, -s * inv_w, c * inv_w, inv_h], 1).astype(np.float32)
+        k = coef.take(vehicle, axis=0)  # (P, 5)
+        d = dirs_global.take(rays, axis=0)  # (P, 3)
+        dx, dy = d[:, 0], d[:, 1]
+        dirs_local = np.empty_like(d)
+        dirs_local[:, 0] = k[:, 0] * dx + k[:, 1] * dy
+        dirs_local[:, 1] = k[:, 2] * dx + k[:, 3] * dy
+        dirs_local[:, 2] = k[:, 4] * d[:, 2]
+        hit = self._template.run(
+            origin_local.take(vehicle, axis=0), dirs_local, dists=dist.take(rays), output=1
+        )
+        got = np.flatnonzero(hit["primID"] >= 0)
+        if not len(got):
+            return ids
+        hit_rays, hit_t = rays.take(got), hit["tfar"].take(got)
+        np.minimum.at(dist, hit_rays, hit_t)  # a ray may reach several vehicles: nearest wins
+        nearest = hit_t <= dist.take(hit_rays)
+        ids[hit_rays[nearest]] = obstacles.hit_ids.take(vehicle.take(got[nearest]))
+        return ids
+
+    def _candidate_pairs(
+        self, origin_m: np.ndarray, global_R_sensor: np.ndarray, obstacles: Obstacles
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(ray index, obstacle index, near distance) (P,) each, for every ray that can reach
+        each obstacle within range; the near distance (m) is where the ray can first meet it.
+
+        Each obstacle's box (footprint from the ground to its roof) covers a rectangle of
+        channels x azimuth steps as seen from the sensor (azimuths of its corners; elevations of
+        its bottom and roof at its nearest and farthest points); the pairs are the cells of
+        these rectangles.
         """
         cfg, pattern = self.config, self.pattern
-        rel = obstacles.center_xy_m - np.asarray(origin_m[:2], float)
+        eps = 1e-6  # rad: rays exactly on a bound stay in
         rot = np.asarray(global_R_sensor, float)[:2, :2]
         level = abs(float(global_R_sensor[2, 2]) - 1.0) < 1e-9  # the sensor yaws only
-        local = rel @ rot  # sensor-frame xy of each centre
-        dist = np.hypot(local[:, 0], local[:, 1])
-        reachable = np.flatnonzero(dist - obstacles.radius_m < cfg.range_m)
+        # the sensor in each box frame (x along the length): distance to the box footprint
+        rel = np.asarray(origin_m[:2], float) - obstacles.center_xy_m  # (M, 2)
+        c, s = np.cos(obstacles.yaw_rad), np.sin(obstacles.yaw_rad)
+        half_l, half_w = 0.5 * obstacles.size_wlh_m[:, 1], 0.5 * obstacles.size_wlh_m[:, 0]
+        gx = np.maximum(np.abs(c * rel[:, 0] + s * rel[:, 1]) - half_l, 0.0)
+        gy = np.maximum(np.abs(-s * rel[:, 0] + c * rel[:, 1]) - half_w, 0.0)
+        gap = np.hypot(gx, gy)  # no point of the box is horizontally nearer than this
+        reachable = np.flatnonzero(gap < cfg.range_m)
         if not len(reachable):
-            return np.zeros(0, np.int64), reachable
-        local, dist = local[reachable], dist[reachable]
-        radius, height = obstacles.radius_m[reachable], obstacles.height_m[reachable]
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.float32)
+        gap = gap[reachable]
+        height = obstacles.size_wlh_m[reachable, 2]
         sensor_z = float(origin_m[2])
         channels, steps = pattern.channels, pattern.steps
 
-        # rows: channels whose elevation lies in the cylinder's elevation interval (+ half a gap)
-        near = np.maximum(dist - radius, 0.05)
-        lo_el = np.arctan2(-sensor_z, near)  # its ground circle at the nearest point
+        # BEV corners in the sensor frame (M, 4, 2): azimuth interval and farthest distance
+        sx = np.array([1.0, 1.0, -1.0, -1.0])
+        sy = np.array([1.0, -1.0, 1.0, -1.0])
+        lx = sx * half_l[reachable, None]
+        ly = sy * half_w[reachable, None]
+        cr, sr = c[reachable, None], s[reachable, None]
+        corner = (
+            np.stack(
+                [
+                    cr * lx - sr * ly - rel[reachable, None, 0],
+                    sr * lx + cr * ly - rel[reachable, None, 1],
+                ],
+                axis=-1,
+            )
+            @ rot
+        )  # (M, 4, 2) sensor frame
+        far = np.hypot(corner[..., 0], corner[..., 1]).max(axis=1)
+
+        # rows: channels whose elevation lies in the box's elevation interval
+        near = np.maximum(gap, 0.05)
+        lo_el = np.arctan2(-sensor_z, near)  # its bottom at the nearest point
         top = height - sensor_z  # its roof, nearest point if above the sensor, else farthest
-        hi_el = np.where(top > 0, np.arctan2(top, near), np.arctan2(top, dist + radius))
-        pad = self._elevation_pad
+        hi_el = np.where(top > 0, np.arctan2(top, near), np.arctan2(top, far))
         neg_el = -pattern.elevation_rad  # increasing with channel index
-        r0 = np.searchsorted(neg_el, -(hi_el + pad), side="left")
-        r1 = np.searchsorted(neg_el, -(lo_el - pad), side="right")
+        r0 = np.searchsorted(neg_el, -(hi_el + eps), side="left")
+        r1 = np.searchsorted(neg_el, -(lo_el - eps), side="right")
         if not level:  # a tilted sensor: no culling (every ray may reach every obstacle)
             r0, r1 = np.zeros_like(r0), np.full_like(r1, channels)
 
-        # columns: the azimuth interval the cylinder subtends (wrapping at 360 deg)
+        # columns: the azimuth interval the footprint subtends (wrapping at 360 deg)
         step_rad = np.radians(cfg.horizontal_fov_deg) / steps
-        centre_az = np.mod(np.arctan2(local[:, 1], local[:, 0]), 2 * np.pi)
-        inside = dist <= radius * 1.05
-        half = np.arcsin(np.clip(radius / np.maximum(dist, 1e-6), 0.0, 1.0))
-        a = np.floor((centre_az - half) / step_rad).astype(np.int64)
-        b = np.ceil((centre_az + half) / step_rad).astype(np.int64) + 1  # exclusive
+        corner_az = np.arctan2(corner[..., 1], corner[..., 0])  # (M, 4)
+        mid = corner_az[:, 0]
+        delta = np.mod(corner_az - mid[:, None] + np.pi, 2 * np.pi) - np.pi
+        lo_az = np.mod(mid + delta.min(axis=1), 2 * np.pi)
+        span = delta.max(axis=1) - delta.min(axis=1)
+        a = np.ceil((lo_az - eps) / step_rad).astype(np.int64)
+        b = np.floor((lo_az + span + eps) / step_rad).astype(np.int64) + 1  # exclusive
+        inside = gap <= 0.0
         full = inside | (b - a >= steps) | (cfg.horizontal_fov_deg < 360.0) | (not level)
         a = np.where(full, 0, a)
         b = np.where(full, steps, b)
@@ -288,11 +358,14 @@ class LidarCaster:
         rr0 = np.concatenate([r0, r0[wrap_lo | wrap_hi]])
         rr1 = np.concatenate([r1, r1[wrap_lo | wrap_hi]])
         ok = (rr1 > rr0) & (c1 > c0)
+        owner = np.concatenate([reachable, reachable[wrap_lo | wrap_hi]])[ok]
         rr0, rr1, c0, c1 = rr0[ok], rr1[ok], c0[ok], c1[ok]
-        diff = np.zeros((channels + 1, steps + 1), np.int32)
-        np.add.at(diff, (rr0, c0), 1)
-        np.add.at(diff, (rr0, c1), -1)
-        np.add.at(diff, (rr1, c0), -1)
-        np.add.at(diff, (rr1, c1), 1)
-        covered = np.cumsum(np.cumsum(diff, axis=0), axis=1)[:channels, :steps] > 0
-        return np.flatnonzero(covered), reachable
+        # enumerate the cells of every rectangle: rect i has (rr1 - rr0) x (c1 - c0) cells
+        widths = c1 - c0
+        counts = (rr1 - rr0) * widths
+        rect = np.repeat(np.arange(len(counts)), counts)
+        within = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+        row = rr0.take(rect) + within // widths.take(rect)
+        col = c0.take(rect) + within % widths.take(rect)
+        owner_near = np.concatenate([gap, gap[wrap_lo | wrap_hi]])[ok].astype(np.float32)
+        return row * steps + col, owner.take(rect), owner_near.take(rect)
