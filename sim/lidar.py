@@ -188,7 +188,7 @@ class LidarCaster:
         dist = self._static.run(
             self._origins, dirs_global, dists=self._dists.copy(), query="DISTANCE"
         )
-        is_hit = dist < cfg.range_m
+        is_hit = dist < self._dists[0]  # (float32 range: a miss keeps exactly this value)
         ids: np.ndarray | None = None
 
         if obstacles is not None and len(obstacles.hit_ids):
@@ -235,7 +235,7 @@ class LidarCaster:
         """
         ids = np.full(len(dist), STATIC_HIT_ID, np.int32)
         rays, vehicle, near_m = self._candidate_pairs(origin_m, global_R_sensor, obstacles)
-        # a pair whose ray already stops (static world) before the vehicle's cylinder cannot hit
+        # a pair whose ray already stops (static world) before the vehicle's box cannot hit
         reach = np.flatnonzero(dist.take(rays) > near_m)
         rays, vehicle = rays.take(reach), vehicle.take(reach)
         if not len(rays):
@@ -251,7 +251,7 @@ class LidarCaster:
             ],
             axis=1,
         ).astype(np.float32)
-        # per-vehicle rows of the direction map (M, 4): cos/l, sin/l, -sin/w, cos/w
+        # per-vehicle coefficients of the direction map (M, 5): cos/l, sin/l, -sin/w, cos/w, 1/h
         coef = np.stack([c * inv_l, s * inv_l, -s * inv_w, c * inv_w, inv_h], 1).astype(np.float32)
         k = coef.take(vehicle, axis=0)  # (P, 5)
         d = dirs_global.take(rays, axis=0)  # (P, 3)

@@ -61,8 +61,9 @@ def test_sensor_rotation_and_vehicle_hit():
 
 
 def test_range_cap():
-    far = LidarCaster(_five_beams(range_m=70.0), *_wall_world(80.0))
-    assert len(far.cast(np.zeros(3), np.eye(3)).points) == 0
+    for range_m in (70.0, 70.1):  # 70.1 is not a float32: misses must still be misses
+        far = LidarCaster(_five_beams(range_m=range_m), *_wall_world(80.0))
+        assert len(far.cast(np.zeros(3), np.eye(3)).points) == 0
     near = LidarCaster(_five_beams(range_m=100.0), *_wall_world(80.0))
     points = near.cast(np.zeros(3), np.eye(3)).points
     assert len(points) > 0
