@@ -61,7 +61,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=None, help="key frames a scene (default 100)")
     parser.add_argument("--agents", default=None, help="agents a scene, LOW-HIGH (default 2-5)")
     parser.add_argument("--seed", type=int, default=None, help="seed of everything (default 0)")
-    parser.add_argument("--out", type=Path, default=DEFAULT_DATAROOT, help="dataset folder")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=DEFAULT_DATAROOT,
+        help=f"dataset folder (default {DEFAULT_DATAROOT})",
+    )
     parser.add_argument("--version", default=DEFAULT_VERSION, help="table folder name")
     parser.add_argument("--workers", type=int, default=1, help="scene jobs run in parallel")
     parser.add_argument(
