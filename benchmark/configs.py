@@ -114,19 +114,24 @@ CPU = BenchConfig(
     name="cpu",
     description=(
         "two CPU cores, `bench all` in <= 90 min on a 100-scene dataset: 13x128x128 BEV at 0.5 m, "
-        "widths 8..128 (message 64 x 16 x 16), every 5th key frame, 4 epochs x 300 steps of 4 "
-        "frames per network, bfloat16 autocast"
+        "widths 8..128 (message 64 x 16 x 16), every 5th key frame, 4 epochs x 200 steps of 4 "
+        "frames per network, bfloat16 autocast, positives at IoU > 0.45, score threshold 0.3"
     ),
     grid=BevGridSpec(cell_m=0.5),
     data=DataConfig(frame_stride=5, max_train_frames=1600, max_test_frames=220),
+    # IoU > 0 makes every anchor inside a box positive; after a short CPU schedule that left
+    # AP@0.7 near 0 (synthetic data, 300 steps: 0.0001 vs 0.44 at 0.45), see docs/benchmark.md
+    targets=TargetConfig(positive_iou=0.45),
     model=ModelSizes(widths=(8, 16, 32, 64, 128)),
     train=TrainConfig(
         epochs=4,
         batch_frames=4,
         milestones=(3,),
-        steps_per_epoch=300,
+        steps_per_epoch=200,
         autocast_bf16=True,
     ),
+    # a short schedule rarely scores above the reference's 0.7: keep more of the PR curve
+    eval=EvalConfig(score_threshold=0.3),
 )
 
 SMOKE = BenchConfig(
