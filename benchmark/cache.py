@@ -18,7 +18,6 @@ index into gt_f). Slots are positions in the sorted agent list of the frame.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import io
 import json
@@ -94,29 +93,21 @@ def dataset_fingerprint(dataroot: str | os.PathLike, version: str) -> str:
     return h.hexdigest()[:16]
 
 
-def _anchor_settings() -> dict:
-    from models.anchors import AnchorConfig
-
-    return dataclasses.asdict(AnchorConfig())
-
-
 def anchors_khw5(config: BenchConfig) -> np.ndarray:
     """(K, H, W, 5) float64 anchors (x, y, w, l, yaw) of the config's grid, head-output order."""
-    from models.anchors import AnchorConfig, make_anchors
+    from models.anchors import make_anchors
 
-    anchors = make_anchors(config.grid, AnchorConfig())  # [H, W, K, 5]
+    anchors = make_anchors(config.grid, config.anchors)  # [H, W, K, 5]
     arr = anchors.detach().cpu().numpy() if hasattr(anchors, "detach") else np.asarray(anchors)
     return np.ascontiguousarray(np.transpose(arr, (2, 0, 1, 3)).astype(np.float64))
 
 
-def cache_key(
-    data_fingerprint: str, config: BenchConfig, anchor_settings: dict | None = None
-) -> str:
+def cache_key(data_fingerprint: str, config: BenchConfig) -> str:
+    """Folder name: hash of the cache format, the dataset and the config's grid / anchors / rule."""
     payload = {
         "format": CACHE_FORMAT,
         "data": data_fingerprint,
         "config": config.cache_fingerprint(),
-        "anchors": anchor_settings if anchor_settings is not None else _anchor_settings(),
     }
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 

@@ -13,6 +13,7 @@ import hashlib
 import json
 from dataclasses import dataclass, field
 
+from models.anchors import REFERENCE_ANCHORS_WLYAW, AnchorConfig
 from models.bev_geometry import BevGridSpec
 
 
@@ -75,6 +76,7 @@ class BenchConfig:
     name: str
     description: str
     grid: BevGridSpec = field(default_factory=BevGridSpec)
+    anchors: AnchorConfig = field(default_factory=AnchorConfig)
     data: DataConfig = field(default_factory=DataConfig)
     targets: TargetConfig = field(default_factory=TargetConfig)
     model: ModelSizes = field(default_factory=ModelSizes)
@@ -93,6 +95,7 @@ class BenchConfig:
         """Hash of what changes the cached grids / targets (grid, anchors rule, frame subset)."""
         payload = {
             "grid": dataclasses.asdict(self.grid),
+            "anchors": dataclasses.asdict(self.anchors),
             "targets": dataclasses.asdict(self.targets),
             "frame_stride": self.data.frame_stride,
             "max_agents": self.data.max_agents,
@@ -115,9 +118,13 @@ CPU = BenchConfig(
     description=(
         "two CPU cores, `bench all` in <= 90 min on a 100-scene dataset: 13x128x128 BEV at 0.5 m, "
         "widths 8..128 (message 64 x 16 x 16), every 5th key frame, 4 epochs x 200 steps of 4 "
-        "frames per network, bfloat16 autocast, positives at IoU > 0.45, score threshold 0.3"
+        "frames per network, bfloat16 autocast, 3 car anchors a cell, positives at IoU > 0.45, "
+        "score threshold 0.3"
     ),
     grid=BevGridSpec(cell_m=0.5),
+    # the three car-sized reference anchors (2 x 4 m at 0, 90, -45 deg): our cars are 2.2-6.3 m
+    # long, the 3 x 12 m ones never pass the IoU rule, and K = 3 halves the head + loss cost
+    anchors=AnchorConfig(shapes_wlyaw=REFERENCE_ANCHORS_WLYAW[:3]),
     data=DataConfig(frame_stride=5, max_train_frames=1600, max_test_frames=220),
     # IoU > 0 makes every anchor inside a box positive; after a short CPU schedule that left
     # AP@0.7 near 0 (synthetic data, 300 steps: 0.0001 vs 0.44 at 0.45), see docs/benchmark.md

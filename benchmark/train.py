@@ -74,7 +74,7 @@ def model_config_for(config: BenchConfig, **overrides: object) -> ModelConfig:
     if h != w:
         raise ValueError(f"grid {config.grid.shape}: only square BEV grids are supported")
     backbone = BackboneConfig(in_channels=c, grid_size=h, widths=tuple(config.model.widths))
-    return ModelConfig(backbone=backbone, grid=config.grid, **overrides)
+    return ModelConfig(backbone=backbone, grid=config.grid, anchors=config.anchors, **overrides)
 
 
 # --------------------------------------------------------------------------- distributed

@@ -13,6 +13,7 @@ from benchmark import cache as cache_mod
 from benchmark.bev import occupancy, points_in_frame, unpack_dense
 from benchmark.cache import INDEX_FILE, build_cache, dataset_fingerprint
 from benchmark.configs import SMOKE
+from models.anchors import REFERENCE_ANCHORS_WLYAW, AnchorConfig
 from models.bev_geometry import BevGridSpec
 
 
@@ -75,6 +76,13 @@ def test_reuse_and_invalidation(tmp_path: Path, fake_reader: FakeReader, monkeyp
         16,
         16,
     )
+    three = dataclasses.replace(
+        SMOKE, anchors=AnchorConfig(shapes_wlyaw=REFERENCE_ANCHORS_WLYAW[:3])
+    )
+    fewer = build_cache(fake_reader, "fp-a", three, tmp_path, progress=False)
+    assert fewer.folder not in (first.folder, other_data.folder, cached.folder)
+    frame = fewer.frame("train", 0)
+    assert len(frame.positive_flat) and frame.positive_flat.max() < 3 * 32 * 32
     # a half-written cache (no index) is finished, reusing the scene files already there
     (first.folder / INDEX_FILE).unlink()
     victim = sorted(first.folder.glob("scene_*.npz"))[0]
