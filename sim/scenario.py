@@ -98,41 +98,62 @@ class Scenario:
         )
         return np.roll(perm, -(self.scene_index % count))
 
-    def _choose(self, states: list[TrafficState]) -> tuple[int, tuple[str, ...]]:
-        """(junction index, agent vehicle ids): vehicles near the junction present throughout."""
+    def _choose(self, states: list[TrafficState]) -> tuple[int, tuple[str, ...], str]:
+        """(junction index, agent vehicle ids, rule used): vehicles that spend the scene nearest
+        the junction (see docs/sim.md, "Agents").
+
+        Candidates are vehicles present at every key frame. Each gets its distance to the
+        junction at every key frame; its score is the largest of these (how far it strays). The
+        first junction of the scene's seeded order with >= agents_min candidates whose score is
+        <= agent_radius_m wins ("radius"); if none has, the first junction with enough
+        candidates takes the best-scored ones anyway ("closest"). Agents are taken in score
+        order, one per approach road first (views from different sides), then the rest.
+        """
         scene = self.config.scene
         first = states[0]
         present = set(first.vehicle_ids)
         for state in states[1:]:
             present &= set(state.vehicle_ids)
-        survivors = np.array([vid in present for vid in first.vehicle_ids], bool)
-        wanted = int(self._choice_rng.integers(scene.agents_min, scene.agents_max + 1))
-        for j in self._junction_order():
-            dist = np.hypot(*(first.center_xy_m - self.town.junction_xy_m[j]).T)
-            cand = np.flatnonzero(survivors & (dist <= scene.agent_radius_m))
-            if len(cand) < scene.agents_min:
-                continue
-            cand = self._choice_rng.permutation(cand)
-            # prefer agents on different roads (they see the junction from different sides)
-            seen: set[str] = set()
-            first_pick, rest = [], []
-            for i in cand:
-                edge = first.edge_ids[i]
-                (rest if edge in seen else first_pick).append(i)
-                seen.add(edge)
-            chosen = (first_pick + rest)[: min(wanted, len(cand))]
-            return int(j), tuple(sorted(first.vehicle_ids[i] for i in chosen))
-        raise RuntimeError(
-            f"scene {self.scene_index}: no junction has {scene.agents_min} vehicles within "
-            f"{scene.agent_radius_m} m that stay for the whole scene; add traffic vehicles"
+        ids = tuple(sorted(present))
+        if len(ids) < scene.agents_min:
+            raise RuntimeError(
+                f"scene {self.scene_index}: only {len(ids)} vehicles stay in the network for the "
+                f"whole scene, {scene.agents_min} agents needed; add traffic vehicles"
+            )
+        # (T, C, 2) candidate positions over the scene
+        track = np.stack(
+            [
+                state.center_xy_m[np.searchsorted(np.array(state.vehicle_ids), ids)]
+                for state in states
+            ]
         )
+        start_edge = [first.edge_ids[first.vehicle_ids.index(v)] for v in ids]
+        wanted = int(self._choice_rng.integers(scene.agents_min, scene.agents_max + 1))
+        order = self._junction_order()
+        for rule in ("radius", "closest"):
+            for j in order:
+                dist = np.linalg.norm(track - self.town.junction_xy_m[j], axis=-1)  # (T, C)
+                score = dist.max(0)
+                ok = score <= scene.agent_radius_m if rule == "radius" else np.isfinite(score)
+                if ok.sum() < scene.agents_min:
+                    continue
+                cand = np.flatnonzero(ok)
+                cand = cand[np.lexsort((dist.mean(0)[cand], score[cand]))]
+                seen: set[str] = set()
+                first_pick, rest = [], []
+                for i in cand:
+                    (rest if start_edge[i] in seen else first_pick).append(int(i))
+                    seen.add(start_edge[i])
+                chosen = (first_pick + rest)[: min(wanted, len(cand))]
+                return int(j), tuple(sorted(ids[i] for i in chosen)), rule
+        raise AssertionError("unreachable: the 'closest' rule accepts every candidate")
 
     @property
     def info(self) -> SceneInfo:
         """The scene's metadata and provenance (runs the traffic on first use)."""
         if self._info is None:
             states = self._simulate()
-            junction, agents = self._choose(states)
+            junction, agents, rule = self._choose(states)
             seed_record = {
                 "config_seed": self.config.seed,
                 "scene_index": self.scene_index,
@@ -142,6 +163,7 @@ class Scenario:
                 "warmup_steps": self.inputs.warmup_steps,
                 "junction_id": self.town.junction_ids[junction],
                 "agent_vehicle_ids": list(agents),
+                "agent_rule": rule,
             }
             self._info = SceneInfo(
                 scene_index=self.scene_index,
