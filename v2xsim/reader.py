@@ -320,9 +320,4 @@ class V2XSim:
         )
 
 
-def load_dataset(dataroot: str | Path, version: str = DEFAULT_VERSION) -> V2XSim:
-    """`V2XSim(version, dataroot)`, the form the command line uses."""
-    return V2XSim(version=version, dataroot=dataroot)
-
-
-__all__ = ["AgentBox", "V2XSim", "load_dataset"]
+__all__ = ["AgentBox", "V2XSim"]

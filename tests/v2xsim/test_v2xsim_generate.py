@@ -102,15 +102,12 @@ def test_overwrite(dataset_dir, tmp_path):
     assert (out / "my_thesis.tex").exists()
 
 
-def test_ray_backend_without_ray(tmp_path):
-    try:
-        import ray  # noqa: F401
-    except ImportError:
-        with pytest.raises(UserError, match="pip install 'v2xsim\\[ray\\]'"):
-            make_dataset(tmp_path / "ray", backend="ray")
-    else:
-        ray_out = make_dataset(tmp_path / "ray", backend="ray")
-        assert tree_digest(ray_out) == tree_digest(make_dataset(tmp_path / "local"))
+def test_ray_backend_without_ray(tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if not installed
+    with pytest.raises(UserError, match="pip install 'v2xsim\\[ray\\]'"):
+        make_dataset(tmp_path / "ray", backend="ray")
 
 
 def _parse(*argv: str) -> argparse.Namespace:
@@ -162,3 +159,26 @@ def test_flags_map_onto_sim_config(tmp_path):
     path.write_text("{not json")
     with pytest.raises(UserError, match="cfg.json"):
         generate_cmd.sim_config_from_args(_parse("--config", str(path)))
+
+
+def test_ray_code_path_with_a_stand_in_ray(dataset_dir, tmp_path, monkeypatch):
+    """The Ray backend's orchestration (remote jobs, wait, get) gives the local bytes.
+
+    Ray itself is an optional extra, not installed here: a stand-in module runs each remote
+    call in this process and hands results back out of submission order.
+    """
+    import sys
+    import types
+
+    class Ref:
+        def __init__(self, value):
+            self.value = value
+
+    fake = types.ModuleType("ray")
+    fake.init = lambda **kw: None
+    fake.remote = lambda fn: types.SimpleNamespace(remote=lambda *a: Ref(fn(*a)))
+    fake.wait = lambda refs, num_returns=1: ([refs[-1]], refs[:-1])  # last submitted first
+    fake.get = lambda ref: ref.value
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    out = make_dataset(tmp_path / "ray", backend="ray")
+    assert tree_digest(out) == tree_digest(dataset_dir)
