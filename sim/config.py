@@ -13,6 +13,8 @@ from dataclasses import asdict, dataclass, field
 
 #: Town names `SimConfig.town_name` accepts.
 TOWN_NAMES: tuple[str, ...] = ("grid",)
+#: Route sources `TrafficConfig.route_source` accepts.
+ROUTE_SOURCES: tuple[str, ...] = ("randomtrips", "random-walk")
 
 
 def _require(condition: bool, message: str) -> None:
@@ -128,9 +130,33 @@ class TrafficConfig:
     #: vehicles' routes are random walks at least this many seconds long at the speed limit,
     #: so that nobody leaves the network during warm-up + scene
     route_margin: float = 1.5
+    #: where routes come from: "randomtrips" (SUMO's randomTrips.py + duarouter shortest
+    #: paths, the default) or "random-walk" (the seeded walks above, all departing at t = 0)
+    route_source: str = "randomtrips"
+    #: randomTrips --min-distance: straight-line distance between a trip's first and last edge
+    #: (capped at half the diagonal of the junction grid, so small towns still get trips)
+    trip_min_distance_m: float = 250.0
+    #: randomTrips --fringe-factor: weight of edges on the town's boundary as trip ends
+    fringe_factor: float = 2.0
+    #: the mean speed, as a fraction of the speed limit, used to estimate when the t = 0
+    #: vehicles finish their trips; a replacement vehicle departs at each such time
+    trip_speed_fraction: float = 0.3
 
     def __post_init__(self) -> None:
         _positive_int("traffic vehicles", self.vehicles, 1)
+        _require(
+            self.route_source in ROUTE_SOURCES,
+            f"traffic route_source must be one of {', '.join(ROUTE_SOURCES)}, "
+            f"got {self.route_source!r}",
+        )
+        _non_negative_float("traffic trip_min_distance_m", self.trip_min_distance_m)
+        _require(
+            isinstance(self.fringe_factor, (int, float))
+            and math.isfinite(self.fringe_factor)
+            and self.fringe_factor >= 1,
+            f"traffic fringe_factor must be a finite number >= 1, got {self.fringe_factor!r}",
+        )
+        _positive_float("traffic trip_speed_fraction", self.trip_speed_fraction)
         _non_negative_float("traffic warmup_s", self.warmup_s)
         _non_negative_float("traffic warmup_jitter_s", self.warmup_jitter_s)
         _positive_float("traffic route_margin", self.route_margin)

@@ -1,17 +1,21 @@
 """SUMO traffic for one scene: seeded routes, the SUMO inputs, and libsumo stepping.
 
-Routes are seeded random walks over the grid's driving graph (straight on, left or right at
-every junction, never a U-turn), each long enough that its vehicle cannot reach the end during
-warm-up + scene even at the speed limit: vehicles stay in the network, so agents never leave.
-All vehicles depart at t = 0 at random free positions; traffic-light programs get random
-offsets (an additional file) so that junctions are not in lock step. libsumo allows one simulation per process:
-`TrafficSim` is a context manager that always closes it.
+Routes come from SUMO's randomTrips.py (`TrafficConfig.route_source` "randomtrips", the
+default): seeded trips routed by duarouter; `vehicles` of them depart at t = 0 at random free
+positions and more depart later as the first ones are expected to finish, so the count stays
+near `vehicles`. The alternative "random-walk" source draws seeded walks over the grid's
+driving graph (straight on, left or right, never a U-turn), long enough that nobody leaves.
+Traffic-light programs get random offsets (an additional file) so that junctions are not in
+lock step. libsumo allows one simulation per process: `TrafficSim` is a context manager that
+always closes it.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import subprocess
+import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,9 +66,7 @@ def model_probabilities(config: SimConfig) -> np.ndarray:
 def random_routes(town: Town, config: SimConfig, rng: np.random.Generator) -> str:
     """`<routes>` XML text: the 21 vTypes and `config.traffic.vehicles` seeded random walks."""
     graph = town.graph
-    horizon_s = (
-        config.traffic.warmup_s + config.traffic.warmup_jitter_s + config.scene.duration_s + 1.0
-    )
+    horizon_s = _horizon_s(config)
     min_length_m = (
         config.traffic.route_margin * town.config.speed_limit_mps * horizon_s
         + 2 * town.config.block_length_m
@@ -93,6 +95,104 @@ def random_routes(town: Town, config: SimConfig, rng: np.random.Generator) -> st
             f'    <vehicle id="veh{i:0{width}d}" type={quoteattr(CAR_MODELS[models[i]].name)} '
             f'depart="0.00" departLane="random" departPos="random_free" departSpeed="max">'
             f'<route edges="{ids}"/></vehicle>'
+        )
+    lines.append("</routes>")
+    return "\n".join(lines) + "\n"
+
+
+def _horizon_s(config: SimConfig) -> float:
+    """Longest time from t = 0 to a scene's last key frame (+1 s)."""
+    traffic = config.traffic
+    return traffic.warmup_s + traffic.warmup_jitter_s + config.scene.duration_s + 1.0
+
+
+def run_random_trips(
+    net_path: Path, trips: int, seed: int, min_distance_m: float, fringe_factor: float
+) -> list[tuple[str, ...]]:
+    """`trips` randomTrips.py trips (seeded), routed by duarouter: each route's edge ids.
+
+    Runs the eclipse-sumo package's tools/randomTrips.py with this Python as a subprocess:
+    `--seed`, one trip a second (`--period 1`, departure times are reassigned by the caller),
+    start/end edges weighted by length (`-l`) and by `fringe_factor` on the boundary,
+    `--min-distance`, `--validate` and `-r` (duarouter shortest paths). Invalid trips are
+    dropped, so fewer routes may come back. The same arguments give the same routes.
+    """
+    home = sumo_home()
+    script = home / "tools" / "randomTrips.py"
+    with tempfile.TemporaryDirectory(prefix="v2xsim_trips_") as tmp:
+        folder = Path(tmp)
+        args = [
+            sys.executable, str(script),
+            "--net-file", str(net_path),
+            "--output-trip-file", str(folder / "trips.xml"),
+            "--route-file", str(folder / "routes.rou.xml"),
+            "--seed", str(seed),
+            "--begin", "0", "--end", str(trips), "--period", "1",
+            "--length",
+            "--fringe-factor", f"{fringe_factor:g}",
+            "--min-distance", f"{min_distance_m:.3f}",
+            "--validate",
+        ]  # fmt: skip
+        result = subprocess.run(
+            args,
+            cwd=folder,
+            capture_output=True,
+            text=True,
+            timeout=300,
+            env=dict(os.environ, SUMO_HOME=str(home)),
+        )
+        routes_path = folder / "routes.rou.xml"
+        if result.returncode != 0 or not routes_path.exists():
+            tail = (result.stderr or result.stdout).strip()[-500:]
+            raise RuntimeError(f"randomTrips.py failed (exit {result.returncode}): {tail}")
+        root = ElementTree.parse(routes_path).getroot()
+    routes = []
+    for vehicle in root.iter("vehicle"):
+        route = vehicle.find("route")
+        if route is not None and route.get("edges"):
+            routes.append(tuple(route.get("edges", "").split()))
+    return routes
+
+
+def random_trip_routes(town: Town, config: SimConfig, rng: np.random.Generator) -> str:
+    """`<routes>` XML text: the 21 vTypes and randomTrips routes for `config.traffic.vehicles`.
+
+    The first `vehicles` routes depart at t = 0 at random free positions (a full town at
+    once, as with the random walks). Each of them is expected to finish its trip after its
+    route length (less half its first edge) / (`trip_speed_fraction` x speed limit); at each
+    such time before the scene's end one more randomTrips route departs at the start of its
+    first edge, so the count stays near `vehicles` (docs/sim.md gives the measured counts).
+    """
+    traffic = config.traffic
+    n = traffic.vehicles
+    grid_diagonal_m = town.config.block_length_m * math.hypot(
+        town.config.blocks_x - 1, town.config.blocks_y - 1
+    )
+    min_distance_m = min(traffic.trip_min_distance_m, 0.5 * grid_diagonal_m)
+    seed = int(rng.integers(0, 2**31 - 1))
+    routes = run_random_trips(town.net_path, 2 * n, seed, min_distance_m, traffic.fringe_factor)
+    if not routes:
+        raise RuntimeError(f"randomTrips.py gave no valid trip on {town.net_path.name}")
+    initial, spare = routes[:n], routes[n:]
+    length_of = dict(zip(town.graph.edge_ids, town.graph.lengths_m.tolist(), strict=True))
+    speed_mps = traffic.trip_speed_fraction * town.config.speed_limit_mps
+    finish_s = np.sort(
+        [
+            (sum(length_of.get(e, 0.0) for e in r) - 0.5 * length_of.get(r[0], 0.0)) / speed_mps
+            for r in initial
+        ]
+    )
+    replace_s = finish_s[finish_s < _horizon_s(config)][: len(spare)]
+    departs = [(0.0, r, "random_free") for r in initial]
+    departs += [(float(t), r, "base") for t, r in zip(replace_s, spare, strict=False)]
+    models = rng.choice(len(CAR_MODELS), size=len(departs), p=model_probabilities(config))
+    lines = ['<routes xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance">', vtypes_xml()]
+    width = max(4, len(str(len(departs) - 1)))
+    for i, (depart_s, route, pos) in enumerate(departs):
+        lines.append(
+            f'    <vehicle id="veh{i:0{width}d}" type={quoteattr(CAR_MODELS[models[i]].name)} '
+            f'depart="{depart_s:.2f}" departLane="random" departPos="{pos}" departSpeed="max">'
+            f'<route edges="{" ".join(route)}"/></vehicle>'
         )
     lines.append("</routes>")
     return "\n".join(lines) + "\n"
@@ -138,7 +238,10 @@ def sumocfg_xml(config: SimConfig, seed: int) -> str:
 
 def scene_inputs(town: Town, config: SimConfig, rng: np.random.Generator) -> SumoInputs:
     """Everything SUMO needs for one scene's run, drawn from `rng`."""
-    routes = random_routes(town, config, rng)
+    if config.traffic.route_source == "random-walk":
+        routes = random_routes(town, config, rng)
+    else:
+        routes = random_trip_routes(town, config, rng)
     seed = int(rng.integers(0, 2**31 - 1))
     tls_xml, offsets = offset_traffic_lights(town.net_xml, rng)
     step_s = config.scene.step_s
