@@ -90,6 +90,10 @@ class Scenario:
             self._states = states
         return self._states
 
+    def traffic_states(self) -> list[TrafficState]:
+        """The recorded traffic at every key frame (SUMO only, no LiDAR; run once, cached)."""
+        return self._simulate()
+
     def _junction_order(self) -> np.ndarray:
         """Junction indices to try, starting at this scene's place in a seeded permutation."""
         count = len(self.town.junction_ids)

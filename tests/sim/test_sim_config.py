@@ -23,6 +23,12 @@ from sim.config import LidarConfig, SceneConfig, SimConfig, TownConfig, TrafficC
         ),
         (lambda: SceneConfig(keyframe_interval_s=0.07), r"multiple of step_s"),
         (lambda: TrafficConfig(model_probabilities=(1.0,)), r"must have 21 entries, got 1"),
+        (
+            lambda: TrafficConfig(route_source="duarouter"),
+            r"route_source must be one of randomtrips, random-walk, got 'duarouter'",
+        ),
+        (lambda: TrafficConfig(fringe_factor=0.5), r"fringe_factor must be .* >= 1, got 0.5"),
+        (lambda: TrafficConfig(trip_speed_fraction=0), r"trip_speed_fraction .* got 0"),
     ],
 )
 def test_bad_values_give_one_line_errors(build, message):
