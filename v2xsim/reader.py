@@ -176,6 +176,8 @@ class V2XSim:
             while token:
                 tokens.append(token)
                 token = samples[sample_ind[token]]["next"]
+                if len(tokens) > len(samples):
+                    raise UserError(f"scene {scene['name']}: its sample chain loops (run validate)")
             self._scene_samples[scene["token"]] = tokens
         self._scene_by_name = {rec["name"]: rec for rec in self.scene}
 
