@@ -30,13 +30,54 @@ def _median_ms(fn, repeats: int) -> float:
     return 1e3 * statistics.median(times)
 
 
+def agent_distance_stats(config: SimConfig, scenes: int) -> None:
+    """Agent geometry over every key frame of `scenes` scenes (traffic only, no LiDAR)."""
+    pairwise, nearest, to_junction, speeds, counts, traffic_s = [], [], [], [], [], []
+    for index in range(scenes):
+        t0 = time.perf_counter()
+        scenario = Scenario(config, index)
+        info = scenario.info
+        traffic_s.append(time.perf_counter() - t0)
+        for state in scenario.traffic_states():
+            rows = [state.vehicle_ids.index(v) for v in info.agent_vehicle_ids]
+            xy = state.center_xy_m[rows]
+            d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)
+            pairwise.extend(d[np.triu_indices(len(rows), 1)].tolist())
+            np.fill_diagonal(d, np.inf)
+            nearest.extend(d.min(1).tolist())
+            to_junction.extend(np.linalg.norm(xy - info.junction_xy_m, axis=1).tolist())
+            speeds.extend(state.speed_mps[rows].tolist())
+            counts.append(len(state.vehicle_ids))
+    pairwise, nearest, to_junction = map(np.asarray, (pairwise, nearest, to_junction))
+    print(
+        f"agents over {scenes} scenes x {config.scene.frames} key frames "
+        f"({config.traffic.route_source} routes): pairwise distance median "
+        f"{np.median(pairwise):.1f} m, p90 {np.percentile(pairwise, 90):.1f} m, max "
+        f"{pairwise.max():.1f} m; key frames with another agent within 32 m: "
+        f"{100 * np.mean(nearest <= 32.0):.1f} %; distance to the junction median "
+        f"{np.median(to_junction):.1f} m, p90 {np.percentile(to_junction, 90):.1f} m, max "
+        f"{to_junction.max():.1f} m; agent speed mean {np.mean(speeds):.1f} m/s"
+    )
+    print(
+        f"vehicles in the network: {min(counts)}-{max(counts)} (target "
+        f"{config.traffic.vehicles}); traffic + agent choice per scene: median "
+        f"{statistics.median(traffic_s):.2f} s"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--vehicles", type=int, default=300)
     parser.add_argument("--repeats", type=int, default=50)
+    parser.add_argument("--route-source", default="randomtrips", help="randomtrips | random-walk")
+    parser.add_argument(
+        "--agent-scenes", type=int, default=10, help="scenes for the agent-distance statistics"
+    )
     args = parser.parse_args()
 
-    config = SimConfig(traffic=TrafficConfig(vehicles=args.vehicles))
+    config = SimConfig(
+        traffic=TrafficConfig(vehicles=args.vehicles, route_source=args.route_source)
+    )
     scenario = Scenario(config, 0)
     town = scenario.town
     print(
@@ -136,6 +177,8 @@ def main() -> None:
         f"scene ({SceneConfig().frames} frames, {len(info.agent_vehicle_ids)} agents): "
         f"traffic {t1 - t0:.2f} s + {count} key frames {t2 - t1:.2f} s = {t2 - t0:.2f} s"
     )
+
+    agent_distance_stats(config, args.agent_scenes)
 
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(f"peak memory (max RSS): {peak_mb:.0f} MB   (target <= 1536 MB)")

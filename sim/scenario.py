@@ -35,6 +35,10 @@ from sim.vehicles import vtypes_xml
 
 _CASTERS: dict[tuple, LidarCaster] = {}
 
+#: an agent candidate that drives at least this far during the scene counts as moving; the
+#: farthest-moving candidate is taken first, so most scenes have one agent in motion
+MOVER_MIN_TRAVEL_M = 10.0
+
 
 def _caster(town: Town, config: SimConfig) -> LidarCaster:
     """The static-world caster of a town, built once per process."""
@@ -103,15 +107,16 @@ class Scenario:
         return np.roll(perm, -(self.scene_index % count))
 
     def _choose(self, states: list[TrafficState]) -> tuple[int, tuple[str, ...], str]:
-        """(junction index, agent vehicle ids, rule used): vehicles that spend the scene nearest
-        the junction (see docs/sim.md, "Agents").
+        """(junction index, agent vehicle ids, rule used): vehicles that spend the whole scene
+        near the junction (docs/sim.md, "Agents").
 
         Candidates are vehicles present at every key frame. Each gets its distance to the
         junction at every key frame; its score is the largest of these (how far it strays). The
         first junction of the scene's seeded order with >= agents_min candidates whose score is
-        <= agent_radius_m wins ("radius"); if none has, the first junction with enough
-        candidates takes the best-scored ones anyway ("closest"). Agents are taken in score
-        order, one per approach road first (views from different sides), then the rest.
+        <= agent_radius_m wins (rule "radius"); if none has, the first junction with enough
+        candidates takes the best ones anyway ("closest"). Order of preference: the candidate
+        that drives farthest (if >= MOVER_MIN_TRAVEL_M: a vehicle crossing the junction), then
+        by mean distance to the junction, one per approach road first, then the rest.
         """
         scene = self.config.scene
         first = states[0]
@@ -131,6 +136,7 @@ class Scenario:
                 for state in states
             ]
         )
+        travel_m = np.linalg.norm(np.diff(track, axis=0), axis=-1).sum(0)  # (C,)
         start_edge = [first.edge_ids[first.vehicle_ids.index(v)] for v in ids]
         wanted = int(self._choice_rng.integers(scene.agents_min, scene.agents_max + 1))
         order = self._junction_order()
@@ -142,7 +148,10 @@ class Scenario:
                 if ok.sum() < scene.agents_min:
                     continue
                 cand = np.flatnonzero(ok)
-                cand = cand[np.lexsort((dist.mean(0)[cand], score[cand]))]
+                cand = cand[np.lexsort((score[cand], dist.mean(0)[cand]))]
+                mover = int(np.argmax(travel_m[cand]))  # first on ties: the closest
+                if travel_m[cand[mover]] >= MOVER_MIN_TRAVEL_M:
+                    cand = np.concatenate([cand[mover : mover + 1], np.delete(cand, mover)])
                 seen: set[str] = set()
                 first_pick, rest = [], []
                 for i in cand:

@@ -44,24 +44,29 @@ def test_agents_stay_near_the_junction_and_each_other(scene_index):
 
 
 def test_agents_are_the_vehicles_closest_to_the_junction():
-    """No vehicle left out strays less from the junction than the worst chosen agent (unless it
-    starts on an approach that an agent already covers)."""
+    """Every vehicle left out that stays within the radius is either farther from the junction
+    on average than every chosen non-moving agent, or starts on an approach an agent covers."""
+    from sim.scenario import MOVER_MIN_TRAVEL_M
+
     scenario = Scenario(LONG, 0)
     info = scenario.info
     states = scenario.traffic_states()
-    present = set.intersection(*(set(s.vehicle_ids) for s in states))
-    stray = {
-        vid: max(
-            np.linalg.norm(s.center_xy_m[s.vehicle_ids.index(vid)] - info.junction_xy_m)
-            for s in states
-        )
-        for vid in present
-    }
-    worst_agent = max(stray[v] for v in info.agent_vehicle_ids)
-    closer = [v for v in present - set(info.agent_vehicle_ids) if stray[v] < worst_agent]
-    edge = {v: states[0].edge_ids[states[0].vehicle_ids.index(v)] for v in present}
-    agent_edges = {edge[v] for v in info.agent_vehicle_ids}
-    assert all(edge[v] in agent_edges for v in closer)
+    present = sorted(set.intersection(*(set(s.vehicle_ids) for s in states)))
+    track = np.stack([s.center_xy_m[[s.vehicle_ids.index(v) for v in present]] for s in states])
+    dist = np.linalg.norm(track - info.junction_xy_m, axis=-1)
+    travel = np.linalg.norm(np.diff(track, axis=0), axis=-1).sum(0)
+    mean, ok = dist.mean(0), dist.max(0) <= LONG.scene.agent_radius_m
+    agents = [present.index(v) for v in info.agent_vehicle_ids]
+    assert ok[agents].all()
+    mover = max(range(len(present)), key=lambda i: (ok[i] * travel[i], -mean[i]))
+    if travel[mover] >= MOVER_MIN_TRAVEL_M:
+        assert mover in agents
+    edge = [states[0].edge_ids[states[0].vehicle_ids.index(v)] for v in present]
+    covered = {edge[i] for i in agents}
+    worst = max(mean[i] for i in agents if i != mover)
+    for i in np.flatnonzero(ok):
+        if i not in agents and mean[i] < worst:
+            assert edge[i] in covered
 
 
 def test_agent_choice_is_deterministic():
