@@ -4,8 +4,8 @@ A scene is deterministic in (config, scene_index), whatever process runs it and 
 order: every random draw comes from `numpy.random.SeedSequence((config.seed, scene_index))`
 (routes, SUMO's seed, traffic-light offsets, agent choice, LiDAR noise) and the town from
 `config.seed`. The traffic of the whole scene is simulated first (SUMO only, cheap), so agents
-are chosen among vehicles that are in the network for every key frame; the LiDAR then runs
-over the recorded states.
+are chosen on their whole tracks: vehicles in the network for every key frame that stay within
+`agent_radius_m` of the junction throughout; the LiDAR then runs over the recorded states.
 """
 
 from __future__ import annotations
