@@ -33,6 +33,7 @@ def _median_ms(fn, repeats: int) -> float:
 def agent_distance_stats(config: SimConfig, scenes: int) -> None:
     """Agent geometry over every key frame of `scenes` scenes (traffic only, no LiDAR)."""
     pairwise, nearest, to_junction, speeds, counts, traffic_s = [], [], [], [], [], []
+    near_by_agent: dict[int, list[bool]] = {}
     for index in range(scenes):
         t0 = time.perf_counter()
         scenario = Scenario(config, index)
@@ -45,6 +46,8 @@ def agent_distance_stats(config: SimConfig, scenes: int) -> None:
             pairwise.extend(d[np.triu_indices(len(rows), 1)].tolist())
             np.fill_diagonal(d, np.inf)
             nearest.extend(d.min(1).tolist())
+            for k, near in enumerate(d.min(1) <= 32.0, start=1):
+                near_by_agent.setdefault(k, []).append(bool(near))
             to_junction.extend(np.linalg.norm(xy - info.junction_xy_m, axis=1).tolist())
             speeds.extend(state.speed_mps[rows].tolist())
             counts.append(len(state.vehicle_ids))
@@ -58,6 +61,10 @@ def agent_distance_stats(config: SimConfig, scenes: int) -> None:
         f"{np.median(to_junction):.1f} m, p90 {np.percentile(to_junction, 90):.1f} m, max "
         f"{to_junction.max():.1f} m; agent speed mean {np.mean(speeds):.1f} m/s"
     )
+    shares = ", ".join(
+        f"agent {k} {100 * np.mean(v):.1f} % of {len(v)}" for k, v in sorted(near_by_agent.items())
+    )
+    print(f"key frames with another agent within 32 m, by agent: {shares}")
     print(
         f"vehicles in the network: {min(counts)}-{max(counts)} (target "
         f"{config.traffic.vehicles}); traffic + agent choice per scene: median "
