@@ -136,8 +136,10 @@ class TrafficConfig:
     #: randomTrips --min-distance: straight-line distance between a trip's first and last edge
     #: (capped at half the diagonal of the junction grid, so small towns still get trips)
     trip_min_distance_m: float = 250.0
-    #: randomTrips --fringe-factor: weight of edges on the town's boundary as trip ends
-    fringe_factor: float = 2.0
+    #: randomTrips --fringe-factor: weight of fringe edges (where traffic enters/leaves the
+    #: network) as trip ends; the grid town has no fringe edges (sumolib's is_fringe finds
+    #: none: boundary junctions have incoming roads), so there it changes nothing (tested)
+    fringe_factor: float = 1.0
     #: the mean speed, as a fraction of the speed limit, used to estimate when the t = 0
     #: vehicles finish their trips; a replacement vehicle departs at each such time
     trip_speed_fraction: float = 0.3

@@ -113,7 +113,7 @@ def run_random_trips(
 
     Runs the eclipse-sumo package's tools/randomTrips.py with this Python as a subprocess:
     `--seed`, one trip a second (`--period 1`, departure times are reassigned by the caller),
-    start/end edges weighted by length (`-l`) and by `fringe_factor` on the boundary,
+    start/end edges weighted by length (`-l`) and by `fringe_factor` on fringe edges,
     `--min-distance`, `--validate` and `-r` (duarouter shortest paths). Invalid trips are
     dropped, so fewer routes may come back. The same arguments give the same routes.
     """

@@ -31,6 +31,8 @@ def test_randomtrips_is_the_default_and_reproducible(small_config):
     args = (town.net_path, 2 * n, seed, min_distance_m, small_config.traffic.fringe_factor)
     trips = run_random_trips(*args)
     assert trips == run_random_trips(*args)
+    # the grid has no fringe edges: the fringe factor changes nothing there
+    assert trips == run_random_trips(*args[:-1], 3.0)
     routes = _routes(a.routes_xml)
     assert routes == trips[: len(routes)]
     assert len(routes) >= n
