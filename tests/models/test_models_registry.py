@@ -116,3 +116,17 @@ def test_paper_and_cpu_presets():
     assert ModelConfig(backbone=BackboneConfig.cpu()).grid == cpu.grid  # grid from grid_size
     with pytest.raises(ValueError, match="grid shape"):
         ModelConfig(backbone=BackboneConfig.cpu(), grid=BevGridSpec())
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_bfloat16_autocast_channels_last_training_step_runs(name):
+    """The benchmark's fast CPU path: channels_last + bf16 autocast, float16 messages."""
+    bev, mask, transforms = two_frames()
+    model = build_model(name, config=tiny_config(compression_ratio=2, message_dtype="float16"))
+    model = model.to(memory_format=torch.channels_last).train()
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        out = model(bev, mask, transforms)
+        loss = out.cls_logits.float().pow(2).mean() + out.features["H"].float().mean()
+    loss.backward()
+    assert torch.isfinite(loss)
+    assert out.cls_logits[~mask].abs().max() == 0
