@@ -119,7 +119,7 @@ CPU = BenchConfig(
         "two CPU cores, `bench all` in <= 90 min on a 100-scene dataset: 13x128x128 BEV at 0.5 m, "
         "widths 8..128 (message 64 x 16 x 16), every 5th key frame, 4 epochs x 200 steps of 4 "
         "frames per network, bfloat16 autocast, 3 car anchors a cell, positives at IoU > 0.45, "
-        "lambda_kd 1e3, score threshold 0.3"
+        "lambda_kd 1e2, score threshold 0.3"
     ),
     grid=BevGridSpec(cell_m=0.5),
     # the three car-sized reference anchors (2 x 4 m at 0, 90, -45 deg): our cars are 2.2-6.3 m
@@ -137,8 +137,9 @@ CPU = BenchConfig(
         steps_per_epoch=200,
         autocast_bf16=True,
         # 1e5 (the paper's) swamps the detection loss for the whole short schedule: DiscoNet
-        # scored AP 0.00 after 300 steps, 0.98 / 0.43 at 1e3 (synthetic data, docs/benchmark.md)
-        lambda_kd=1e3,
+        # scored AP 0.00 after 300 steps; 0.98 / 0.43 at 1e3, 0.99 / 0.62 at 1e2 (synthetic
+        # data, docs/benchmark.md): at 1e2 the KD term is about as large as the detection loss
+        lambda_kd=1e2,
     ),
     # a short schedule rarely scores above the reference's 0.7: keep more of the PR curve
     eval=EvalConfig(score_threshold=0.3),
