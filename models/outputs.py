@@ -22,8 +22,9 @@ class DetectorOutput:
       absent; None for other methods.
     - ``attention``: FloatTensor[B, A(i), A(j)] of When2com / Who2com, the weights actually used
       (after "activated" / argmax selection in eval mode); None for other methods.
-    - ``message_bytes``: bytes one agent sends per frame for this network's collaboration
-      (`models.bandwidth`), 0 without collaboration.
+    - ``message_bytes``: bytes one agent sends per frame for this network's intermediate
+      collaboration (`models.bandwidth`); 0 for no collaboration and for early fusion (whose
+      bytes depend on the points: `message_bytes_per_frame(..., num_points=...)`).
     """
 
     cls_logits: torch.Tensor
