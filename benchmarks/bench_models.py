@@ -78,7 +78,7 @@ def _case(setting: str, method: str, precision: str, iters: int, warmup: int, th
     for p in teacher.parameters():
         p.requires_grad_(False)
     bf16 = precision == "bf16"
-    if bf16:
+    if bf16 or precision == "float32-cl":
         student = student.to(memory_format=torch.channels_last)
         teacher = teacher.to(memory_format=torch.channels_last)
         bev = bev.contiguous()
@@ -118,7 +118,9 @@ def _case(setting: str, method: str, precision: str, iters: int, warmup: int, th
     return {
         "setting": setting,
         "method": method,
-        "precision": "bf16+channels_last" if bf16 else "float32",
+        "precision": {"bf16": "bf16+channels_last", "float32-cl": "float32+channels_last"}.get(
+            precision, "float32"
+        ),
         "kd": use_kd,
         "threads": threads,
         "train_step_s_median": statistics.median(train_s),
@@ -136,13 +138,20 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--settings", default="cpu", help="comma list of cpu, paper")
     parser.add_argument("--methods", default="disconet", help="comma list of method names")
-    parser.add_argument("--precisions", default="float32,bf16", help="comma list: float32, bf16")
+    parser.add_argument(
+        "--precisions",
+        default="float32,bf16",
+        help="comma list: float32, float32-cl (channels_last), bf16 (autocast + channels_last)",
+    )
     parser.add_argument("--iters", type=int, default=5)
     parser.add_argument("--warmup", type=int, default=2)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--json", type=Path, default=None, help="also write the rows here")
     args = parser.parse_args()
     precisions = args.precisions.split(",")
+    unknown = sorted(set(precisions) - {"float32", "float32-cl", "bf16"})
+    if unknown:
+        parser.error(f"unknown precisions {unknown}; allowed: float32, float32-cl, bf16")
     if "bf16" in precisions and not _bf16_supported():
         print("bfloat16 is not supported by this CPU's oneDNN: skipping bf16 rows")
         precisions = [p for p in precisions if p != "bf16"]
