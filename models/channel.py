@@ -14,14 +14,19 @@ from torch import nn
 
 from models.bev_geometry import BevGridSpec
 from models.compression import MessageCodec
-from models.warping import affine_theta, warp_maps
+from models.warping import affine_theta, feature_grid, warp_maps
 
 
 class MessageChannel(nn.Module):
-    def __init__(self, codec: MessageCodec, grid: BevGridSpec, pose_aware: bool) -> None:
+    """``grid``: the input BEV crop; ``level``: the encoder level of the maps sent (their cell
+    lattice is `models.warping.feature_grid(grid, level)`)."""
+
+    def __init__(
+        self, codec: MessageCodec, grid: BevGridSpec, pose_aware: bool, level: int
+    ) -> None:
         super().__init__()
         self.codec = codec
-        self.grid = grid
+        self.grid = feature_grid(grid, level)
         self.pose_aware = pose_aware
 
     def exchange(

@@ -160,6 +160,11 @@ def build_model(name: str, *, config: ModelConfig) -> CollaborativeDetector:
     message_bytes = 0
     if spec.collaboration == "intermediate":
         codec = MessageCodec(_channels(config), config.compression_ratio, config.message_dtype)
-        channel = MessageChannel(codec, config.grid, spec.pose_aware and config.pose_aware)
+        channel = MessageChannel(
+            codec,
+            config.grid,
+            spec.pose_aware and config.pose_aware,
+            config.backbone.collab_level,
+        )
         message_bytes = message_bytes_per_frame(name, config=config)
     return CollaborativeDetector(config, spec.build_collaboration(config), channel, message_bytes)

@@ -6,14 +6,38 @@ affine_grid normalised coordinates are ``u = (x - x_c) / x_half``, ``v = (y - y_
 (align_corners=False, cell centres), so ``theta = N inv(T2d(j -> i)) N^-1`` with N the
 metres -> normalised map. T2d is the yaw (atan2 of the rotation's first column) and the x-y
 translation of T(j -> i): the planar part of a rigid motion, exactly orthonormal.
+
+Where the cells of a coarse map are: encoder level L is made by L stride-2 3x3 convolutions
+(padding 1), each centred on input cell 2o, so level-L cell o is centred on fine cell 2^L o,
+not on the middle of the fine cells 2^L o .. 2^L o + 2^L - 1. `feature_grid` gives that
+lattice (the crop shifted by -(2^L - 1) / 2 fine cells); warping a level-L map with it keeps
+neighbours' features aligned under rotation (with the plain crop, as the reference code does,
+a 180-degree relative yaw misplaces level-3 features by 2 x 3.5 fine cells on each axis).
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import torch
 import torch.nn.functional as F
 
 from models.bev_geometry import BevGridSpec
+
+
+def feature_grid(grid: BevGridSpec, level: int) -> BevGridSpec:
+    """The lattice of encoder level `level`'s cells: cell size 2^L cell_m, centres on fine
+    cells 2^L o (see the module doc). Level 0 is `grid` itself."""
+    if level < 0:
+        raise ValueError(f"level={level} must be >= 0")
+    stride = 2**level
+    shift_m = -(stride - 1) / 2.0 * grid.cell_m
+    return dataclasses.replace(
+        grid,
+        x_range_m=(grid.x_range_m[0] + shift_m, grid.x_range_m[1] + shift_m),
+        y_range_m=(grid.y_range_m[0] + shift_m, grid.y_range_m[1] + shift_m),
+        cell_m=grid.cell_m * stride,
+    )
 
 
 def affine_theta(lidar_i_SE3_lidar_j: torch.Tensor, grid: BevGridSpec) -> torch.Tensor:

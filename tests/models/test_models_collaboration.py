@@ -13,7 +13,7 @@ from models.collaboration.mean import MeanFusion
 from models.collaboration.when2com import When2comFusion
 from models.compression import MessageCodec
 from models.registry import build_model
-from models.warping import affine_theta, warp_maps
+from models.warping import affine_theta, feature_grid, warp_maps
 
 MASK = torch.tensor([[1, 0, 1, 0, 0], [1, 1, 1, 1, 1]], dtype=torch.bool)
 
@@ -39,7 +39,7 @@ def test_channel_puts_own_map_on_diagonal_and_warped_messages_elsewhere():
     cfg = tiny_config()
     rng = np.random.default_rng(3)
     transforms = poses_to_transforms(random_poses(rng, 2, 5))
-    channel = MessageChannel(MessageCodec(8, 1, "float32"), cfg.grid, pose_aware=True)
+    channel = MessageChannel(MessageCodec(8, 1, "float32"), cfg.grid, pose_aware=True, level=3)
     maps = _maps()
     out = channel.exchange(maps, MASK, transforms)
     assert out.shape == (2, 5, 5, 8, 6, 6)
@@ -51,7 +51,7 @@ def test_channel_puts_own_map_on_diagonal_and_warped_messages_elsewhere():
                 elif i == j:
                     torch.testing.assert_close(out[b, i, j], maps[b, i])
                 else:
-                    theta = affine_theta(transforms[b, i, j][None], cfg.grid)
+                    theta = affine_theta(transforms[b, i, j][None], feature_grid(cfg.grid, 3))
                     torch.testing.assert_close(out[b, i, j], warp_maps(maps[b, j][None], theta)[0])
 
 

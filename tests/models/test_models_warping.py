@@ -65,3 +65,53 @@ def test_identity_is_identity_at_coarse_levels():
     maps = torch.rand(3, 4, 16, 16)
     theta = affine_theta(torch.eye(4).expand(3, 4, 4), GRID)
     torch.testing.assert_close(warp_maps(maps, theta), maps, atol=1e-5, rtol=0)
+
+
+def test_level3_cells_are_centred_on_every_eighth_fine_cell():
+    """An impulse at fine cell 45 lands in level-3 cell 6 (not 5): centres at 8 o."""
+    from models.backbone import Encoder
+    from models.config import BackboneConfig
+
+    enc = Encoder(BackboneConfig(grid_size=64, widths=(4, 4, 4, 4, 4))).eval()
+    for m in enc.modules():
+        if isinstance(m, torch.nn.Conv2d):
+            torch.nn.init.constant_(m.weight, 0.1)
+    for fine, coarse in [(45, 6), (43, 5), (37, 5), (35, 4)]:
+        x = torch.zeros(1, 13, 64, 64)
+        x[0, :, fine, fine] = 1.0
+        response = enc(x)[3][0].sum(0)
+        assert divmod(int(response.argmax()), response.shape[1]) == (coarse, coarse)
+
+
+def _coarse(occ: np.ndarray, stride: int) -> torch.Tensor:
+    """Max over the fine window centred (like the strided convs) on fine cell stride * o."""
+    x = torch.from_numpy(occ.max(0))[None, None]
+    x = torch.nn.functional.pad(x, (stride // 2, stride // 2 - 1, stride // 2, stride // 2 - 1))
+    return torch.nn.functional.max_pool2d(x, stride, stride)[0, 0]
+
+
+@pytest.mark.parametrize("yaw_rad", [np.pi / 2, np.pi, 0.7])
+def test_coarse_maps_align_with_the_feature_lattice(yaw_rad):
+    from models.warping import feature_grid
+
+    grid = BevGridSpec(cell_m=0.25)
+    rng = np.random.default_rng(0)
+    pts = []
+    for _ in range(12):
+        cx, cy = rng.uniform(-20, 20, 2)
+        w, length = rng.uniform(2, 6, 2)
+        xs, ys = np.meshgrid(np.arange(cx, cx + w, 0.1), np.arange(cy, cy + length, 0.1))
+        pts.append(np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], 1))
+    pts_j = np.concatenate(pts)
+    t = se3_from_yaw(yaw_rad, np.array([3.0, -2.0, 0.0]))
+    coarse_j = _coarse(points_to_occupancy(pts_j, grid), 8)
+    coarse_i = _coarse(points_to_occupancy(transform_points(t, pts_j), grid), 8)
+
+    def iou(lattice: BevGridSpec) -> float:
+        theta = affine_theta(torch.from_numpy(t)[None], lattice)
+        warped = warp_maps(coarse_j[None, None], theta)[0, 0]
+        return _iou(warped.numpy() > 0.5, coarse_i.numpy() > 0.5)
+
+    aligned, naive = iou(feature_grid(grid, 3)), iou(grid)
+    assert aligned > 0.65
+    assert aligned > naive + 0.05
