@@ -19,7 +19,9 @@ class WeightedAverageFusion(nn.Module):
     def __init__(self, channels: int, map_size: int) -> None:
         super().__init__()
         self.edge_encoder = EdgeEncoder(channels)
-        self.pool = nn.Conv2d(1, 1, kernel_size=map_size)
+        # no bias: a bias shared by every pair cancels in the softmax over j, so it could never
+        # receive a gradient (and the test that every parameter learns caught exactly that)
+        self.pool = nn.Conv2d(1, 1, kernel_size=map_size, bias=False)
 
     def forward(
         self, maps: torch.Tensor, agent_mask: torch.Tensor, exchange: Exchange
