@@ -182,3 +182,13 @@ def test_ray_code_path_with_a_stand_in_ray(dataset_dir, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", fake)
     out = make_dataset(tmp_path / "ray", backend="ray")
     assert tree_digest(out) == tree_digest(dataset_dir)
+
+
+def test_real_ray_backend_equals_local(dataset_dir, tmp_path):
+    """With Ray installed (`pip install 'v2xsim[ray]'`), a local Ray cluster gives the local bytes."""
+    ray = pytest.importorskip("ray")
+    try:
+        out = make_dataset(tmp_path / "ray-real", backend="ray", workers=2)
+    finally:
+        ray.shutdown()
+    assert tree_digest(out) == tree_digest(dataset_dir)
