@@ -18,7 +18,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "generate": ("v2xsim.commands.generate", "simulate a town and write a nuScenes-format dataset"),
     "validate": ("v2xsim.commands.validate", "check a dataset's tables, tokens and files"),
     "info": ("v2xsim.commands.info", "summarise a dataset (scenes, frames, agents, size)"),
-    "render": ("v2xsim.commands.render", "bird's-eye picture of a sample: every agent's points + boxes"),
+    "render": (
+        "v2xsim.commands.render",
+        "bird's-eye picture of a sample: every agent's points + boxes",
+    ),
     "bench": ("benchmark.command", "train and score DiscoNet and the baselines (paper Tables 1-3)"),
 }
 
@@ -46,4 +49,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"v2xsim {args.command}: interrupted (resume with --resume)", file=sys.stderr)
         return 130
-
