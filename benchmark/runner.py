@@ -438,20 +438,24 @@ def score_rows(
         s = score(preds, test_set, tuple(ec.iou_thresholds), row.late, ec.nms_iou)
         spec = METHODS[row.method]
         mc = row.job.model_config
-        if row.late:
-            nbytes = message_bytes_per_frame(
-                row.method, config=mc, late=True, num_boxes=int(round(s.boxes_sent_per_agent))
-            )
-        elif spec.collaboration == "early":
+        # early fusion sends points; "+ late" adds its boxes on top (upper-bound + late sends
+        # both: the points for the holistic grid, then the boxes for the global NMS)
+        if spec.collaboration == "early":
             nbytes = message_bytes_per_frame(
                 row.method, config=mc, num_points=int(round(mean_points))
             )
-        else:
+        elif not row.late:
             nbytes = message_bytes_per_frame(row.method, config=mc)
+        else:
+            nbytes = 0
+        if row.late:
+            nbytes += message_bytes_per_frame(
+                row.method, config=mc, late=True, num_boxes=int(round(s.boxes_sent_per_agent))
+            )
         result = MethodResult(
             method=row.method,
             label=row.label,
-            early=spec.collaboration == "early" and not row.late,
+            early=spec.collaboration == "early",
             intermediate=spec.collaboration == "intermediate",
             late=row.late,
             ap_50=float(s.ap.get(0.5, float("nan"))),

@@ -58,6 +58,12 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
         by_label["DiscoNet(16)"]["bytes_per_frame"] * 16 == by_label["DiscoNet"]["bytes_per_frame"]
     )
     assert by_label["V2VNet"]["bytes_per_frame"] > by_label["DiscoNet"]["bytes_per_frame"]
+    # upper-bound + late is early AND late (paper Table 1): it sends its points and its boxes
+    up_late, low_late = by_label["Upper-bound + late"], by_label["Lower-bound + late"]
+    assert up_late["early"] and up_late["late"] and not up_late["intermediate"]
+    assert not low_late["early"] and low_late["late"]
+    boxes_sent = round(up_late["extra"]["mean_boxes_per_agent"])
+    assert up_late["bytes_per_frame"] == by_label["Upper-bound"]["bytes_per_frame"] + 24 * boxes_sent
     for r in doc["results"]:
         assert r["ap_50"] is None or 0.0 <= r["ap_50"] <= 1.0
     md = (out / "all" / "results.md").read_text()
