@@ -117,7 +117,7 @@ CPU = BenchConfig(
     name="cpu",
     description=(
         "two CPU cores, `bench all` in <= 90 min on a 100-scene dataset: 13x128x128 BEV at 0.5 m, "
-        "widths 8..128 (message 64 x 16 x 16), every 5th key frame, 4 epochs x 200 steps of 4 "
+        "widths 8..128 (message 64 x 16 x 16), every 5th key frame, 8 epochs x 200 steps of 4 "
         "frames per network, bfloat16 autocast, 3 car anchors a cell, positives at IoU > 0.45, "
         "lambda_kd 1e2, score threshold 0.3"
     ),
@@ -131,9 +131,11 @@ CPU = BenchConfig(
     targets=TargetConfig(positive_iou=0.45),
     model=ModelSizes(widths=(8, 16, 32, 64, 128)),
     train=TrainConfig(
-        epochs=4,
+        # 4 epochs took 34.5 min for `bench all` on an idle machine and left the teacher
+        # under-trained at AP@0.7 (docs/results.md); 8 uses the 90-minute budget better
+        epochs=8,
         batch_frames=4,
-        milestones=(3,),
+        milestones=(6,),
         steps_per_epoch=200,
         autocast_bf16=True,
         # 1e5 (the paper's) swamps the detection loss for the whole short schedule: DiscoNet
