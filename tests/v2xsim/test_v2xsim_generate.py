@@ -192,3 +192,11 @@ def test_real_ray_backend_equals_local(dataset_dir, tmp_path):
     finally:
         ray.shutdown()
     assert tree_digest(out) == tree_digest(dataset_dir)
+
+
+def test_route_source_flag():
+    assert generate_cmd.sim_config_from_args(_parse()).traffic.route_source == "randomtrips"
+    cfg = generate_cmd.sim_config_from_args(_parse("--route-source", "random-walk"))
+    assert cfg.traffic.route_source == "random-walk"
+    with pytest.raises(ValueError, match="route_source must be one of randomtrips, random-walk"):
+        generate_cmd.sim_config_from_args(_parse("--route-source", "teleport"))

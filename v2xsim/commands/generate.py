@@ -47,6 +47,7 @@ SIM_FLAGS: tuple[tuple[str, str, str, type, str], ...] = (
     ("--lanes", "town", "lanes_per_direction", int, "lanes per direction (default 2)"),
     ("--vehicles", "traffic", "vehicles", int, "vehicles in the town (default 300)"),
     ("--warmup-s", "traffic", "warmup_s", float, "traffic warm-up before a scene (default 10)"),
+    ("--route-source", "traffic", "route_source", str, "randomtrips (default) or random-walk"),
     ("--lidar-channels", "lidar", "channels", int, "LiDAR beams (default 32)"),
     ("--lidar-range-m", "lidar", "range_m", float, "LiDAR range (default 70)"),
     ("--lidar-points-per-second", "lidar", "points_per_second", int, "(default 250000)"),
