@@ -179,55 +179,45 @@ class SceneTables:
                     "translation": _floats(agent.global_SE3_ego[:3, 3], 6),
                 }
             )
-            sd_token = make_token("sample_data", scene, f, channel)
-            self._sample_data(
-                {
-                    "token": sd_token,
-                    "sample_token": sample_token,
-                    "ego_pose_token": pose_token,
-                    "calibrated_sensor_token": self._calibrated_sensor(
-                        channel, agent.ego_SE3_lidar
-                    ),
-                    "timestamp": int(frame.timestamp_us),
-                    "fileformat": "pcd",
-                    "is_key_frame": True,
-                    "height": 0,
-                    "width": 0,
-                    "filename": point_file_path(scene, f, agent.agent_index),
-                    "prev": "",
-                    "next": "",
-                    "num_points": int(len(agent.points_lidar)),
-                },
-                channel,
+            sample["data"][channel] = self._lidar_sample_data(
+                frame, sample_token, channel, agent, pose_token
             )
-            sample["data"][channel] = sd_token
-        if agents:
+        if agents:  # the devkit's renderers need a channel named LIDAR_TOP: the lowest agent
             ref = agents[0]
-            ref_token = make_token("sample_data", scene, f, REFERENCE_CHANNEL)
-            self._sample_data(
-                {
-                    "token": ref_token,
-                    "sample_token": sample_token,
-                    "ego_pose_token": make_token(
-                        "ego_pose", scene, f, agent_channel(ref.agent_index)
-                    ),
-                    "calibrated_sensor_token": self._calibrated_sensor(
-                        REFERENCE_CHANNEL, ref.ego_SE3_lidar
-                    ),
-                    "timestamp": int(frame.timestamp_us),
-                    "fileformat": "pcd",
-                    "is_key_frame": True,
-                    "height": 0,
-                    "width": 0,
-                    "filename": point_file_path(scene, f, ref.agent_index),
-                    "prev": "",
-                    "next": "",
-                    "num_points": int(len(ref.points_lidar)),
-                },
+            sample["data"][REFERENCE_CHANNEL] = self._lidar_sample_data(
+                frame,
+                sample_token,
                 REFERENCE_CHANNEL,
+                ref,
+                make_token("ego_pose", scene, f, agent_channel(ref.agent_index)),
             )
-            sample["data"][REFERENCE_CHANNEL] = ref_token
         self._annotations(frame, sample, agents)
+
+    def _lidar_sample_data(
+        self, frame: KeyFrame, sample_token: str, channel: str, agent, pose_token: str
+    ) -> str:
+        """Add the sample_data of `agent`'s scan under `channel`; returns its token."""
+        scene, f = self.scene_name, frame.frame_index
+        token = make_token("sample_data", scene, f, channel)
+        self._sample_data(
+            {
+                "token": token,
+                "sample_token": sample_token,
+                "ego_pose_token": pose_token,
+                "calibrated_sensor_token": self._calibrated_sensor(channel, agent.ego_SE3_lidar),
+                "timestamp": int(frame.timestamp_us),
+                "fileformat": "pcd",
+                "is_key_frame": True,
+                "height": 0,
+                "width": 0,
+                "filename": point_file_path(scene, f, agent.agent_index),
+                "prev": "",
+                "next": "",
+                "num_points": int(len(agent.points_lidar)),
+            },
+            channel,
+        )
+        return token
 
     def _annotations(self, frame: KeyFrame, sample: Record, agents: Sequence) -> None:
         vehicles = frame.vehicles
