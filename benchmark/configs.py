@@ -41,6 +41,8 @@ class ModelSizes:
     """Network sizes handed to `models.config` (paper: widths 32..512, message on 32 x 32)."""
 
     widths: tuple[int, ...] = (32, 64, 128, 256, 512)
+    #: encoder level of the message map: 3 = 1/8 of the grid (the paper's 32 x 32 at 2 m cells)
+    collab_level: int = 3
     compression_ratio_disconet16: int = 16
 
 
@@ -117,9 +119,9 @@ CPU = BenchConfig(
     name="cpu",
     description=(
         "two CPU cores, `bench all` in <= 90 min on a 100-scene dataset: 13x128x128 BEV at 0.5 m, "
-        "widths 8..128 (message 64 x 16 x 16), every 5th key frame, 8 epochs x 200 steps of 4 "
-        "frames per network, bfloat16 autocast, 3 car anchors a cell, positives at IoU > 0.45, "
-        "lambda_kd 1e2, score threshold 0.3"
+        "widths 8..128 (message 32 x 32 x 32 on 2 m cells, as the paper's), every 5th key frame, "
+        "12 epochs x 200 steps of 4 frames per network, bfloat16 autocast, 3 car anchors a cell, "
+        "positives at IoU > 0.45, lambda_kd 1e2, score threshold 0.3"
     ),
     grid=BevGridSpec(cell_m=0.5),
     # the three car-sized reference anchors (2 x 4 m at 0, 90, -45 deg): our cars are 2.2-6.3 m
@@ -129,13 +131,17 @@ CPU = BenchConfig(
     # IoU > 0 makes every anchor inside a box positive; after a short CPU schedule that left
     # AP@0.7 near 0 (synthetic data, 300 steps: 0.0001 vs 0.44 at 0.45), see docs/benchmark.md
     targets=TargetConfig(positive_iou=0.45),
-    model=ModelSizes(widths=(8, 16, 32, 64, 128)),
+    # the message on the 1/4 map: 32 x 32 cells of 2 m, the paper's metric resolution (its
+    # 32 x 32 map of a 64 m crop). On the 1/8 map (16 x 16 cells of 4 m) bilinear warping blurred
+    # a neighbour's cars over whole cells: DiscoNet closed 21 % of the lower -> upper gap at
+    # AP@0.5 (docs/results/cpu-8ep); the step costs the same (0.19 s, benchmarks/bench_models.py)
+    model=ModelSizes(widths=(8, 16, 32, 64, 128), collab_level=2),
     train=TrainConfig(
-        # 4 epochs took 34.5 min for `bench all` on an idle machine and left the teacher
-        # under-trained at AP@0.7 (docs/results.md); 8 uses the 90-minute budget better
-        epochs=8,
+        # 4 epochs took 34.5 min for `bench all` on an idle machine, 8 took 47.2 min and every
+        # network's loss was still falling fast (docs/results.md); 12 uses the 90-minute budget
+        epochs=12,
         batch_frames=4,
-        milestones=(6,),
+        milestones=(9,),
         steps_per_epoch=200,
         autocast_bf16=True,
         # 1e5 (the paper's) swamps the detection loss for the whole short schedule: DiscoNet

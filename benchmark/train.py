@@ -73,7 +73,12 @@ def model_config_for(config: BenchConfig, **overrides: object) -> ModelConfig:
     c, h, w = config.grid.shape
     if h != w:
         raise ValueError(f"grid {config.grid.shape}: only square BEV grids are supported")
-    backbone = BackboneConfig(in_channels=c, grid_size=h, widths=tuple(config.model.widths))
+    backbone = BackboneConfig(
+        in_channels=c,
+        grid_size=h,
+        widths=tuple(config.model.widths),
+        collab_level=config.model.collab_level,
+    )
     return ModelConfig(backbone=backbone, grid=config.grid, anchors=config.anchors, **overrides)
 
 
