@@ -71,6 +71,9 @@ class EvalConfig:
     score_threshold: float = 0.7
     nms_iou: float = 0.01
     iou_thresholds: tuple[float, ...] = (0.5, 0.7)
+    #: weighted NMS (not the reference's): each kept box becomes the score-weighted mean of the
+    #: candidates overlapping it at IoU >= this; None = plain NMS
+    merge_iou: float | None = None
 
 
 @dataclass(frozen=True)
@@ -121,7 +124,7 @@ CPU = BenchConfig(
         "two CPU cores, `bench all` in <= 90 min on a 100-scene dataset: 13x128x128 BEV at 0.5 m, "
         "widths 8..128 (message 32 x 32 x 32 on 2 m cells, as the paper's), every 5th key frame, "
         "12 epochs x 200 steps of 4 frames per network, bfloat16 autocast, 3 car anchors a cell, "
-        "positives at IoU > 0.45, lambda_kd 1e2, score threshold 0.3"
+        "positives at IoU > 0.45, lambda_kd 1e2, score threshold 0.3, weighted NMS (merge IoU 0.5)"
     ),
     grid=BevGridSpec(cell_m=0.5),
     # the three car-sized reference anchors (2 x 4 m at 0, 90, -45 deg): our cars are 2.2-6.3 m
@@ -149,8 +152,11 @@ CPU = BenchConfig(
         # data, docs/benchmark.md): at 1e2 the KD term is about as large as the detection loss
         lambda_kd=1e2,
     ),
-    # a short schedule rarely scores above the reference's 0.7: keep more of the PR curve
-    eval=EvalConfig(score_threshold=0.3),
+    # a short schedule rarely scores above the reference's 0.7: keep more of the PR curve.
+    # Weighted NMS: after 12 epochs the teacher's best-scoring box is often not its best-placed
+    # one (its candidates reach IoU 0.7 for 85 % of the cars, its NMS output for 67 %); merging
+    # the candidates at IoU >= 0.5 was chosen on the val split (docs/benchmark.md)
+    eval=EvalConfig(score_threshold=0.3, merge_iou=0.5),
 )
 
 SMOKE = BenchConfig(

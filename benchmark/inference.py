@@ -52,6 +52,7 @@ def _decode_agent(
     anchors_flat: torch.Tensor,
     threshold: float,
     nms_iou: float,
+    merge_iou: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """cls_logits [K, H, W], box_deltas [K, 6, H, W] of one agent -> final (boxes, scores)."""
     scores = torch.sigmoid(cls_logits.float()).reshape(-1)
@@ -65,7 +66,11 @@ def _decode_agent(
     boxes = decode_boxes(deltas.double(), anchors_flat[cand]).cpu().numpy()
     ok = np.isfinite(boxes).all(axis=1)
     return postprocess_detections(
-        boxes[ok], scores[cand].cpu().numpy().astype(np.float64)[ok], threshold, nms_iou
+        boxes[ok],
+        scores[cand].cpu().numpy().astype(np.float64)[ok],
+        threshold,
+        nms_iou,
+        merge_iou=merge_iou,
     )
 
 
@@ -81,8 +86,12 @@ def predict(
     keep_edge_weights: int = 1,
     progress: bool = True,
     desc: str = "scoring",
+    merge_iou: float | None = None,
 ) -> list[FramePredictions]:
-    """Final detections of every agent of every frame of `dataset` (dataset order)."""
+    """Final detections of every agent of every frame of `dataset` (dataset order).
+
+    `merge_iou`: weighted NMS (`benchmark.nms.postprocess_detections`); None = plain NMS.
+    """
     device = device or torch.device("cpu")
     model = model.to(device).eval()
     dataset.with_teacher = input_grid == INPUT_TEACHER
@@ -103,6 +112,7 @@ def predict(
                     anchors_flat,
                     score_threshold,
                     nms_iou,
+                    merge_iou,
                 )
                 boxes.append(bx)
                 scores.append(sc)

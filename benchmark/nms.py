@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmark.rotated_iou import as_boxes, rotated_iou_pairs
+from benchmark.rotated_iou import as_boxes, rotated_iou_matrix, rotated_iou_pairs
 
 SCORE_THRESHOLD = 0.7  # reference post-processing: keep scores strictly above this
 NMS_IOU = 0.01  # reference post-processing: suppress a box whose IoU with a kept one exceeds this
@@ -68,6 +68,41 @@ def rotated_nms(
     return order[np.array(kept, dtype=np.int64)].astype(np.int64)
 
 
+def merge_boxes(
+    kept: np.ndarray, candidates: np.ndarray, weights: np.ndarray, merge_iou: float
+) -> np.ndarray:
+    """(K, 5): each kept box replaced by the weighted mean of the candidates whose rotated IoU
+    with it is >= `merge_iou` (weighted NMS / box voting).
+
+    A box is the same box at yaw + pi, and (w, l, yaw) the same as (l, w, yaw + pi/2), so each
+    candidate is first written in the form whose yaw is within pi/4 of the kept box's. A kept
+    box that is among `candidates` always votes for itself (IoU 1).
+    """
+    k, c = as_boxes(kept, "kept"), as_boxes(candidates, "candidates")
+    w = np.asarray(weights, dtype=np.float64).reshape(-1)
+    if w.shape[0] != c.shape[0]:
+        raise ValueError(f"weights must have one value per candidate ({c.shape[0]}), got {len(w)}")
+    if not 0.0 < merge_iou <= 1.0:
+        raise ValueError(f"merge_iou must be in (0, 1], got {merge_iou}")
+    if not len(k) or not len(c):
+        return k.copy()
+    vote = np.where(rotated_iou_matrix(k, c) >= merge_iou, w[None, :], 0.0)  # (K, C)
+    total = vote.sum(axis=1)
+    out = k.copy()
+    has = total > 0
+    vote, total = vote[has], total[has, None]
+    out[has, :2] = vote @ c[:, :2] / total
+    dyaw = np.mod(c[None, :, 4] - k[has, None, 4] + np.pi / 2, np.pi) - np.pi / 2  # (K', C)
+    swap = np.abs(dyaw) > np.pi / 4  # the candidate is this box turned by a quarter
+    dyaw = np.where(swap, dyaw - np.sign(dyaw) * (np.pi / 2), dyaw)
+    width = np.where(swap, c[None, :, 3], c[None, :, 2])
+    length = np.where(swap, c[None, :, 2], c[None, :, 3])
+    out[has, 2] = (vote * width).sum(axis=1) / total[:, 0]
+    out[has, 3] = (vote * length).sum(axis=1) / total[:, 0]
+    out[has, 4] = k[has, 4] + (vote * dyaw).sum(axis=1) / total[:, 0]
+    return out
+
+
 def postprocess_detections(
     boxes: np.ndarray,
     scores: np.ndarray,
@@ -75,12 +110,15 @@ def postprocess_detections(
     nms_iou: float = NMS_IOU,
     max_detections: int | None = MAX_DETECTIONS,
     pre_nms_max: int | None = PRE_NMS_MAX,
+    merge_iou: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Decoded anchor boxes -> final detections of one agent's crop, as the reference does it.
 
     Keeps scores > `score_threshold`, the `pre_nms_max` best of those, runs `rotated_nms` at
-    `nms_iou`, and keeps at most `max_detections` (None = no cap). Returns ((K, 5) float64 boxes,
-    (K,) float64 scores) in descending score order.
+    `nms_iou`, and keeps at most `max_detections` (None = no cap). With `merge_iou` (weighted
+    NMS, not the reference's), each kept box becomes the score-weighted mean of the candidates
+    overlapping it at IoU >= `merge_iou`; its score stays the highest. Returns ((K, 5) float64
+    boxes, (K,) float64 scores) in descending score order.
     """
     b = as_boxes(boxes)
     s = _as_scores(scores, b.shape[0])
@@ -92,4 +130,6 @@ def postprocess_detections(
     if pre_nms_max is not None:
         idx = idx[:pre_nms_max]
     keep = idx[rotated_nms(b[idx], s[idx], nms_iou, max_kept=max_detections)]
+    if merge_iou is not None:
+        return merge_boxes(b[keep], b[idx], s[idx], merge_iou), s[keep]
     return b[keep], s[keep]

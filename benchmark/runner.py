@@ -433,6 +433,7 @@ def score_rows(
                 keep_edge_weights=len(test_set),
                 progress=progress,
                 desc=f"scoring {row.key}",
+                merge_iou=ec.merge_iou,
             )
         preds = preds_by_net[key]
         s = score(preds, test_set, tuple(ec.iou_thresholds), row.late, ec.nms_iou)

@@ -91,3 +91,61 @@ def test_bad_input():
         rotated_nms(np.zeros((2, 5)), np.zeros(3), 0.5)
     with pytest.raises(ValueError, match="iou_threshold"):
         rotated_nms(np.zeros((2, 5)), np.zeros(2), -0.1)
+
+
+def test_weighted_nms_moves_the_kept_box_to_the_score_weighted_mean():
+    from benchmark.nms import merge_boxes
+
+    kept = np.stack([car(0, 0)])
+    candidates = np.stack(
+        [
+            car(0, 0),
+            car(0.2, 0, np.pi),  # the same box turned by pi: votes with yaw 0
+            np.array([0.2, 0.0, 4.5, 2.0, np.pi / 2 + 0.02]),  # w/l swapped a quarter turn
+            car(10, 0),  # another car: no vote
+        ]
+    )
+    merged = merge_boxes(kept, candidates, np.array([1.0, 1.0, 2.0, 5.0]), merge_iou=0.5)
+    np.testing.assert_allclose(merged, [[0.15, 0.0, 2.0, 4.5, 0.01]], atol=1e-12)
+
+
+def test_weighted_nms_ignores_candidates_below_the_merge_iou():
+    from benchmark.nms import merge_boxes
+
+    kept = np.stack([car(0, 0)])
+    candidates = np.stack([car(0, 0), car(1.5, 0)])  # IoU 3 / 6 = 0.5 -> votes at 0.5, not at 0.6
+    w = np.array([1.0, 1.0])
+    np.testing.assert_allclose(merge_boxes(kept, candidates, w, 0.6), kept)
+    np.testing.assert_allclose(merge_boxes(kept, candidates, w, 0.5)[0, 0], 0.75)
+
+
+def test_postprocess_with_merge_keeps_scores_and_count_of_plain_nms():
+    rng = np.random.default_rng(3)
+    centres = rng.uniform(-20, 20, (6, 2))
+    boxes = np.concatenate(
+        [
+            np.column_stack(
+                [
+                    c + rng.normal(0, 0.2, (8, 2)),
+                    np.full((8, 2), (2.0, 4.5)),
+                    rng.normal(0, 0.05, 8),
+                ]
+            )
+            for c in centres
+        ]
+    )
+    scores = rng.uniform(0.1, 1.0, len(boxes))
+    plain_boxes, plain_scores = postprocess_detections(boxes, scores, 0.3, 0.01)
+    merged_boxes, merged_scores = postprocess_detections(boxes, scores, 0.3, 0.01, merge_iou=0.5)
+    np.testing.assert_array_equal(merged_scores, plain_scores)
+    assert merged_boxes.shape == plain_boxes.shape
+    assert not np.allclose(merged_boxes, plain_boxes)  # the votes moved the kept boxes
+    # each merged box stays near the cluster it came from
+    assert np.hypot(*(merged_boxes[:, :2] - plain_boxes[:, :2]).T).max() < 0.5
+
+
+def test_weighted_nms_rejects_a_bad_merge_iou():
+    from benchmark.nms import merge_boxes
+
+    with pytest.raises(ValueError, match="merge_iou must be in"):
+        merge_boxes(np.stack([car(0, 0)]), np.stack([car(0, 0)]), np.ones(1), 0.0)
