@@ -91,9 +91,17 @@ class BenchConfig:
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
-    def fingerprint(self) -> str:
-        """Hash of everything that changes a trained model (16 hex digits)."""
+    def fingerprint(self, kd: bool = True) -> str:
+        """Hash of everything that changes a trained model (16 hex digits).
+
+        `kd=False`: of a network trained without distillation, whose weights do not depend on
+        the KD settings (`lambda_kd`, `kd_layers`), so changing those keeps it valid.
+        """
         payload = {k: v for k, v in self.to_dict().items() if k not in ("description", "eval")}
+        if not kd:
+            payload["train"] = {
+                k: v for k, v in payload["train"].items() if k not in ("lambda_kd", "kd_layers")
+            }
         return _hash(payload)
 
     def cache_fingerprint(self) -> str:

@@ -142,10 +142,11 @@ def load_checkpoint(path: Path, config: BenchConfig, job: TrainJob) -> dict:
         ) from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"checkpoint {path} is not a v2xsim bench checkpoint; delete it")
-    if ckpt.get("config_fingerprint") != config.fingerprint():
+    expected = config.fingerprint(kd=bool(job.kd_layers))
+    if ckpt.get("config_fingerprint") != expected:
         raise ValueError(
             f"checkpoint {path} was trained with config {ckpt.get('config_name')!r} "
-            f"({ckpt.get('config_fingerprint')}), not {config.name!r} ({config.fingerprint()}); "
+            f"({ckpt.get('config_fingerprint')}), not {config.name!r} ({expected}); "
             "use another --out or delete it"
         )
     trained_on = (ckpt.get("job") or {}).get("data_fingerprint")
@@ -381,7 +382,7 @@ def train_job(
                 {
                     "format": CHECKPOINT_FORMAT,
                     "config_name": config.name,
-                    "config_fingerprint": config.fingerprint(),
+                    "config_fingerprint": config.fingerprint(kd=bool(job.kd_layers)),
                     "job": job.describe(),
                     "model_config": dataclasses.asdict(job.model_config),
                     "seed": seed,

@@ -101,6 +101,24 @@ def test_checkpoint_from_another_config_is_refused(tmp_path: Path) -> None:
         load_checkpoint(checkpoint_path(tmp_path, "broken"), SMOKE, broken)
 
 
+def test_kd_settings_invalidate_only_the_distilled_networks(tmp_path: Path) -> None:
+    """lambda_kd / kd_layers do not enter a network trained without KD: its checkpoint stays
+    valid when they change; a distilled network's does not."""
+    data = _train_set(tmp_path, SMOKE)
+    jobs = JobFactory(SMOKE, "fake")
+    train_job(jobs.teacher(), SMOKE, data, tmp_path, progress=False)
+    train_job(jobs.plain("disconet"), SMOKE, data, tmp_path, progress=False)
+    other = dataclasses.replace(SMOKE, train=dataclasses.replace(SMOKE.train, lambda_kd=10.0))
+    assert other.fingerprint(kd=False) == SMOKE.fingerprint(kd=False)
+    assert other.fingerprint() != SMOKE.fingerprint()
+    reused = train_job(JobFactory(other, "fake").teacher(), other, data, tmp_path, progress=False)
+    assert reused.reused
+    with pytest.raises(ValueError, match="trained with config 'smoke'"):
+        train_job(
+            JobFactory(other, "fake").plain("disconet"), other, data, tmp_path, progress=False
+        )
+
+
 def test_distillation_trains_student_from_the_frozen_teacher(tmp_path: Path) -> None:
     data = _train_set(tmp_path, SMOKE)
     jobs = JobFactory(SMOKE, "fake")
