@@ -160,12 +160,50 @@ def main() -> None:
     )
     print(
         f"bare embree, world + the same vehicles prebuilt: {bare_ms:.2f} ms "
-        f"({int((check['primID'] >= 0).sum())} hits, ours {len(sweep.points)}); ratio sweep with "
-        f"vehicle update / bare = {update_ms / bare_ms:.2f}"
+        f"({int((check['primID'] >= 0).sum())} hits, ours {len(sweep.points)}); ratio of one lone "
+        f"sweep with vehicle update / bare = {update_ms / bare_ms:.2f}"
+    )
+
+    # the sweeps of a key frame's 5 agents, cast in one batch (what the simulator does), against
+    # one bare embree cast per agent of the same rays on its prebuilt world + other vehicles
+    five = order[:5]
+    origins5 = np.column_stack([state.center_xy_m[five], state.size_wlh_m[five, 2] + 0.05])
+    rots5 = np.stack([rotation_z(float(state.yaw_rad[i])) for i in five])
+    batch_ms = _median_ms(
+        lambda: caster.cast_batch(
+            origins5,
+            rots5,
+            Obstacles.from_boxes(state.center_xy_m, state.yaw_rad, state.size_wlh_m, np.arange(n)),
+            five,
+        ),
+        max(5, args.repeats // 2),
+    )
+    bare_runs = []
+    for k, i in enumerate(five):
+        mine = everyone.subset(np.arange(n) != i)
+        scene_k = embree_scene(
+            np.concatenate([town.world_vertices, mine.vertices]),
+            np.concatenate(
+                [town.world_faces, vehicle_faces(len(mine.hit_ids)) + len(town.world_vertices)]
+            ),
+        )
+        dirs_k = np.ascontiguousarray(caster.pattern.directions @ rots5[k].T.astype(np.float32))
+        origins_k = np.repeat(origins5[k : k + 1].astype(np.float32), len(dirs_k), 0)
+        bare_runs.append((scene_k, origins_k, dirs_k))
+
+    def bare_five() -> None:
+        for scene_k, origins_k, dirs_k in bare_runs:
+            scene_k.run(origins_k, dirs_k, dists=dists.copy(), output=1)
+
+    bare_five_ms = _median_ms(bare_five, max(5, args.repeats // 2))
+    print(
+        f"5 sweeps cast in one batch (a key frame's agents): {batch_ms:.2f} ms = "
+        f"{batch_ms / 5:.2f} ms a sweep; 5 bare embree casts on prebuilt world + vehicles "
+        f"scenes: {bare_five_ms:.2f} ms; ratio = {batch_ms / bare_five_ms:.2f}   (target <= 1.3)"
     )
 
     # a 5-agent key frame
-    agents = tuple(state.vehicle_ids[i] for i in order[:5])
+    agents = tuple(state.vehicle_ids[i] for i in five)
     rng = np.random.default_rng(0)
     frame_ms = _median_ms(
         lambda: key_frame_from_state(0, state, agents, caster, config.lidar.mount_clearance_m, rng),

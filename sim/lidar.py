@@ -145,8 +145,17 @@ class Sweep:
     hit_ids: np.ndarray  #: (N,) int32 Obstacles.hit_ids value, or records.STATIC_HIT_ID
 
 
+#: signs (x along the length, y across) of a box's 4 BEV corners
+_CORNER_SIGNS = np.array([[1.0, 1.0, -1.0, -1.0], [1.0, -1.0, 1.0, -1.0]])
+
+
 class LidarCaster:
-    """Casts sweeps against a static world (built once) plus per-sweep vehicle obstacles."""
+    """Casts sweeps against a static world (built once) plus per-sweep vehicle obstacles.
+
+    `cast_batch` casts the sweeps of several sensors (one key frame's agents) in one pass: one
+    embree call for all their rays against the world, one against the vehicle template, and
+    every numpy step over all sensors at once, so its fixed costs are paid once a frame.
+    """
 
     def __init__(self, config: LidarConfig, world_vertices: np.ndarray, world_faces: np.ndarray):
         self.config = config
@@ -157,11 +166,10 @@ class LidarCaster:
         unit = vehicle_vertices(np.zeros((1, 2)), np.zeros(1), np.ones((1, 3)))[0]
         self._template = embree_scene(unit, vehicle_faces(1))
         n = len(self.pattern.directions)
-        self._origins = np.empty((n, 3), np.float32)
-        self._dists = np.full(n, config.range_m, np.float32)
         self._pattern5 = np.zeros((n, 5), np.float32)
         self._pattern5[:, :3] = self.pattern.directions
         self._pattern5[:, 4] = self.pattern.ring
+        self._tiled: dict[int, np.ndarray] = {1: self._pattern5}  # S sweeps' rays, stacked
 
     def cast(
         self,
@@ -175,28 +183,86 @@ class LidarCaster:
         `obstacles` must not contain the sensor's own vehicle. `rng` is needed only when noise or
         drop-off is on.
         """
+        origins = np.asarray(origin_m, float).reshape(1, 3)
+        rotations = np.asarray(global_R_sensor, float).reshape(1, 3, 3)
+        return self.cast_batch(origins, rotations, obstacles, None, rng)[0]
+
+    def cast_batch(
+        self,
+        origins_m: np.ndarray,
+        global_R_sensors: np.ndarray,
+        obstacles: Obstacles | None = None,
+        own_obstacle: np.ndarray | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> list[Sweep]:
+        """S sweeps from sensors at global `origins_m` (S, 3) with orientations (S, 3, 3).
+
+        `own_obstacle` (S,) int: the index in `obstacles` of each sensor's own vehicle, never
+        hit by that sensor (-1 or None: none). Noise and drop-off draw from `rng` sensor by
+        sensor, in order, exactly as S calls of `cast` would.
+        """
         cfg = self.config
-        pattern = self.pattern
+        origins = np.asarray(origins_m, float).reshape(-1, 3)
+        rotations = np.asarray(global_R_sensors, float).reshape(-1, 3, 3)
+        num = len(origins)
+        if rotations.shape[0] != num:
+            raise ValueError(f"{num} origins but {rotations.shape[0]} rotations")
         noisy = (
             cfg.dropoff_general_rate > 0 or cfg.dropoff_zero_intensity > 0 or cfg.noise_stddev_m > 0
         )
         if noisy and rng is None:
             raise ValueError("lidar noise/drop-off is on: cast() needs an rng, got None")
-        dirs_global = pattern.directions @ np.asarray(global_R_sensor, np.float32).T
-        self._origins[:] = np.asarray(origin_m, np.float32)
+        n = len(self.pattern.directions)
+        # (S * R, 3) world directions, ray r of sensor k at k * R + r
+        dirs_global = np.matmul(
+            self.pattern.directions, rotations.astype(np.float32).transpose(0, 2, 1)
+        )
+        dirs_global = dirs_global.reshape(-1, 3)
+        ray_origins = np.repeat(origins.astype(np.float32), n, axis=0)
+        far = np.float32(cfg.range_m)
         # misses keep their initial tfar = range_m; embree reports only hits nearer than that
         dist = self._static.run(
-            self._origins, dirs_global, dists=self._dists.copy(), query="DISTANCE"
+            ray_origins, dirs_global, dists=np.full(num * n, far, np.float32), query="DISTANCE"
         )
-        is_hit = dist < self._dists[0]  # (float32 range: a miss keeps exactly this value)
-        ids: np.ndarray | None = None
-
+        ids = np.full(num * n, STATIC_HIT_ID, np.int32)
         if obstacles is not None and len(obstacles.hit_ids):
-            ids = self._cast_vehicles(origin_m, global_R_sensor, dirs_global, dist, obstacles)
-            is_hit |= ids != STATIC_HIT_ID
+            own = (
+                np.full(num, -1, np.int64)
+                if own_obstacle is None
+                else np.asarray(own_obstacle, np.int64).reshape(num)
+            )
+            self._cast_vehicles(origins, rotations, dirs_global, dist, ids, obstacles, own)
+        # (a vehicle hit is nearer than its ray's static distance, itself at most the range)
+        is_hit = dist < far
+        if not noisy:  # all sensors' points at once, then one view per sensor
+            idx = np.flatnonzero(is_hit)
+            bounds = np.searchsorted(idx, np.arange(1, num) * n)
+            if num not in self._tiled:
+                self._tiled[num] = np.tile(self._pattern5, (num, 1))
+            points = self._points(idx, dist.take(idx), pattern=self._tiled[num])
+            return [
+                Sweep(p, i)
+                for p, i in zip(
+                    np.split(points, bounds), np.split(ids.take(idx), bounds), strict=True
+                )
+            ]
+        return [
+            self._sweep(
+                dist[k * n : (k + 1) * n],
+                ids[k * n : (k + 1) * n],
+                is_hit[k * n : (k + 1) * n],
+                rng,
+            )
+            for k in range(num)
+        ]
 
+    def _sweep(
+        self, dist: np.ndarray, ids: np.ndarray, is_hit: np.ndarray, rng: np.random.Generator | None
+    ) -> Sweep:
+        """One sensor's points from its rays' hit distances and ids (+ drop-off and noise)."""
+        cfg = self.config
         if cfg.dropoff_general_rate > 0:  # CARLA drops these rays before casting
-            is_hit &= rng.random(len(dist)) >= cfg.dropoff_general_rate
+            is_hit = is_hit & (rng.random(len(dist)) >= cfg.dropoff_general_rate)
         idx = np.flatnonzero(is_hit)
         d = dist[idx]
         intensity = np.exp(np.float32(-cfg.atmosphere_attenuation_rate) * d)
@@ -207,165 +273,194 @@ class LidarCaster:
             idx, d, intensity = idx[keep], d[keep], intensity[keep]
         if cfg.noise_stddev_m > 0:  # CARLA: Gaussian noise along the ray, after the intensity
             d = d + rng.normal(0.0, cfg.noise_stddev_m, len(idx)).astype(np.float32)
+        return Sweep(self._points(idx, d, intensity), ids.take(idx))
+
+    def _points(
+        self,
+        rays: np.ndarray,
+        d: np.ndarray,
+        intensity: np.ndarray | None = None,
+        pattern: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """(N, 5) float32 x, y, z, intensity, ring of hits at distances `d` along `rays` (rows
+        of `pattern`, by default one sweep's (R, 5) direction, 0, ring)."""
+        if intensity is None:
+            intensity = np.exp(np.float32(-self.config.atmosphere_attenuation_rate) * d)
+        pattern = self._pattern5 if pattern is None else pattern
         # (column-wise products: numpy's broadcast over (N, 3) x (N, 1) is several times slower)
-        points = self._pattern5.take(idx, axis=0)  # (N, 5): direction, 0, ring
+        points = pattern.take(rays, axis=0)  # (N, 5): direction, 0, ring
         points[:, 0] *= d
         points[:, 1] *= d
         points[:, 2] *= d
         points[:, 3] = intensity
-        hit_ids = ids.take(idx) if ids is not None else np.full(len(idx), STATIC_HIT_ID, np.int32)
-        return Sweep(points, hit_ids)
+        return points
 
     def _cast_vehicles(
         self,
-        origin_m: np.ndarray,
-        global_R_sensor: np.ndarray,
+        origins: np.ndarray,
+        rotations: np.ndarray,
         dirs_global: np.ndarray,
         dist: np.ndarray,
+        ids: np.ndarray,
         obstacles: Obstacles,
-    ) -> np.ndarray:
+        own: np.ndarray,
+    ) -> None:
         """Cast the rays that can reach a vehicle against its instanced template mesh.
 
         Every (ray, vehicle) pair is moved into the vehicle's unit-box frame,
         p' = S^-1 R^T (p - c) with S = diag(length, width, height); the map is affine, so the
         ray parameter t (metres along the unit world direction) is unchanged. One embree call
-        casts all pairs against the template, each pair limited to its ray's current distance.
-        Updates `dist` in place where a vehicle is nearer; returns (R,) int32 hit ids
-        (STATIC_HIT_ID where no vehicle was hit).
+        casts all pairs of all sensors against the template, each pair limited to its ray's
+        current distance. Updates `dist` and `ids` (S * R,) in place where a vehicle is nearer.
         """
-        ids = np.full(len(dist), STATIC_HIT_ID, np.int32)
-        rays, vehicle, near_m = self._candidate_pairs(origin_m, global_R_sensor, obstacles)
-        # a pair whose ray already stops (static world) before the vehicle's box cannot hit
-        reach = np.flatnonzero(dist.take(rays) > near_m)
-        rays, vehicle = rays.take(reach), vehicle.take(reach)
-        if not len(rays):
-            return ids
+        m = len(obstacles.hit_ids)
+        # the sensor in each box frame (x along the length, y across), metres: (S, M)
+        rel_x = origins[:, 0:1] - obstacles.center_xy_m[None, :, 0]
+        rel_y = origins[:, 1:2] - obstacles.center_xy_m[None, :, 1]
         c, s = np.cos(obstacles.yaw_rad), np.sin(obstacles.yaw_rad)
-        inv_l, inv_w, inv_h = (1.0 / obstacles.size_wlh_m[:, i] for i in (1, 0, 2))
-        rel = np.asarray(origin_m, float)[:2] - obstacles.center_xy_m  # (M, 2)
-        origin_local = np.stack(  # (M, 3) the sensor in each unit-box frame
-            [
-                (c * rel[:, 0] + s * rel[:, 1]) * inv_l,
-                (-s * rel[:, 0] + c * rel[:, 1]) * inv_w,
-                float(origin_m[2]) * inv_h,
-            ],
-            axis=1,
-        ).astype(np.float32)
-        # per-vehicle coefficients of the direction map (M, 5): cos/l, sin/l, -sin/w, cos/w, 1/h
-        coef = np.stack([c * inv_l, s * inv_l, -s * inv_w, c * inv_w, inv_h], 1).astype(np.float32)
-        k = coef.take(vehicle, axis=0)  # (P, 5)
+        along = c * rel_x + s * rel_y
+        across = c * rel_y - s * rel_x
+        size = obstacles.size_wlh_m
+        gx = np.maximum(np.abs(along) - 0.5 * size[:, 1], 0.0)
+        gy = np.maximum(np.abs(across) - 0.5 * size[:, 0], 0.0)
+        gap = np.hypot(gx, gy)  # no point of the box is horizontally nearer than this
+        mine = np.flatnonzero(own >= 0)
+        gap[mine, own[mine]] = np.inf  # a sensor never sees its own vehicle
+        near = np.flatnonzero(gap < self.config.range_m)  # (sensor, vehicle) pairs in reach
+        if not len(near):
+            return
+        sensor, vehicle = np.divmod(near, m)
+        c, s, size = c.take(vehicle), s.take(vehicle), size.take(vehicle, axis=0)
+        along, across, gap = (
+            along.ravel().take(near),
+            across.ravel().take(near),
+            gap.ravel().take(near),
+        )
+        sensor_z = origins[:, 2].take(sensor)
+        rays, owner, near_m = self._candidate_pairs(
+            sensor_z, rotations, sensor, c, s, along, across, size, gap
+        )
+        rays += sensor.take(owner) * len(self.pattern.directions)
+        # a pair whose ray already stops (static world) before the vehicle's box cannot hit
+        t_in = dist.take(rays)
+        reach = np.flatnonzero(t_in > near_m)
+        if not len(reach):
+            return
+        rays, owner, t_in = rays.take(reach), owner.take(reach), t_in.take(reach)
+        inv_l, inv_w, inv_h = 1.0 / size[:, 1], 1.0 / size[:, 0], 1.0 / size[:, 2]
+        # per (sensor, vehicle): the sensor in the vehicle's unit-box frame (V, 3) and the
+        # direction map's coefficients cos/l, sin/l, -sin/w, cos/w, 1/h (V, 5)
+        origin_local = np.column_stack([along * inv_l, across * inv_w, sensor_z * inv_h])
+        coef = np.column_stack([c * inv_l, s * inv_l, -s * inv_w, c * inv_w, inv_h])
+        k = coef.astype(np.float32).take(owner, axis=0)  # (P, 5)
         d = dirs_global.take(rays, axis=0)  # (P, 3)
         dx, dy = d[:, 0], d[:, 1]
         dirs_local = np.empty_like(d)
         dirs_local[:, 0] = k[:, 0] * dx + k[:, 1] * dy
         dirs_local[:, 1] = k[:, 2] * dx + k[:, 3] * dy
         dirs_local[:, 2] = k[:, 4] * d[:, 2]
-        hit = self._template.run(
-            origin_local.take(vehicle, axis=0), dirs_local, dists=dist.take(rays), output=1
+        # misses keep their tfar (the static distance): a hit is a smaller distance
+        t = self._template.run(
+            origin_local.astype(np.float32).take(owner, axis=0),
+            dirs_local,
+            dists=t_in.copy(),
+            query="DISTANCE",
         )
-        got = np.flatnonzero(hit["primID"] >= 0)
+        got = np.flatnonzero(t < t_in)
         if not len(got):
-            return ids
-        hit_rays, hit_t = rays.take(got), hit["tfar"].take(got)
+            return
+        hit_rays, hit_t = rays.take(got), t.take(got)
         np.minimum.at(dist, hit_rays, hit_t)  # a ray may reach several vehicles: nearest wins
         nearest = hit_t <= dist.take(hit_rays)
-        ids[hit_rays[nearest]] = obstacles.hit_ids.take(vehicle.take(got[nearest]))
-        return ids
+        ids[hit_rays[nearest]] = obstacles.hit_ids.take(vehicle.take(owner.take(got[nearest])))
 
     def _candidate_pairs(
-        self, origin_m: np.ndarray, global_R_sensor: np.ndarray, obstacles: Obstacles
+        self,
+        sensor_z: np.ndarray,
+        rotations: np.ndarray,
+        sensor: np.ndarray,
+        c: np.ndarray,
+        s: np.ndarray,
+        along: np.ndarray,
+        across: np.ndarray,
+        size_wlh_m: np.ndarray,
+        gap: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(ray index, obstacle index, near distance) (P,) each, for every ray that can reach
-        each obstacle within range; the near distance (m) is where the ray can first meet it.
+        """(ray index within its sweep, pair index, near distance) (P,) each, for every ray that
+        can reach the vehicle of each of V (sensor, vehicle) pairs within range; the near
+        distance (m) is where the ray can first meet it.
 
-        Each obstacle's box (footprint from the ground to its roof) covers a rectangle of
-        channels x azimuth steps as seen from the sensor (azimuths of its corners; elevations of
-        its bottom and roof at its nearest and farthest points); the pairs are the cells of
-        these rectangles.
+        Each pair comes as the sensor's height `sensor_z`, its index `sensor` into the (S, 3, 3)
+        `rotations`, its position in the vehicle's box frame (`along`, `across`, m), the
+        vehicle's yaw (cos `c`, sin `s`), size (V, 3) and horizontal `gap` to the sensor. Each
+        box (footprint from the ground to its roof) covers a rectangle of channels x azimuth
+        steps as seen from the sensor (azimuths of its corners; elevations of its bottom and
+        roof at its nearest and farthest points); the pairs are the cells of these rectangles.
         """
         cfg, pattern = self.config, self.pattern
         eps = 1e-6  # rad: rays exactly on a bound stay in
-        rot = np.asarray(global_R_sensor, float)[:2, :2]
-        level = abs(float(global_R_sensor[2, 2]) - 1.0) < 1e-9  # the sensor yaws only
-        # the sensor in each box frame (x along the length): distance to the box footprint
-        rel = np.asarray(origin_m[:2], float) - obstacles.center_xy_m  # (M, 2)
-        c, s = np.cos(obstacles.yaw_rad), np.sin(obstacles.yaw_rad)
-        half_l, half_w = 0.5 * obstacles.size_wlh_m[:, 1], 0.5 * obstacles.size_wlh_m[:, 0]
-        gx = np.maximum(np.abs(c * rel[:, 0] + s * rel[:, 1]) - half_l, 0.0)
-        gy = np.maximum(np.abs(-s * rel[:, 0] + c * rel[:, 1]) - half_w, 0.0)
-        gap = np.hypot(gx, gy)  # no point of the box is horizontally nearer than this
-        reachable = np.flatnonzero(gap < cfg.range_m)
-        if not len(reachable):
-            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.float32)
-        gap = gap[reachable]
-        height = obstacles.size_wlh_m[reachable, 2]
-        sensor_z = float(origin_m[2])
         channels, steps = pattern.channels, pattern.steps
+        # a tilted sensor: no culling (every ray may reach every obstacle)
+        tilted = (np.abs(rotations[:, 2, 2] - 1.0) >= 1e-9).take(sensor)
+        rot = rotations[:, :2, :2].take(sensor, axis=0)  # (V, 2, 2)
+        half_l, half_w = 0.5 * size_wlh_m[:, 1:2], 0.5 * size_wlh_m[:, 0:1]
 
-        # BEV corners in the sensor frame (M, 4, 2): azimuth interval and farthest distance
-        sx = np.array([1.0, 1.0, -1.0, -1.0])
-        sy = np.array([1.0, -1.0, 1.0, -1.0])
-        lx = sx * half_l[reachable, None]
-        ly = sy * half_w[reachable, None]
-        cr, sr = c[reachable, None], s[reachable, None]
-        corner = (
-            np.stack(
-                [
-                    cr * lx - sr * ly - rel[reachable, None, 0],
-                    sr * lx + cr * ly - rel[reachable, None, 1],
-                ],
-                axis=-1,
-            )
-            @ rot
-        )  # (M, 4, 2) sensor frame
-        far = np.hypot(corner[..., 0], corner[..., 1]).max(axis=1)
+        # BEV corners relative to the sensor, box frame then global then sensor frame (V, 4)
+        lx = _CORNER_SIGNS[0] * half_l - along[:, None]
+        ly = _CORNER_SIGNS[1] * half_w - across[:, None]
+        cr, sr = c[:, None], s[:, None]
+        gx, gy = cr * lx - sr * ly, sr * lx + cr * ly
+        cx = gx * rot[:, 0, 0:1] + gy * rot[:, 1, 0:1]
+        cy = gx * rot[:, 0, 1:2] + gy * rot[:, 1, 1:2]
+        far = np.sqrt((cx * cx + cy * cy).max(axis=1))
 
         # rows: channels whose elevation lies in the box's elevation interval
         near = np.maximum(gap, 0.05)
         lo_el = np.arctan2(-sensor_z, near)  # its bottom at the nearest point
-        top = height - sensor_z  # its roof, nearest point if above the sensor, else farthest
-        hi_el = np.where(top > 0, np.arctan2(top, near), np.arctan2(top, far))
+        top = size_wlh_m[:, 2] - sensor_z  # its roof, nearest point if above the sensor, else far
+        hi_el = np.arctan2(top, np.where(top > 0, near, far))
         neg_el = -pattern.elevation_rad  # increasing with channel index
-        r0 = np.searchsorted(neg_el, -(hi_el + eps), side="left")
-        r1 = np.searchsorted(neg_el, -(lo_el - eps), side="right")
-        if not level:  # a tilted sensor: no culling (every ray may reach every obstacle)
-            r0, r1 = np.zeros_like(r0), np.full_like(r1, channels)
+        r0 = np.where(tilted, 0, np.searchsorted(neg_el, -(hi_el + eps), side="left"))
+        r1 = np.where(tilted, channels, np.searchsorted(neg_el, -(lo_el - eps), side="right"))
 
         # columns: the azimuth interval the footprint subtends (wrapping at 360 deg)
         step_rad = np.radians(cfg.horizontal_fov_deg) / steps
-        corner_az = np.arctan2(corner[..., 1], corner[..., 0])  # (M, 4)
-        mid = corner_az[:, 0]
-        delta = np.mod(corner_az - mid[:, None] + np.pi, 2 * np.pi) - np.pi
-        lo_az = np.mod(mid + delta.min(axis=1), 2 * np.pi)
-        span = delta.max(axis=1) - delta.min(axis=1)
+        corner_az = np.arctan2(cy, cx)  # (V, 4)
+        mid = corner_az[:, :1]
+        delta = np.mod(corner_az - mid + np.pi, 2 * np.pi) - np.pi
+        lo, hi = delta.min(axis=1), delta.max(axis=1)
+        lo_az = np.mod(mid[:, 0] + lo, 2 * np.pi)
         a = np.ceil((lo_az - eps) / step_rad).astype(np.int64)
-        b = np.floor((lo_az + span + eps) / step_rad).astype(np.int64) + 1  # exclusive
-        inside = gap <= 0.0
-        full = inside | (b - a >= steps) | (cfg.horizontal_fov_deg < 360.0) | (not level)
+        b = np.floor((lo_az + (hi - lo) + eps) / step_rad).astype(np.int64) + 1  # exclusive
+        full = (gap <= 0.0) | (b - a >= steps) | (cfg.horizontal_fov_deg < 360.0) | tilted
         a = np.where(full, 0, a)
         b = np.where(full, steps, b)
-        wrap_lo, wrap_hi = a < 0, b > steps
-        # split wrapping intervals in two: [a, b) -> [a mod S, S) + [0, b mod S)
-        c0 = np.concatenate(
-            [np.where(wrap_lo, a + steps, a), np.zeros(int((wrap_lo | wrap_hi).sum()), np.int64)]
+        wrap = np.flatnonzero((a < 0) | (b > steps))
+        pair = np.arange(len(gap))
+        if len(wrap):  # split wrapping intervals in two: [a, b) -> [a mod S, S) + [0, b mod S)
+            wa, wb = a.take(wrap), b.take(wrap)
+            first_lo = np.where(wa < 0, wa + steps, wa)
+            second_hi = np.where(wa < 0, wb, wb - steps)
+            a = np.concatenate([a, np.zeros(len(wrap), np.int64)])
+            b = np.concatenate([b, second_hi])
+            a[wrap], b[wrap] = first_lo, steps
+            r0, r1 = np.concatenate([r0, r0.take(wrap)]), np.concatenate([r1, r1.take(wrap)])
+            pair = np.concatenate([pair, wrap])
+        ok = np.flatnonzero((r1 > r0) & (b > a))
+        r0, r1, a, b, pair = r0.take(ok), r1.take(ok), a.take(ok), b.take(ok), pair.take(ok)
+        # enumerate the cells: rectangle i is (r1 - r0) runs of (b - a) consecutive rays, the run
+        # of channel r starting at ray r * steps + a
+        runs = r1 - r0
+        run_rect = np.repeat(np.arange(len(runs)), runs)
+        run_row = np.arange(int(runs.sum())) - np.repeat(np.cumsum(runs) - runs, runs)
+        run_row += r0.take(run_rect)
+        width = (b - a).take(run_rect)
+        ends = np.cumsum(width)
+        # ray = run start + position in the run: one repeat of (start - first cell of the run)
+        offset = np.repeat(run_row * steps + a.take(run_rect) - (ends - width), width)
+        owner = np.repeat(pair.take(run_rect), width)
+        return (
+            np.arange(int(ends[-1]) if len(ends) else 0) + offset,
+            owner,
+            gap.astype(np.float32).take(owner),
         )
-        c1 = np.concatenate(
-            [
-                np.where(wrap_lo, steps, np.where(wrap_hi, steps, b)),
-                np.where(wrap_lo, b, b - steps)[wrap_lo | wrap_hi],
-            ]
-        )
-        rr0 = np.concatenate([r0, r0[wrap_lo | wrap_hi]])
-        rr1 = np.concatenate([r1, r1[wrap_lo | wrap_hi]])
-        ok = (rr1 > rr0) & (c1 > c0)
-        owner = np.concatenate([reachable, reachable[wrap_lo | wrap_hi]])[ok]
-        rr0, rr1, c0, c1 = rr0[ok], rr1[ok], c0[ok], c1[ok]
-        # enumerate the cells of every rectangle: rect i has (rr1 - rr0) x (c1 - c0) cells
-        widths = c1 - c0
-        counts = (rr1 - rr0) * widths
-        rect = np.repeat(np.arange(len(counts)), counts)
-        within = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
-        row = rr0.take(rect) + within // widths.take(rect)
-        col = c0.take(rect) + within % widths.take(rect)
-        owner_near = np.concatenate([gap, gap[wrap_lo | wrap_hi]])[ok].astype(np.float32)
-        return row * steps + col, owner.take(rect), owner_near.take(rect)

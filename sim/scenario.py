@@ -249,24 +249,26 @@ def key_frame_from_state(
         state.center_xy_m, state.yaw_rad, state.size_wlh_m, np.arange(n)
     )
     index = {vid: i for i, vid in enumerate(state.vehicle_ids)}
+    missing = [vid for vid in agent_ids if vid not in index]
+    if missing:
+        raise RuntimeError(f"agent {missing[0]} left the network at key frame {frame_index}")
+    own = np.array([index[vid] for vid in agent_ids], dtype=np.int64)
+    yaws = state.yaw_rad[own].astype(float)
+    mounts = state.size_wlh_m[own, 2].astype(float) + clearance_m
+    origins = np.column_stack([state.center_xy_m[own], mounts])
+    rotations = np.stack([rotation_z(float(y)) for y in yaws])
+    # all agents in one pass; each never hits its own vehicle
+    sweeps = caster.cast_batch(origins, rotations, everyone, own, rng)
     scans = []
-    for k, vid in enumerate(agent_ids, start=1):
-        if vid not in index:
-            raise RuntimeError(f"agent {vid} left the network at key frame {frame_index}")
-        i = index[vid]
-        yaw = float(state.yaw_rad[i])
-        mount_m = float(state.size_wlh_m[i, 2]) + clearance_m
-        global_SE3_ego = se3_from_yaw(yaw, np.array([*state.center_xy_m[i], 0.0]))
-        ego_SE3_lidar = se3_from_yaw(0.0, np.array([0.0, 0.0, mount_m]))
-        origin = np.array([*state.center_xy_m[i], mount_m])
-        others = everyone.subset(np.arange(n) != i)
-        sweep = caster.cast(origin, rotation_z(yaw), others, rng)
+    for k, (vid, i, sweep) in enumerate(zip(agent_ids, own, sweeps, strict=True), start=1):
         scans.append(
             AgentScan(
                 agent_index=k,
                 vehicle_id=vid,
-                global_SE3_ego=global_SE3_ego,
-                ego_SE3_lidar=ego_SE3_lidar,
+                global_SE3_ego=se3_from_yaw(
+                    float(state.yaw_rad[i]), np.array([*state.center_xy_m[i], 0.0])
+                ),
+                ego_SE3_lidar=se3_from_yaw(0.0, np.array([0.0, 0.0, mounts[k - 1]])),
                 points_lidar=sweep.points,
                 hit_ids=sweep.hit_ids,
             )

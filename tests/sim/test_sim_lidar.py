@@ -99,3 +99,35 @@ def test_caster_works_in_a_forked_child():
 
 def _count_points_in_child(x_m: float) -> int:
     return len(LidarCaster(LidarConfig(), *_wall_world(x_m)).cast(np.zeros(3), np.eye(3)).points)
+
+
+@pytest.mark.parametrize("noisy", [False, True])
+def test_cast_batch_equals_one_cast_per_sensor_without_its_own_vehicle(noisy):
+    """The batched pass (one key frame's agents) gives each sensor exactly its lone sweep."""
+    rng = np.random.default_rng(5)
+    centres = rng.uniform(-30, 30, (40, 2))
+    yaws = rng.uniform(-np.pi, np.pi, 40)
+    sizes = np.column_stack(
+        [rng.uniform(1.5, 2.4, 40), rng.uniform(2.5, 6.0, 40), rng.uniform(1.3, 2.4, 40)]
+    )
+    everyone = Obstacles.from_boxes(centres, yaws, sizes, np.arange(40) + 100)
+    own = np.array([3, 17, 29])
+    origins = np.column_stack([centres[own], sizes[own, 2] + 0.1])
+    rotations = np.stack([rotation_z(y) for y in yaws[own]])
+    config = (
+        LidarConfig(noise_stddev_m=0.02, dropoff_general_rate=0.1, dropoff_zero_intensity=0.2)
+        if noisy
+        else LidarConfig()
+    )
+    caster = LidarCaster(config, *_wall_world(25.0))
+    batch = caster.cast_batch(origins, rotations, everyone, own, np.random.default_rng(9))
+    lone_rng = np.random.default_rng(9)
+    hit_vehicles = 0
+    for k, i in enumerate(own):
+        others = everyone.subset(np.arange(40) != i)
+        lone = caster.cast(origins[k], rotations[k], others, lone_rng)
+        np.testing.assert_array_equal(batch[k].points, lone.points)
+        np.testing.assert_array_equal(batch[k].hit_ids, lone.hit_ids)
+        assert 100 + i not in set(batch[k].hit_ids.tolist())  # never its own vehicle
+        hit_vehicles += int((lone.hit_ids != STATIC_HIT_ID).sum())
+    assert hit_vehicles > 1000  # the vehicles were really in view
