@@ -132,7 +132,7 @@ CPU = BenchConfig(
         "two CPU cores, `bench all` in <= 90 min on a 100-scene dataset: 13x128x128 BEV at 0.5 m, "
         "widths 8..128 (message 32 x 32 x 32 on 2 m cells, as the paper's), every 5th key frame, "
         "12 epochs x 200 steps of 4 frames per network, bfloat16 autocast, 3 car anchors a cell, "
-        "positives at IoU > 0.45, lambda_kd 1e2, score threshold 0.3, weighted NMS (merge IoU 0.5)"
+        "positives at IoU > 0.45, lambda_kd 1e1, score threshold 0.3, weighted NMS (merge IoU 0.5)"
     ),
     grid=BevGridSpec(cell_m=0.5),
     # the three car-sized reference anchors (2 x 4 m at 0, 90, -45 deg): our cars are 2.2-6.3 m
@@ -156,9 +156,11 @@ CPU = BenchConfig(
         steps_per_epoch=200,
         autocast_bf16=True,
         # 1e5 (the paper's) swamps the detection loss for the whole short schedule: DiscoNet
-        # scored AP 0.00 after 300 steps; 0.98 / 0.43 at 1e3, 0.99 / 0.62 at 1e2 (synthetic
-        # data, docs/benchmark.md): at 1e2 the KD term is about as large as the detection loss
-        lambda_kd=1e2,
+        # scored AP 0.00 after 300 steps (synthetic data, docs/benchmark.md). On the 100-scene
+        # dataset, chosen on the val split (docs/benchmark.md): DiscoNet AP@0.5 / AP@0.7 86.9 /
+        # 55.4 at 1e2, 87.6 / 58.3 at 1e1 (weighted NMS); at 1e2 the KD term stayed larger
+        # than the detection loss to the end (0.54 against 0.47)
+        lambda_kd=1e1,
     ),
     # a short schedule rarely scores above the reference's 0.7: keep more of the PR curve.
     # Weighted NMS: after 12 epochs the teacher's best-scoring box is often not its best-placed
