@@ -1,0 +1,77 @@
+"""Score trained networks on the VAL split (never used by `v2xsim bench`, which scores test) under
+plain and weighted NMS: how the `cpu` config's merge IoU and lambda_kd were chosen.
+
+    .venv/bin/python benchmarks/select_on_val.py upper-bound@runs/cpu-all-12ep \
+        lower-bound@runs/cpu-all-12ep --merge none,0.3,0.5,0.7
+    .venv/bin/python benchmarks/select_on_val.py disconet@runs/cpu-all-12ep \
+        disconet@runs/exp-kd10 v2vnet@runs/cpu-all-12ep --merge none,0.5
+
+Each argument is ROW@RUN_DIR: a Table 1 row key (e.g. `disconet`, `when2com-pose-aware`) and the
+`--out` folder of the run that trained it (its checkpoint is loaded as is, without the config
+check, so networks trained with other KD weights can be compared). Prints AP@0.5 / AP@0.7 (%)
+per network and post-processing. The val grids are cached under the first run's folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import torch
+
+from benchmark.cache import anchors_khw5, build_cache, dataset_fingerprint
+from benchmark.configs import get_config
+from benchmark.data import FrameDataset
+from benchmark.inference import predict, score
+from benchmark.runner import JobFactory, open_dataset, plan_rows
+from benchmark.train import checkpoint_path
+from models.registry import build_model
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("networks", nargs="+", help="ROW@RUN_DIR")
+    parser.add_argument("--config", default="cpu")
+    parser.add_argument("--data", type=Path, default=Path("data/v2xsim"))
+    parser.add_argument("--version", default="v1.0-trainval")
+    parser.add_argument("--merge", default="none,0.5", help="comma list of merge IoUs or none")
+    args = parser.parse_args()
+    config = get_config(args.config)
+    merges = [None if m == "none" else float(m) for m in args.merge.split(",")]
+    ds = open_dataset(args.data, args.version)
+    fingerprint = dataset_fingerprint(args.data, args.version)
+    first_run = Path(args.networks[0].split("@", 1)[1])
+    cache = build_cache(
+        ds, fingerprint, config, first_run / "val-cache", splits=("val",), progress=True
+    )
+    val = FrameDataset(cache, "val", config.grid, anchors_khw5(config), config.data.max_agents)
+    print(f"val: {len(val)} frames (every {config.data.frame_stride}th key frame)")
+    rows = {r.key: r for r in plan_rows("all", JobFactory(config, fingerprint))}
+    for spec in args.networks:
+        key, run = spec.split("@", 1)
+        row = rows[key]
+        ckpt = torch.load(
+            checkpoint_path(Path(run), row.job.run_name), map_location="cpu", weights_only=False
+        )
+        model = build_model(row.method, config=row.job.model_config)
+        model.load_state_dict(ckpt["model"])
+        figures = []
+        for merge in merges:
+            preds = predict(
+                model.eval(),
+                val,
+                row.job.input_grid,
+                config.eval.score_threshold,
+                config.eval.nms_iou,
+                batch_frames=config.train.batch_frames,
+                progress=False,
+                merge_iou=merge,
+            )
+            s = score(preds, val, tuple(config.eval.iou_thresholds), row.late, config.eval.nms_iou)
+            name = "plain NMS" if merge is None else f"merge {merge}"
+            figures.append(f"{name}: {100 * s.ap[0.5]:.1f} / {100 * s.ap[0.7]:.1f}")
+        print(f"{key} @ {run}: " + " | ".join(figures), flush=True)
+
+
+if __name__ == "__main__":
+    main()
