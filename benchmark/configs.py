@@ -145,7 +145,7 @@ CPU = BenchConfig(
     # the message on the 1/4 map: 32 x 32 cells of 2 m, the paper's metric resolution (its
     # 32 x 32 map of a 64 m crop). On the 1/8 map (16 x 16 cells of 4 m) bilinear warping blurred
     # a neighbour's cars over whole cells: DiscoNet closed 21 % of the lower -> upper gap at
-    # AP@0.5 (docs/results/cpu-8ep); the step costs the same (0.19 s, benchmarks/bench_models.py)
+    # AP@0.5 (docs/results/cpu-8ep); a training step costs about the same (docs/benchmark.md)
     model=ModelSizes(widths=(8, 16, 32, 64, 128), collab_level=2),
     train=TrainConfig(
         # 4 epochs took 34.5 min for `bench all` on an idle machine, 8 took 47.2 min and every

@@ -253,22 +253,22 @@ def key_frame_from_state(
     if missing:
         raise RuntimeError(f"agent {missing[0]} left the network at key frame {frame_index}")
     own = np.array([index[vid] for vid in agent_ids], dtype=np.int64)
-    yaws = state.yaw_rad[own].astype(float)
-    mounts = state.size_wlh_m[own, 2].astype(float) + clearance_m
+    yaws = state.yaw_rad[own].astype(float).tolist()
+    mounts = (state.size_wlh_m[own, 2].astype(float) + clearance_m).tolist()
     origins = np.column_stack([state.center_xy_m[own], mounts])
-    rotations = np.stack([rotation_z(float(y)) for y in yaws])
+    rotations = np.stack([rotation_z(y) for y in yaws])
     # all agents in one pass; each never hits its own vehicle
     sweeps = caster.cast_batch(origins, rotations, everyone, own, rng)
     scans = []
-    for k, (vid, i, sweep) in enumerate(zip(agent_ids, own, sweeps, strict=True), start=1):
+    for k, (vid, i, yaw, mount_m, sweep) in enumerate(
+        zip(agent_ids, own, yaws, mounts, sweeps, strict=True), start=1
+    ):
         scans.append(
             AgentScan(
                 agent_index=k,
                 vehicle_id=vid,
-                global_SE3_ego=se3_from_yaw(
-                    float(state.yaw_rad[i]), np.array([*state.center_xy_m[i], 0.0])
-                ),
-                ego_SE3_lidar=se3_from_yaw(0.0, np.array([0.0, 0.0, mounts[k - 1]])),
+                global_SE3_ego=se3_from_yaw(yaw, np.array([*state.center_xy_m[i], 0.0])),
+                ego_SE3_lidar=se3_from_yaw(0.0, np.array([0.0, 0.0, mount_m])),
                 points_lidar=sweep.points,
                 hit_ids=sweep.hit_ids,
             )
