@@ -10,13 +10,15 @@ default and drawn from the caller's generator.
 The static world is one embree scene built once. Vehicles are instances of one template
 scene, also built once: the body+cabin mesh of a unit box. Each vehicle's pose and size is an
 affine map, so instead of moving meshes (and rebuilding a BVH every frame) the rays that can
-reach a vehicle are moved into its unit-box frame and cast against the template, limited to
-the static hit distance; the nearest hit wins. The sensor's own vehicle is never among them.
+reach a vehicle are moved into its unit-box frame and cast against the template; the nearest
+vehicle hit wins. The world is cast after the vehicles, each ray only up to its vehicle hit
+(embree stops early), and wins where it is nearer. The sensor's own vehicle is never hit.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
@@ -145,6 +147,29 @@ class Sweep:
     hit_ids: np.ndarray  #: (N,) int32 Obstacles.hit_ids value, or records.STATIC_HIT_ID
 
 
+@dataclass(frozen=True)
+class _RayBuffers:
+    """Arrays of one batch size's S x R rays, reused by every cast of that size: filling them
+    in place is cheaper than allocating (and page-faulting) ~2 MB of fresh arrays a frame."""
+
+    pattern: np.ndarray  #: (S * R, 5) the sweep's direction, 0, ring, once per sensor
+    directions: np.ndarray  #: (S * R, 3) float32 world directions
+    origins: np.ndarray  #: (S * R, 3) float32 ray origins
+    tfar: np.ndarray  #: (S * R,) float32 the range, embree's initial tfar
+    ids: np.ndarray  #: (S * R,) int32 what each ray hit
+
+    @classmethod
+    def allocate(cls, pattern5: np.ndarray, num: int) -> _RayBuffers:
+        rays = num * len(pattern5)
+        return cls(
+            pattern=np.tile(pattern5, (num, 1)),
+            directions=np.empty((rays, 3), np.float32),
+            origins=np.empty((rays, 3), np.float32),
+            tfar=np.empty(rays, np.float32),
+            ids=np.empty(rays, np.int32),
+        )
+
+
 #: signs (x along the length, y across) of a box's 4 BEV corners
 _CORNER_SIGNS = np.array([[1.0, 1.0, -1.0, -1.0], [1.0, -1.0, 1.0, -1.0]])
 
@@ -169,7 +194,7 @@ class LidarCaster:
         self._pattern5 = np.zeros((n, 5), np.float32)
         self._pattern5[:, :3] = self.pattern.directions
         self._pattern5[:, 4] = self.pattern.ring
-        self._tiled: dict[int, np.ndarray] = {1: self._pattern5}  # S sweeps' rays, stacked
+        self._buffers: dict[int, _RayBuffers] = {}  # by batch size S, reused cast to cast
 
     def cast(
         self,
@@ -213,39 +238,48 @@ class LidarCaster:
         if noisy and rng is None:
             raise ValueError("lidar noise/drop-off is on: cast() needs an rng, got None")
         n = len(self.pattern.directions)
-        # (S * R, 3) world directions, ray r of sensor k at k * R + r
-        dirs_global = np.matmul(
-            self.pattern.directions, rotations.astype(np.float32).transpose(0, 2, 1)
+        buf = self._buffers.get(num)
+        if buf is None:
+            buf = self._buffers[num] = _RayBuffers.allocate(self._pattern5, num)
+        # (S * R, 3) world directions and origins, ray r of sensor k at k * R + r
+        np.matmul(
+            self.pattern.directions,
+            rotations.astype(np.float32).transpose(0, 2, 1),
+            out=buf.directions.reshape(num, n, 3),
         )
-        dirs_global = dirs_global.reshape(-1, 3)
-        ray_origins = np.repeat(origins.astype(np.float32), n, axis=0)
+        dirs_global = buf.directions
+        buf.origins.reshape(num, n, 3)[:] = origins.astype(np.float32)[:, None, :]
         far = np.float32(cfg.range_m)
         # misses keep their initial tfar = range_m; embree reports only hits nearer than that
-        dist = self._static.run(
-            ray_origins, dirs_global, dists=np.full(num * n, far, np.float32), query="DISTANCE"
-        )
-        ids = np.full(num * n, STATIC_HIT_ID, np.int32)
+        buf.tfar.fill(far)
+        vehicle_rays = vehicle_ids = np.zeros(0, np.int64)
         if obstacles is not None and len(obstacles.hit_ids):
             own = (
                 np.full(num, -1, np.int64)
                 if own_obstacle is None
                 else np.asarray(own_obstacle, np.int64).reshape(num)
             )
-            self._cast_vehicles(origins, rotations, dirs_global, dist, ids, obstacles, own)
-        # (a vehicle hit is nearer than its ray's static distance, itself at most the range)
+            # vehicles first: a ray that meets one then searches the world only up to it, which
+            # ends embree's traversal early (the static cast is most of a sweep's cost)
+            vehicle_rays, vehicle_ids, vehicle_t = self._cast_vehicles(
+                origins, rotations, dirs_global, buf.tfar, obstacles, own
+            )
+        dist = self._static.run(buf.origins, dirs_global, dists=buf.tfar, query="DISTANCE")
+        if len(vehicle_rays):  # the world nearer than the vehicle hides it
+            seen = np.flatnonzero(dist.take(vehicle_rays) >= vehicle_t)
+            vehicle_rays, vehicle_ids = vehicle_rays.take(seen), vehicle_ids.take(seen)
         is_hit = dist < far
         if not noisy:  # all sensors' points at once, then one view per sensor
             idx = np.flatnonzero(is_hit)
-            bounds = np.searchsorted(idx, np.arange(1, num) * n)
-            if num not in self._tiled:
-                self._tiled[num] = np.tile(self._pattern5, (num, 1))
-            points = self._points(idx, dist.take(idx), pattern=self._tiled[num])
-            return [
-                Sweep(p, i)
-                for p, i in zip(
-                    np.split(points, bounds), np.split(ids.take(idx), bounds), strict=True
-                )
-            ]
+            ids = buf.ids
+            ids.fill(STATIC_HIT_ID)
+            ids[vehicle_rays] = vehicle_ids
+            ids = ids.take(idx)
+            bounds = [0, *np.searchsorted(idx, np.arange(1, num) * n).tolist(), len(idx)]
+            points = self._points(idx, dist.take(idx), pattern=buf.pattern)
+            return [Sweep(points[lo:hi], ids[lo:hi]) for lo, hi in pairwise(bounds)]
+        ids = np.full(num * n, STATIC_HIT_ID, np.int32)
+        ids[vehicle_rays] = vehicle_ids
         return [
             self._sweep(
                 dist[k * n : (k + 1) * n],
@@ -301,17 +335,17 @@ class LidarCaster:
         rotations: np.ndarray,
         dirs_global: np.ndarray,
         dist: np.ndarray,
-        ids: np.ndarray,
         obstacles: Obstacles,
         own: np.ndarray,
-    ) -> None:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cast the rays that can reach a vehicle against its instanced template mesh.
 
         Every (ray, vehicle) pair is moved into the vehicle's unit-box frame,
         p' = S^-1 R^T (p - c) with S = diag(length, width, height); the map is affine, so the
         ray parameter t (metres along the unit world direction) is unchanged. One embree call
         casts all pairs of all sensors against the template, each pair limited to its ray's
-        current distance. Updates `dist` and `ids` (S * R,) in place where a vehicle is nearer.
+        current distance `dist` (S * R,). Lowers `dist` in place where a vehicle is nearer and
+        returns those rays, the `hit_ids` of the vehicle each hits and its distance.
         """
         m = len(obstacles.hit_ids)
         # the sensor in each box frame (x along the length, y across), metres: (S, M)
@@ -327,8 +361,9 @@ class LidarCaster:
         mine = np.flatnonzero(own >= 0)
         gap[mine, own[mine]] = np.inf  # a sensor never sees its own vehicle
         near = np.flatnonzero(gap < self.config.range_m)  # (sensor, vehicle) pairs in reach
+        none = (np.zeros(0, np.int64), np.zeros(0, np.int32), np.zeros(0, np.float32))
         if not len(near):
-            return
+            return none
         sensor, vehicle = np.divmod(near, m)
         c, s, size = c.take(vehicle), s.take(vehicle), size.take(vehicle, axis=0)
         along, across, gap = (
@@ -337,16 +372,13 @@ class LidarCaster:
             gap.ravel().take(near),
         )
         sensor_z = origins[:, 2].take(sensor)
-        rays, owner, near_m = self._candidate_pairs(
+        rays, owner = self._candidate_pairs(
             sensor_z, rotations, sensor, c, s, along, across, size, gap
         )
+        if not len(rays):
+            return none
         rays += sensor.take(owner) * len(self.pattern.directions)
-        # a pair whose ray already stops (static world) before the vehicle's box cannot hit
         t_in = dist.take(rays)
-        reach = np.flatnonzero(t_in > near_m)
-        if not len(reach):
-            return
-        rays, owner, t_in = rays.take(reach), owner.take(reach), t_in.take(reach)
         inv_l, inv_w, inv_h = 1.0 / size[:, 1], 1.0 / size[:, 0], 1.0 / size[:, 2]
         # per (sensor, vehicle): the sensor in the vehicle's unit-box frame (V, 3) and the
         # direction map's coefficients cos/l, sin/l, -sin/w, cos/w, 1/h (V, 5)
@@ -359,7 +391,7 @@ class LidarCaster:
         dirs_local[:, 0] = k[:, 0] * dx + k[:, 1] * dy
         dirs_local[:, 1] = k[:, 2] * dx + k[:, 3] * dy
         dirs_local[:, 2] = k[:, 4] * d[:, 2]
-        # misses keep their tfar (the static distance): a hit is a smaller distance
+        # misses keep their tfar (the ray's current distance): a hit is a smaller distance
         t = self._template.run(
             origin_local.astype(np.float32).take(owner, axis=0),
             dirs_local,
@@ -368,11 +400,12 @@ class LidarCaster:
         )
         got = np.flatnonzero(t < t_in)
         if not len(got):
-            return
+            return none
         hit_rays, hit_t = rays.take(got), t.take(got)
         np.minimum.at(dist, hit_rays, hit_t)  # a ray may reach several vehicles: nearest wins
-        nearest = hit_t <= dist.take(hit_rays)
-        ids[hit_rays[nearest]] = obstacles.hit_ids.take(vehicle.take(owner.take(got[nearest])))
+        nearest = np.flatnonzero(hit_t <= dist.take(hit_rays))
+        hit_ids = obstacles.hit_ids.take(vehicle.take(owner.take(got.take(nearest))))
+        return hit_rays.take(nearest), hit_ids, hit_t.take(nearest)
 
     def _candidate_pairs(
         self,
@@ -385,10 +418,9 @@ class LidarCaster:
         across: np.ndarray,
         size_wlh_m: np.ndarray,
         gap: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(ray index within its sweep, pair index, near distance) (P,) each, for every ray that
-        can reach the vehicle of each of V (sensor, vehicle) pairs within range; the near
-        distance (m) is where the ray can first meet it.
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(ray index within its sweep, pair index) (P,) each, for every ray that can reach the
+        vehicle of each of V (sensor, vehicle) pairs within range.
 
         Each pair comes as the sensor's height `sensor_z`, its index `sensor` into the (S, 3, 3)
         `rotations`, its position in the vehicle's box frame (`along`, `across`, m), the
@@ -459,8 +491,4 @@ class LidarCaster:
         # ray = run start + position in the run: one repeat of (start - first cell of the run)
         offset = np.repeat(run_row * steps + a.take(run_rect) - (ends - width), width)
         owner = np.repeat(pair.take(run_rect), width)
-        return (
-            np.arange(int(ends[-1]) if len(ends) else 0) + offset,
-            owner,
-            gap.astype(np.float32).take(owner),
-        )
+        return np.arange(int(ends[-1]) if len(ends) else 0) + offset, owner
