@@ -180,6 +180,7 @@ class LidarCaster:
     `cast_batch` casts the sweeps of several sensors (one key frame's agents) in one pass: one
     embree call for all their rays against the world, one against the vehicle template, and
     every numpy step over all sensors at once, so its fixed costs are paid once a frame.
+    A caster reuses its ray buffers from cast to cast: use one caster per thread.
     """
 
     def __init__(self, config: LidarConfig, world_vertices: np.ndarray, world_faces: np.ndarray):
