@@ -30,6 +30,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default=None, help="output folder (default: data/bench/<config>)")
     parser.add_argument("--seed", type=int, default=0, help="seed for weights and data order")
     parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=VALUE",
+        help="change one field of the config, e.g. --set train.lambda_kd=1 --set "
+        "train.kd_layers=M1,M2 (repeatable; the variant's checkpoints need their own --out, "
+        "which defaults to data/bench/<config>-<fingerprint>)",
+    )
+    parser.add_argument(
         "--resume",
         action="store_true",
         help="resume interrupted trainings from their last checkpoint",
@@ -48,4 +58,5 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         resume=args.resume,
         log=lambda line: print(line, flush=True),
+        overrides=args.overrides,
     )

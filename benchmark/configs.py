@@ -8,9 +8,11 @@ and targets) names the cache folder.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import hashlib
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from models.anchors import REFERENCE_ANCHORS_WLYAW, AnchorConfig
@@ -104,6 +106,10 @@ class BenchConfig:
             }
         return _hash(payload)
 
+    def settings_fingerprint(self) -> str:
+        """Hash of every setting, post-processing included: names a `--set` variant's results."""
+        return _hash({k: v for k, v in self.to_dict().items() if k != "description"})
+
     def cache_fingerprint(self) -> str:
         """Hash of what changes the cached grids / targets (grid, anchors rule, frame subset)."""
         payload = {
@@ -182,9 +188,87 @@ SMOKE = BenchConfig(
 CONFIGS: dict[str, BenchConfig] = {c.name: c for c in (SMOKE, CPU, PAPER)}
 
 
-def get_config(name: str) -> BenchConfig:
-    """The named config; ValueError naming the allowed ones otherwise."""
+def get_config(name: str, overrides: Sequence[str] = ()) -> BenchConfig:
+    """The named config with `overrides` applied; ValueError naming the allowed ones otherwise."""
     try:
-        return CONFIGS[name]
+        config = CONFIGS[name]
     except KeyError:
         raise ValueError(f"unknown config {name!r}; allowed: {', '.join(CONFIGS)}") from None
+    return with_overrides(config, overrides)
+
+
+#: sections of a `BenchConfig` that `--set` may change
+OVERRIDABLE = ("grid", "anchors", "data", "targets", "model", "train", "eval")
+
+
+def with_overrides(config: BenchConfig, assignments: Sequence[str]) -> BenchConfig:
+    """`config` with each "section.field=value" assignment applied, e.g. "train.lambda_kd=1",
+    "train.kd_layers=H,M1", "eval.merge_iou=None": how a variant is run from the command line
+    (its fingerprint differs, so it needs its own `--out`). The value is a Python literal,
+    or a comma list for a tuple field; ValueError naming the bad part otherwise."""
+    changed: list[str] = []
+    for text in assignments:
+        key, sep, raw = text.partition("=")
+        section, dot, name = key.strip().partition(".")
+        if not sep or not dot:
+            raise ValueError(
+                f"--set {text!r}: expected SECTION.FIELD=VALUE, e.g. train.lambda_kd=1"
+            )
+        if section not in OVERRIDABLE:
+            raise ValueError(
+                f"--set {text!r}: unknown section {section!r}; allowed: {', '.join(OVERRIDABLE)}"
+            )
+        part = getattr(config, section)
+        names = [f.name for f in dataclasses.fields(part)]
+        if name not in names:
+            raise ValueError(
+                f"--set {text!r}: {section} has no field {name!r}; allowed: {', '.join(names)}"
+            )
+        value = _parse_value(text, getattr(part, name), raw.strip())
+        try:
+            part = dataclasses.replace(part, **{name: value})
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"--set {text!r}: {exc}") from None
+        config = dataclasses.replace(config, **{section: part})
+        changed.append(f"{section}.{name}={value!r}")
+    if not changed:
+        return config
+    return dataclasses.replace(
+        config, description=f"{config.description}; overrides: {', '.join(changed)}"
+    )
+
+
+def _parse_value(text: str, current: object, raw: str) -> object:
+    """`raw` as the type of the field's `current` value (None fields take any literal)."""
+    if isinstance(current, tuple):
+        try:
+            value = ast.literal_eval(raw)
+        except (ValueError, SyntaxError):
+            value = tuple(p.strip() for p in raw.split(",") if p.strip())
+        value = value if isinstance(value, (tuple, list)) else (value,)
+        return tuple(tuple(v) if isinstance(v, list) else v for v in value)
+    if isinstance(current, str):
+        return raw
+    try:
+        value = ast.literal_eval(raw)
+    except (ValueError, SyntaxError):
+        raise ValueError(
+            f"--set {text!r}: {raw!r} is not a value (a number, True/False, None)"
+        ) from None
+    if current is None or value is None:
+        return value
+    if isinstance(current, bool):
+        if not isinstance(value, bool):
+            raise ValueError(f"--set {text!r}: expected True or False, got {raw!r}")
+        return value
+    if (
+        isinstance(current, float)
+        and isinstance(value, (int, float))
+        and not isinstance(value, bool)
+    ):
+        return float(value)
+    if isinstance(current, int) and isinstance(value, int) and not isinstance(value, bool):
+        return value
+    raise ValueError(
+        f"--set {text!r}: expected {type(current).__name__} like {current!r}, got {raw!r}"
+    )

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -237,12 +237,18 @@ def run_bench(
     resume: bool = False,
     log: Callable[[str], None] | None = None,
     progress: bool = True,
+    overrides: Sequence[str] = (),
 ) -> int:
-    """Train what `target` needs (reusing finished checkpoints), score it, write results + plots."""
+    """Train what `target` needs (reusing finished checkpoints), score it, write results + plots.
+
+    `overrides` ("train.lambda_kd=1", ...) change the named config (`configs.with_overrides`).
+    A variant's results go to `<out>/<target>-<settings fingerprint>`, never over the plain
+    config's; without `out_dir`, a variant that trains differently gets its own folder.
+    """
     from models.registry import METHODS
 
     log = log or (lambda s: None)
-    config = get_config(config_name)
+    config = get_config(config_name, overrides)
     if target not in METHODS and target not in SUITES:
         raise ValueError(f"unknown method {target!r}; allowed: {', '.join([*METHODS, *SUITES])}")
 
@@ -253,7 +259,10 @@ def run_bench(
 
     dataroot = Path(dataroot) if dataroot is not None else DEFAULT_DATAROOT
     version = version or DEFAULT_VERSION
-    out = Path(out_dir) if out_dir is not None else DEFAULT_OUT_ROOT / config.name
+    default_out = DEFAULT_OUT_ROOT / config.name
+    if config.fingerprint() != get_config(config_name).fingerprint():
+        default_out = DEFAULT_OUT_ROOT / f"{config.name}-{config.fingerprint()[:8]}"
+    out = Path(out_dir) if out_dir is not None else default_out
     info = setup_distributed()
     say = log if info.is_main else (lambda s: None)
     say(f"bench {target}: config {config.name!r} ({config.description})")
@@ -304,7 +313,7 @@ def run_bench(
     if not info.is_main:
         return 0
 
-    results_dir = out / target
+    results_dir = out / (f"{target}-{config.settings_fingerprint()[:8]}" if overrides else target)
     results = score_rows(
         rows,
         config,

@@ -1,7 +1,8 @@
 """Speed and memory of sim/: SUMO stepping, one LiDAR sweep, a 5-agent key frame, a scene.
 
 Run: .venv/bin/python benchmarks/bench_sim.py [--vehicles 300] [--repeats 50]
-Prints one line per figure (medians over repeats) and the targets from issue 2.
+Prints one line per figure (medians over repeats; each ratio is the median of per-pair ratios of
+ours and bare embree timed alternately) and the targets from issue 2.
 """
 
 from __future__ import annotations
@@ -28,6 +29,27 @@ def _median_ms(fn, repeats: int) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return 1e3 * statistics.median(times)
+
+
+def _paired_ms(fn_a, fn_b, repeats: int) -> tuple[float, float, float]:
+    """Medians of fn_a and fn_b timed alternately, and the median of their per-pair ratios:
+    on a shared machine load comes in bursts, and back-to-back pairs see the same load. Each
+    timed call follows an untimed one of the same function, so neither pays for the caches
+    the other one filled."""
+    a, b = [], []
+    for _ in range(repeats):
+        fn_a()
+        t0 = time.perf_counter()
+        fn_a()
+        t1 = time.perf_counter()
+        fn_b()
+        t2 = time.perf_counter()
+        fn_b()
+        t3 = time.perf_counter()
+        a.append(t1 - t0)
+        b.append(t3 - t2)
+    ratio = statistics.median(x / y for x, y in zip(a, b, strict=True))
+    return 1e3 * statistics.median(a), 1e3 * statistics.median(b), ratio
 
 
 def agent_distance_stats(config: SimConfig, scenes: int) -> None:
@@ -141,27 +163,32 @@ def main() -> None:
     dirs = np.ascontiguousarray(caster.pattern.directions @ rot.T.astype(np.float32))
     origins = np.repeat(origin[None].astype(np.float32), len(dirs), 0)
     dists = np.full(len(dirs), config.lidar.range_m, np.float32)
+    # (ratios: ours and bare timed alternately, the median of the per-pair ratios)
     bare_static = embree_scene(town.world_vertices, town.world_faces)
-    bare_static_ms = _median_ms(
-        lambda: bare_static.run(origins, dirs, dists=dists.copy(), output=1), args.repeats
+    _, bare_static_ms, static_ratio = _paired_ms(
+        lambda: caster.cast(origin, rot),
+        lambda: bare_static.run(origins, dirs, dists=dists.copy(), output=1),
+        args.repeats,
     )
     verts = np.concatenate([town.world_vertices, others.vertices])
     faces = np.concatenate(
         [town.world_faces, vehicle_faces(len(others.hit_ids)) + len(town.world_vertices)]
     )
     bare = embree_scene(verts, faces)
-    bare_ms = _median_ms(
-        lambda: bare.run(origins, dirs, dists=dists.copy(), output=1), args.repeats
+    _, bare_ms, lone_ratio = _paired_ms(
+        sweep_with_update,
+        lambda: bare.run(origins, dirs, dists=dists.copy(), output=1),
+        args.repeats,
     )
     check = bare.run(origins, dirs, dists=dists.copy(), output=1)
     print(
         f"bare embree, static world: {bare_static_ms:.2f} ms; ratio sweep (static only) / bare "
-        f"= {alone_ms / bare_static_ms:.2f}   (target <= 1.3)"
+        f"= {static_ratio:.2f}   (target <= 1.3)"
     )
     print(
         f"bare embree, world + the same vehicles prebuilt: {bare_ms:.2f} ms "
         f"({int((check['primID'] >= 0).sum())} hits, ours {len(sweep.points)}); ratio of one lone "
-        f"sweep with vehicle update / bare = {update_ms / bare_ms:.2f}"
+        f"sweep with vehicle update / bare = {lone_ratio:.2f}"
     )
 
     # the sweeps of a key frame's 5 agents, cast in one batch (what the simulator does), against
@@ -169,15 +196,13 @@ def main() -> None:
     five = order[:5]
     origins5 = np.column_stack([state.center_xy_m[five], state.size_wlh_m[five, 2] + 0.05])
     rots5 = np.stack([rotation_z(float(state.yaw_rad[i])) for i in five])
-    batch_ms = _median_ms(
-        lambda: caster.cast_batch(
-            origins5,
-            rots5,
-            Obstacles.from_boxes(state.center_xy_m, state.yaw_rad, state.size_wlh_m, np.arange(n)),
-            five,
-        ),
-        max(5, args.repeats // 2),
-    )
+
+    def batch() -> None:
+        everyone_now = Obstacles.from_boxes(
+            state.center_xy_m, state.yaw_rad, state.size_wlh_m, np.arange(n)
+        )
+        caster.cast_batch(origins5, rots5, everyone_now, five)
+
     bare_runs = []
     for k, i in enumerate(five):
         mine = everyone.subset(np.arange(n) != i)
@@ -195,11 +220,11 @@ def main() -> None:
         for scene_k, origins_k, dirs_k in bare_runs:
             scene_k.run(origins_k, dirs_k, dists=dists.copy(), output=1)
 
-    bare_five_ms = _median_ms(bare_five, max(5, args.repeats // 2))
+    batch_ms, bare_five_ms, batch_ratio = _paired_ms(batch, bare_five, max(5, args.repeats // 2))
     print(
         f"5 sweeps cast in one batch (a key frame's agents): {batch_ms:.2f} ms = "
         f"{batch_ms / 5:.2f} ms a sweep; 5 bare embree casts on prebuilt world + vehicles "
-        f"scenes: {bare_five_ms:.2f} ms; ratio = {batch_ms / bare_five_ms:.2f}   (target <= 1.3)"
+        f"scenes: {bare_five_ms:.2f} ms; ratio = {batch_ratio:.2f}   (target <= 1.3)"
     )
 
     # a 5-agent key frame

@@ -63,7 +63,9 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
     assert up_late["early"] and up_late["late"] and not up_late["intermediate"]
     assert not low_late["early"] and low_late["late"]
     boxes_sent = round(up_late["extra"]["mean_boxes_per_agent"])
-    assert up_late["bytes_per_frame"] == by_label["Upper-bound"]["bytes_per_frame"] + 24 * boxes_sent
+    assert (
+        up_late["bytes_per_frame"] == by_label["Upper-bound"]["bytes_per_frame"] + 24 * boxes_sent
+    )
     for r in doc["results"]:
         assert r["ap_50"] is None or 0.0 <= r["ap_50"] <= 1.0
     md = (out / "all" / "results.md").read_text()
@@ -113,11 +115,30 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
             "unknown method 'no-such-method'; allowed: lower-bound",
         ),
         (["disconet", "--config", "huge"], "unknown config 'huge'; allowed: smoke, cpu, paper"),
+        (
+            ["disconet", "--config", "smoke", "--set", "train.nope=1"],
+            "train has no field 'nope'; allowed: epochs",
+        ),
     ],
 )
 def test_bad_method_or_config(args: list[str], message: str, tiny_dataset: Path, capsys) -> None:
     rc, _, err = _bench(capsys, *args, "--data", str(tiny_dataset))
     assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_set_runs_a_variant_of_the_config(tiny_dataset: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "variant"
+    args = ["lower-bound", "--config", "smoke", "--data", str(tiny_dataset), "--out", str(out)]
+    rc, stdout, err = _bench(capsys, *args, "--set", "train.epochs=2", "--set", "eval.nms_iou=0.1")
+    assert rc == 0, err
+    assert "overrides: train.epochs=2, eval.nms_iou=0.1" in stdout
+    (results,) = out.glob("lower-bound-*/results.json")  # never over the plain config's
+    doc = json.loads(results.read_text())
+    assert doc["config"]["train"]["epochs"] == 2 and doc["config"]["eval"]["nms_iou"] == 0.1
+    # the plain smoke config does not take the variant's checkpoints
+    rc, _, err = _bench(capsys, *args)
+    assert rc == 2 and "trained with config 'smoke'" in err and len(err.strip().splitlines()) == 1
 
 
 def test_missing_or_broken_dataset(tmp_path: Path, capsys, tiny_dataset: Path) -> None:

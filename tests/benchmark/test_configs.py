@@ -1,0 +1,58 @@
+"""`--set` overrides of a bench config: typed values, a new fingerprint, one-line errors."""
+
+from __future__ import annotations
+
+import pytest
+
+from benchmark.configs import CPU, SMOKE, get_config, with_overrides
+
+
+def test_overrides_take_the_field_types() -> None:
+    c = with_overrides(
+        CPU,
+        [
+            "train.lambda_kd=1",  # an int literal into a float field
+            "train.kd_layers=H,M1",  # a comma list into a tuple field
+            "train.milestones=6",  # one value into a tuple field
+            "eval.merge_iou=None",
+            "train.autocast_bf16=False",
+            "data.max_test_frames=50",
+        ],
+    )
+    assert c.train.lambda_kd == 1.0 and isinstance(c.train.lambda_kd, float)
+    assert c.train.kd_layers == ("H", "M1") and c.train.milestones == (6,)
+    assert c.eval.merge_iou is None and c.train.autocast_bf16 is False
+    assert c.data.max_test_frames == 50
+    assert c.name == "cpu" and "overrides: train.lambda_kd=1.0" in c.description
+    # untouched fields stay, and the base config is not modified
+    assert c.train.epochs == CPU.train.epochs and CPU.train.lambda_kd == 10.0
+    assert with_overrides(
+        SMOKE, ["anchors.shapes_wlyaw=((2.0, 4.0, 0.0),)"]
+    ).anchors.shapes_wlyaw == ((2.0, 4.0, 0.0),)
+
+
+def test_an_override_changes_the_fingerprint_only_where_it_matters() -> None:
+    kd = get_config("cpu", ["train.lambda_kd=1"])
+    assert kd.fingerprint() != CPU.fingerprint()
+    assert kd.fingerprint(kd=False) == CPU.fingerprint(kd=False)  # networks without KD are kept
+    assert get_config("cpu", ["eval.merge_iou=0.3"]).fingerprint() == CPU.fingerprint()
+    assert get_config("cpu", []) is CPU
+
+
+@pytest.mark.parametrize(
+    ("assignment", "message"),
+    [
+        ("train.lambda_kd", "expected SECTION.FIELD=VALUE"),
+        ("lambda_kd=1", "expected SECTION.FIELD=VALUE"),
+        ("training.lambda_kd=1", "unknown section 'training'; allowed: grid, anchors"),
+        ("train.lamda_kd=1", "train has no field 'lamda_kd'; allowed: epochs"),
+        ("train.epochs=1.5", "expected int like 12, got '1.5'"),
+        ("train.lambda_kd=abc", "'abc' is not a value"),
+        ("train.autocast_bf16=1", "expected True or False"),
+    ],
+)
+def test_bad_overrides_name_the_bad_part(assignment: str, message: str) -> None:
+    with pytest.raises(ValueError, match="--set") as info:
+        with_overrides(CPU, [assignment])
+    assert message in str(info.value) and assignment in str(info.value)
+    assert "\n" not in str(info.value)
