@@ -224,8 +224,8 @@ def with_overrides(config: BenchConfig, assignments: Sequence[str]) -> BenchConf
             raise ValueError(
                 f"--set {text!r}: {section} has no field {name!r}; allowed: {', '.join(names)}"
             )
-        value = _parse_value(text, getattr(part, name), raw.strip())
         try:
+            value = _parse_value(getattr(part, name), raw.strip())
             part = dataclasses.replace(part, **{name: value})
         except (TypeError, ValueError) as exc:
             raise ValueError(f"--set {text!r}: {exc}") from None
@@ -238,7 +238,7 @@ def with_overrides(config: BenchConfig, assignments: Sequence[str]) -> BenchConf
     )
 
 
-def _parse_value(text: str, current: object, raw: str) -> object:
+def _parse_value(current: object, raw: str) -> object:
     """`raw` as the type of the field's `current` value (None fields take any literal)."""
     if isinstance(current, tuple):
         try:
@@ -252,23 +252,16 @@ def _parse_value(text: str, current: object, raw: str) -> object:
     try:
         value = ast.literal_eval(raw)
     except (ValueError, SyntaxError):
-        raise ValueError(
-            f"--set {text!r}: {raw!r} is not a value (a number, True/False, None)"
-        ) from None
+        raise ValueError(f"{raw!r} is not a value (a number, True/False, None)") from None
     if current is None or value is None:
         return value
     if isinstance(current, bool):
-        if not isinstance(value, bool):
-            raise ValueError(f"--set {text!r}: expected True or False, got {raw!r}")
-        return value
-    if (
-        isinstance(current, float)
-        and isinstance(value, (int, float))
-        and not isinstance(value, bool)
-    ):
-        return float(value)
-    if isinstance(current, int) and isinstance(value, int) and not isinstance(value, bool):
-        return value
-    raise ValueError(
-        f"--set {text!r}: expected {type(current).__name__} like {current!r}, got {raw!r}"
-    )
+        if isinstance(value, bool):
+            return value
+        raise ValueError(f"expected True or False, got {raw!r}")
+    if not isinstance(value, bool):  # (a bool is an int to Python, not to a config)
+        if isinstance(current, float) and isinstance(value, (int, float)):
+            return float(value)
+        if isinstance(current, int) and isinstance(value, int):
+            return value
+    raise ValueError(f"expected {type(current).__name__} like {current!r}, got {raw!r}")

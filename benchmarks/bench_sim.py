@@ -142,30 +142,25 @@ def main() -> None:
     )
     others = everyone.subset(np.arange(n) != ego)
 
-    alone_ms = _median_ms(lambda: caster.cast(origin, rot), args.repeats)
-
     def sweep_with_update() -> None:
         obstacles = Obstacles.from_boxes(
             state.center_xy_m, state.yaw_rad, state.size_wlh_m, np.arange(n)
         ).subset(np.arange(n) != ego)
         caster.cast(origin, rot, obstacles)
 
-    update_ms = _median_ms(sweep_with_update, args.repeats)
     sweep = caster.cast(origin, rot, others)
     print(
         f"sweep: {len(caster.pattern.directions)} rays, {len(sweep.points)} points, "
         f"{int((sweep.hit_ids >= 0).sum())} on vehicles"
     )
-    print(f"sweep, static world only: {alone_ms:.2f} ms")
-    print(f"sweep with per-frame vehicle update: {update_ms:.2f} ms   (target <= 5 ms)")
 
-    # bare embree: the same rays on prebuilt scenes of the same meshes (one run() call each)
+    # bare embree: the same rays on prebuilt scenes of the same meshes (one run() call each);
+    # ours and bare timed alternately, ratios = the median of the per-pair ratios
     dirs = np.ascontiguousarray(caster.pattern.directions @ rot.T.astype(np.float32))
     origins = np.repeat(origin[None].astype(np.float32), len(dirs), 0)
     dists = np.full(len(dirs), config.lidar.range_m, np.float32)
-    # (ratios: ours and bare timed alternately, the median of the per-pair ratios)
     bare_static = embree_scene(town.world_vertices, town.world_faces)
-    _, bare_static_ms, static_ratio = _paired_ms(
+    alone_ms, bare_static_ms, static_ratio = _paired_ms(
         lambda: caster.cast(origin, rot),
         lambda: bare_static.run(origins, dirs, dists=dists.copy(), output=1),
         args.repeats,
@@ -175,12 +170,14 @@ def main() -> None:
         [town.world_faces, vehicle_faces(len(others.hit_ids)) + len(town.world_vertices)]
     )
     bare = embree_scene(verts, faces)
-    _, bare_ms, lone_ratio = _paired_ms(
+    update_ms, bare_ms, lone_ratio = _paired_ms(
         sweep_with_update,
         lambda: bare.run(origins, dirs, dists=dists.copy(), output=1),
         args.repeats,
     )
     check = bare.run(origins, dirs, dists=dists.copy(), output=1)
+    print(f"sweep, static world only: {alone_ms:.2f} ms")
+    print(f"sweep with per-frame vehicle update: {update_ms:.2f} ms   (target <= 5 ms)")
     print(
         f"bare embree, static world: {bare_static_ms:.2f} ms; ratio sweep (static only) / bare "
         f"= {static_ratio:.2f}   (target <= 1.3)"

@@ -270,17 +270,15 @@ class LidarCaster:
             seen = np.flatnonzero(dist.take(vehicle_rays) >= vehicle_t)
             vehicle_rays, vehicle_ids = vehicle_rays.take(seen), vehicle_ids.take(seen)
         is_hit = dist < far
+        ids = buf.ids  # (sweeps get copies: `take` below or in `_sweep`)
+        ids.fill(STATIC_HIT_ID)
+        ids[vehicle_rays] = vehicle_ids
         if not noisy:  # all sensors' points at once, then one view per sensor
             idx = np.flatnonzero(is_hit)
-            ids = buf.ids
-            ids.fill(STATIC_HIT_ID)
-            ids[vehicle_rays] = vehicle_ids
-            ids = ids.take(idx)
+            hit_ids = ids.take(idx)
             bounds = [0, *np.searchsorted(idx, np.arange(1, num) * n).tolist(), len(idx)]
             points = self._points(idx, dist.take(idx), pattern=buf.pattern)
-            return [Sweep(points[lo:hi], ids[lo:hi]) for lo, hi in pairwise(bounds)]
-        ids = np.full(num * n, STATIC_HIT_ID, np.int32)
-        ids[vehicle_rays] = vehicle_ids
+            return [Sweep(points[lo:hi], hit_ids[lo:hi]) for lo, hi in pairwise(bounds)]
         return [
             self._sweep(
                 dist[k * n : (k + 1) * n],
