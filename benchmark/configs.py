@@ -137,7 +137,7 @@ CPU = BenchConfig(
     description=(
         "two CPU cores, `bench all` in <= 90 min on a 100-scene dataset: 13x128x128 BEV at 0.5 m, "
         "widths 8..128 (message 32 x 32 x 32 on 2 m cells, as the paper's), every 5th key frame, "
-        "12 epochs x 200 steps of 4 frames per network, bfloat16 autocast, 3 car anchors a cell, "
+        "12 epochs x 150 steps of 4 frames per network, bfloat16 autocast, 3 car anchors a cell, "
         "positives at IoU > 0.45, lambda_kd 1e1, score threshold 0.3, weighted NMS (merge IoU 0.5)"
     ),
     grid=BevGridSpec(cell_m=0.5),
@@ -155,11 +155,13 @@ CPU = BenchConfig(
     model=ModelSizes(widths=(8, 16, 32, 64, 128), collab_level=2),
     train=TrainConfig(
         # 4 epochs took 34.5 min for `bench all` on an idle machine, 8 took 47.2 min and every
-        # network's loss was still falling fast (docs/results.md); 12 uses the 90-minute budget
+        # network's loss was still falling fast (docs/results.md). 12 x 200 steps took 87 min on
+        # a quiet day and 104 min on a slow one (the machine's speed swings by 20-30 %); 150
+        # steps an epoch keeps a slow day inside the 90 minutes (docs/results.md)
         epochs=12,
         batch_frames=4,
         milestones=(9,),
-        steps_per_epoch=200,
+        steps_per_epoch=150,
         autocast_bf16=True,
         # 1e5 (the paper's) swamps the detection loss for the whole short schedule: DiscoNet
         # scored AP 0.00 after 300 steps (synthetic data, docs/benchmark.md). On the 100-scene
