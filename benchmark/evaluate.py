@@ -57,6 +57,8 @@ class _Pooled:
     """Every entry's boxes concatenated, with each detection's best-overlapping ground truth."""
 
     scores: np.ndarray  # (D,) detection scores, entries in input order
+    entry: np.ndarray  # (D,) index of each detection's entry
+    entry_ground_truth: np.ndarray  # (E,) ground-truth boxes of each entry
     best_iou: np.ndarray  # (D,) IoU with the most-overlapping ground truth of its entry (0: none)
     best_gt: np.ndarray  # (D,) global index of that ground-truth box, -1 when none overlaps
     num_ground_truth: int
@@ -107,12 +109,12 @@ def _pool(
     num_det = det_boxes.shape[0]
     best_iou = np.zeros(num_det)
     best_gt = np.full(num_det, -1, dtype=np.int64)
+    det_entry = np.repeat(np.arange(len(dets)), n_det)
     if num_det == 0 or gt_boxes.shape[0] == 0:
-        return _Pooled(scores, best_iou, best_gt, int(gt_boxes.shape[0]))
+        return _Pooled(scores, det_entry, n_gt, best_iou, best_gt, int(gt_boxes.shape[0]))
 
     # Every (detection, ground truth) pair of the same entry, without a loop over entries.
     gt_start = np.concatenate([[0], np.cumsum(n_gt)[:-1]])
-    det_entry = np.repeat(np.arange(len(dets)), n_det)
     pairs_per_det = n_gt[det_entry]
     det_idx = np.repeat(np.arange(num_det), pairs_per_det)
     first_pair = np.concatenate([[0], np.cumsum(pairs_per_det)[:-1]])
@@ -130,7 +132,7 @@ def _pool(
     first[1:] = det_idx[1:] != det_idx[:-1]
     best_iou[det_idx[first]] = iou[first]
     best_gt[det_idx[first]] = gt_idx[first]
-    return _Pooled(scores, best_iou, best_gt, int(gt_boxes.shape[0]))
+    return _Pooled(scores, det_entry, n_gt, best_iou, best_gt, int(gt_boxes.shape[0]))
 
 
 def ap_from_precision_recall(precision: np.ndarray, recall: np.ndarray) -> float:
@@ -234,3 +236,41 @@ def evaluate_detections(
     `average_precision`)."""
     pooled = _pool(detections, ground_truths)
     return {float(t): _curve(pooled, t).ap for t in iou_thresholds}
+
+
+@dataclass(frozen=True)
+class DetectionMatches:
+    """Each detection's outcome at one IoU threshold, with the entry it belongs to.
+
+    A ground-truth box belongs to one entry, so whether a detection is a true positive depends
+    only on its own entry: these outcomes stay valid for any multiset of the entries, which is
+    what a bootstrap over test frames needs (`benchmark.significance`).
+    """
+
+    iou_threshold: float
+    entry: np.ndarray  #: (D,) entry index of each detection, in ranking order (best score first)
+    scores: np.ndarray  #: (D,) in ranking order
+    true_positive: np.ndarray  #: (D,) bool, in ranking order
+    entry_ground_truth: np.ndarray  #: (E,) number of ground-truth boxes of each entry
+
+
+def match_detections(
+    detections: Sequence[FrameDetections | tuple],
+    ground_truths: Sequence[FrameGroundTruth | np.ndarray],
+    iou_thresholds: Sequence[float] = IOU_THRESHOLDS,
+) -> dict[float, DetectionMatches]:
+    """{iou_threshold: DetectionMatches}: the matching behind `average_precision` (same
+    inputs), kept per detection and entry."""
+    pooled = _pool(detections, ground_truths)
+    entry_ranked = pooled.entry[np.argsort(-pooled.scores, kind="stable")]  # as `_curve` ranks
+    out = {}
+    for t in iou_thresholds:
+        curve = _curve(pooled, t)
+        out[float(t)] = DetectionMatches(
+            iou_threshold=float(t),
+            entry=entry_ranked,
+            scores=curve.scores,
+            true_positive=curve.true_positive,
+            entry_ground_truth=pooled.entry_ground_truth,
+        )
+    return out

@@ -1,0 +1,97 @@
+"""Paired bootstrap of Table 1's AP over the TEST frames: which gaps between methods are real.
+
+    .venv/bin/python benchmarks/bootstrap_ap.py upper-bound@runs/cpu-150 disconet@runs/cpu-150 \
+        v2vnet@runs/cpu-150 when2com-pose-aware@runs/cpu-150 lower-bound@runs/cpu-150
+
+Each argument is ROW@RUN_DIR (a Table 1 row key and the `--out` folder of the run that trained
+it; the checkpoint must match the config). The test grids are read from the first run's cache.
+Prints each method's AP@0.5 / AP@0.7 (%) with a 95 % percentile interval over `--samples`
+resamples of the test frames, then, for each neighbouring pair in the order given, the
+difference, its interval and how often the first is ahead (`benchmark.significance`).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from benchmark.cache import anchors_khw5, build_cache, dataset_fingerprint
+from benchmark.configs import get_config
+from benchmark.data import FrameDataset
+from benchmark.evaluate import match_detections
+from benchmark.inference import entries, predict
+from benchmark.runner import JobFactory, load_row_network, open_dataset, plan_rows
+from benchmark.significance import bootstrap_ap, difference_summary
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("networks", nargs="+", help="ROW@RUN_DIR")
+    parser.add_argument("--config", default="cpu")
+    parser.add_argument("--data", type=Path, default=Path("data/v2xsim"))
+    parser.add_argument("--version", default="v1.0-trainval")
+    parser.add_argument("--samples", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    config = get_config(args.config)
+    ec = config.eval
+    ds = open_dataset(args.data, args.version)
+    fingerprint = dataset_fingerprint(args.data, args.version)
+    first_run = Path(args.networks[0].split("@", 1)[1])
+    cache = build_cache(ds, fingerprint, config, first_run / "cache", progress=False)
+    test = FrameDataset(
+        cache,
+        "test",
+        config.grid,
+        anchors_khw5(config),
+        config.data.max_agents,
+        config.data.max_test_frames,
+    )
+    rows = {r.key: r for r in plan_rows("all", JobFactory(config, fingerprint))}
+    names, matches, entry_frame = [], {t: [] for t in ec.iou_thresholds}, None
+    for spec in args.networks:
+        key, run = spec.split("@", 1)
+        if key not in rows:
+            raise SystemExit(f"unknown row {key!r}; allowed: {', '.join(rows)}")
+        row = rows[key]
+        model = load_row_network(row, config, Path(run))
+        preds = predict(
+            model,
+            test,
+            row.job.input_grid,
+            ec.score_threshold,
+            ec.nms_iou,
+            batch_frames=config.train.batch_frames,
+            progress=False,
+            merge_iou=ec.merge_iou,
+        )
+        dets, gts = entries(preds, test, row.late, ec.nms_iou)
+        frames = np.concatenate([np.full(len(p.boxes), p.dataset_index) for p in preds])
+        entry_frame = frames if entry_frame is None else entry_frame
+        for t, m in match_detections(dets, gts, ec.iou_thresholds).items():
+            matches[t].append(m)
+        names.append(row.label)
+    print(f"test: {len(test)} frames, {len(entry_frame)} entries; {args.samples} resamples")
+    boot = {t: bootstrap_ap(ms, entry_frame, args.samples, args.seed) for t, ms in matches.items()}
+    for k, name in enumerate(names):
+        cells = []
+        for t in ec.iou_thresholds:
+            b = boot[t][k]
+            lo, hi = b.interval()
+            cells.append(f"AP@{t}: {100 * b.ap:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]")
+        print(f"{name:22s} " + "   ".join(cells))
+    for k in range(len(names) - 1):
+        cells = []
+        for t in ec.iou_thresholds:
+            d = difference_summary(boot[t][k], boot[t][k + 1])
+            cells.append(
+                f"AP@{t}: {100 * d['difference']:+.1f} [{100 * d['low']:+.1f}, "
+                f"{100 * d['high']:+.1f}], ahead in {100 * d['fraction_a_better']:.1f} %"
+            )
+        print(f"{names[k]} - {names[k + 1]}: " + "   ".join(cells), flush=True)
+
+
+if __name__ == "__main__":
+    main()
