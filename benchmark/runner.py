@@ -275,7 +275,7 @@ def run_bench(
     for job in order:  # fail fast on a checkpoint of another config / dataset / network
         path = checkpoint_path(out, job.run_name)
         if path.is_file():
-            load_checkpoint(path, config, job)
+            load_checkpoint(path, config, job, seed)
     t0 = time.perf_counter()
     if info.is_main:
         cache = build_cache(ds, fingerprint, config, out / "cache", progress=progress)

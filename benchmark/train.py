@@ -132,8 +132,12 @@ def _atomic_torch_save(obj: dict, path: Path) -> None:
         raise
 
 
-def load_checkpoint(path: Path, config: BenchConfig, job: TrainJob) -> dict:
-    """The checkpoint dict; ValueError when it belongs to another config or network."""
+def load_checkpoint(
+    path: Path, config: BenchConfig, job: TrainJob, seed: int | None = None
+) -> dict:
+    """The checkpoint dict; ValueError when it belongs to another config or network, or (when
+    `seed` is given) was trained with another seed: reusing it would file a seed-0 network's
+    scores under seed 1."""
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as exc:  # a truncated or foreign file
@@ -158,6 +162,11 @@ def load_checkpoint(path: Path, config: BenchConfig, job: TrainJob) -> dict:
     if ckpt.get("job") != job.describe():
         raise ValueError(
             f"checkpoint {path} holds a different network ({ckpt.get('job')}); delete it"
+        )
+    if seed is not None and ckpt.get("seed") != seed:
+        raise ValueError(
+            f"checkpoint {path} was trained with seed {ckpt.get('seed')}, not {seed}; "
+            "use another --out or delete it"
         )
     return ckpt
 
@@ -265,7 +274,7 @@ def train_job(
     path = checkpoint_path(out_dir, job.run_name)
     start_epoch, ckpt = 0, None
     if path.is_file():
-        ckpt = load_checkpoint(path, config, job)
+        ckpt = load_checkpoint(path, config, job, seed)
         if ckpt["epoch"] >= tc.epochs:
             return TrainResult(path, ckpt["epoch"], list(ckpt["epoch_losses"]), reused=True)
         if not resume:

@@ -82,6 +82,16 @@ def test_same_seed_same_scores_other_seed_other_weights(tmp_path: Path) -> None:
     assert runs[0] == runs[1]
 
 
+def test_checkpoint_from_another_seed_is_refused(tmp_path: Path) -> None:
+    torch.set_num_threads(1)
+    data = _train_set(tmp_path, SMOKE)
+    job = JobFactory(SMOKE, "fake").plain("lower-bound")
+    train_job(job, SMOKE, data, tmp_path, seed=0, progress=False)
+    with pytest.raises(ValueError, match="trained with seed 0, not 1"):
+        train_job(job, SMOKE, data, tmp_path, seed=1, progress=False)
+    assert train_job(job, SMOKE, data, tmp_path, seed=0, progress=False).reused
+
+
 def test_checkpoint_from_another_config_is_refused(tmp_path: Path) -> None:
     data = _train_set(tmp_path, SMOKE)
     job = JobFactory(SMOKE, "fake").plain("lower-bound")
