@@ -124,3 +124,16 @@ class FakeReader:
                 )
             )
         return out
+
+
+def random_cars(rng: np.random.Generator, n: int) -> np.ndarray:
+    """(n, 5) car boxes (x, y, w, l, yaw): 2 x 4.5 m, anywhere in a 20 m square, any heading."""
+    return np.column_stack(
+        [
+            rng.uniform(-10, 10, n),
+            rng.uniform(-10, 10, n),
+            np.full(n, 2.0),
+            np.full(n, 4.5),
+            rng.uniform(-3, 3, n),
+        ]
+    )

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from bench_fixtures import random_cars
 
 from benchmark.evaluate import (
     FrameDetections,
@@ -176,28 +177,12 @@ def test_matches_a_plain_loop_reference_on_random_scenes():
     detections, gts = [], []
     for _ in range(40):
         n_gt = int(rng.integers(0, 6))
-        g = np.column_stack(
-            [
-                rng.uniform(-10, 10, n_gt),
-                rng.uniform(-10, 10, n_gt),
-                np.full(n_gt, 2.0),
-                np.full(n_gt, 4.5),
-                rng.uniform(-3, 3, n_gt),
-            ]
-        )
+        g = random_cars(rng, n_gt)
         picks = (
             g[rng.integers(0, max(n_gt, 1), int(rng.integers(0, 8)))] if n_gt else np.zeros((0, 5))
         )
         d = picks + rng.normal(0, [0.6, 0.6, 0, 0, 0.2], picks.shape)
-        clutter = np.column_stack(
-            [
-                rng.uniform(-10, 10, 3),
-                rng.uniform(-10, 10, 3),
-                np.full(3, 2.0),
-                np.full(3, 4.5),
-                rng.uniform(-3, 3, 3),
-            ]
-        )
+        clutter = random_cars(rng, 3)
         d = np.vstack([d, clutter])
         scores = np.round(rng.uniform(0, 1, d.shape[0]), 1)  # many ties
         detections.append(FrameDetections(d, scores))

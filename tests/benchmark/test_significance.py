@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from bench_fixtures import random_cars
 
 from benchmark.evaluate import FrameDetections, average_precision, match_detections
 from benchmark.significance import bootstrap_ap, difference_summary, weighted_ap
@@ -15,20 +16,9 @@ def random_entries(seed: int, n: int = 30, noise: float = 0.6):
     dets, gts = [], []
     for _ in range(n):
         n_gt = int(rng.integers(0, 6))
-        g = np.column_stack(
-            [
-                rng.uniform(-10, 10, n_gt),
-                rng.uniform(-10, 10, n_gt),
-                np.full(n_gt, 2.0),
-                np.full(n_gt, 4.5),
-                rng.uniform(-3, 3, n_gt),
-            ]
-        )
+        g = random_cars(rng, n_gt)
         d = g + rng.normal(0, [noise, noise, 0, 0, 0.2], g.shape)
-        clutter = np.column_stack(
-            [rng.uniform(-10, 10, 2), rng.uniform(-10, 10, 2), [2.0, 2.0], [4.5, 4.5], [0.0, 1.0]]
-        )
-        d = np.vstack([d, clutter])
+        d = np.vstack([d, random_cars(rng, 2)])  # + clutter
         dets.append(FrameDetections(d, rng.uniform(0, 1, len(d))))
         gts.append(g)
     return dets, gts
