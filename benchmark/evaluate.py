@@ -61,7 +61,14 @@ class _Pooled:
     entry_ground_truth: np.ndarray  # (E,) ground-truth boxes of each entry
     best_iou: np.ndarray  # (D,) IoU with the most-overlapping ground truth of its entry (0: none)
     best_gt: np.ndarray  # (D,) global index of that ground-truth box, -1 when none overlaps
-    num_ground_truth: int
+
+    @property
+    def num_ground_truth(self) -> int:
+        return int(self.entry_ground_truth.sum())
+
+    def ranking(self) -> np.ndarray:
+        """Detection indices best score first; ties: entry order, then box order."""
+        return np.argsort(-self.scores, kind="stable")
 
 
 def _entry_detections(entry: FrameDetections | tuple, index: int) -> tuple[np.ndarray, np.ndarray]:
@@ -111,7 +118,7 @@ def _pool(
     best_gt = np.full(num_det, -1, dtype=np.int64)
     det_entry = np.repeat(np.arange(len(dets)), n_det)
     if num_det == 0 or gt_boxes.shape[0] == 0:
-        return _Pooled(scores, det_entry, n_gt, best_iou, best_gt, int(gt_boxes.shape[0]))
+        return _Pooled(scores, det_entry, n_gt, best_iou, best_gt)
 
     # Every (detection, ground truth) pair of the same entry, without a loop over entries.
     gt_start = np.concatenate([[0], np.cumsum(n_gt)[:-1]])
@@ -132,7 +139,7 @@ def _pool(
     first[1:] = det_idx[1:] != det_idx[:-1]
     best_iou[det_idx[first]] = iou[first]
     best_gt[det_idx[first]] = gt_idx[first]
-    return _Pooled(scores, det_entry, n_gt, best_iou, best_gt, int(gt_boxes.shape[0]))
+    return _Pooled(scores, det_entry, n_gt, best_iou, best_gt)
 
 
 def ap_from_precision_recall(precision: np.ndarray, recall: np.ndarray) -> float:
@@ -159,7 +166,7 @@ def ap_from_precision_recall(precision: np.ndarray, recall: np.ndarray) -> float
 def _curve(pooled: _Pooled, iou_threshold: float) -> PrecisionRecall:
     if not 0.0 < iou_threshold <= 1.0:
         raise ValueError(f"iou_threshold must be in (0, 1], got {iou_threshold}")
-    ranked = np.argsort(-pooled.scores, kind="stable")  # ties: entry order, then box order
+    ranked = pooled.ranking()
     best_gt = pooled.best_gt[ranked]
     hit = (best_gt >= 0) & (pooled.best_iou[ranked] >= iou_threshold)
     # A ground-truth box goes to the highest-ranked detection that hits it; the rest are FPs.
@@ -262,7 +269,7 @@ def match_detections(
     """{iou_threshold: DetectionMatches}: the matching behind `average_precision` (same
     inputs), kept per detection and entry."""
     pooled = _pool(detections, ground_truths)
-    entry_ranked = pooled.entry[np.argsort(-pooled.scores, kind="stable")]  # as `_curve` ranks
+    entry_ranked = pooled.entry[pooled.ranking()]
     out = {}
     for t in iou_thresholds:
         curve = _curve(pooled, t)

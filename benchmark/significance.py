@@ -73,16 +73,13 @@ def bootstrap_ap(
     ids, frame_of_entry = np.unique(frames, return_inverse=True)
     rng = np.random.default_rng(seed)
     draws = rng.integers(0, len(ids), size=(num_samples, len(ids)))
-    out = []
-    full = np.ones(frames.size)
     samples = np.empty((len(methods), num_samples))
     for s in range(num_samples):
         entry_weight = np.bincount(draws[s], minlength=len(ids))[frame_of_entry]
         for k, m in enumerate(methods):
             samples[k, s] = weighted_ap(m, entry_weight)
-    for k, m in enumerate(methods):
-        out.append(BootstrapAP(ap=weighted_ap(m, full), samples=samples[k]))
-    return out
+    full = np.ones(frames.size)
+    return [BootstrapAP(weighted_ap(m, full), samples[k]) for k, m in enumerate(methods)]
 
 
 def difference_summary(a: BootstrapAP, b: BootstrapAP, level: float = 0.95) -> dict[str, float]:

@@ -13,34 +13,28 @@ difference, its interval and how often the first is ahead (`benchmark.significan
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import numpy as np
+import trained_networks
 
-from benchmark.cache import anchors_khw5, build_cache, dataset_fingerprint
-from benchmark.configs import get_config
+from benchmark.cache import anchors_khw5, build_cache
 from benchmark.data import FrameDataset
 from benchmark.evaluate import match_detections
 from benchmark.inference import entries, predict
-from benchmark.runner import JobFactory, load_row_network, open_dataset, plan_rows
+from benchmark.runner import load_row_network
 from benchmark.significance import bootstrap_ap, difference_summary
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("networks", nargs="+", help="ROW@RUN_DIR")
-    parser.add_argument("--config", default="cpu")
-    parser.add_argument("--data", type=Path, default=Path("data/v2xsim"))
-    parser.add_argument("--version", default="v1.0-trainval")
+    trained_networks.add_arguments(parser)
     parser.add_argument("--samples", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    config = get_config(args.config)
-    ec = config.eval
-    ds = open_dataset(args.data, args.version)
-    fingerprint = dataset_fingerprint(args.data, args.version)
-    first_run = Path(args.networks[0].split("@", 1)[1])
-    cache = build_cache(ds, fingerprint, config, first_run / "cache", progress=False)
+    nets = trained_networks.resolve(args)
+    config, ec = nets.config, nets.config.eval
+    first_run = nets.rows[0][1]
+    cache = build_cache(nets.dataset, nets.fingerprint, config, first_run / "cache", progress=False)
     test = FrameDataset(
         cache,
         "test",
@@ -49,14 +43,9 @@ def main() -> None:
         config.data.max_agents,
         config.data.max_test_frames,
     )
-    rows = {r.key: r for r in plan_rows("all", JobFactory(config, fingerprint))}
     names, matches, entry_frame = [], {t: [] for t in ec.iou_thresholds}, None
-    for spec in args.networks:
-        key, run = spec.split("@", 1)
-        if key not in rows:
-            raise SystemExit(f"unknown row {key!r}; allowed: {', '.join(rows)}")
-        row = rows[key]
-        model = load_row_network(row, config, Path(run))
+    for row, run in nets.rows:
+        model = load_row_network(row, config, run)
         preds = predict(
             model,
             test,

@@ -15,43 +15,39 @@ per network and post-processing. The val grids are cached under the first run's 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import torch
+import trained_networks
 
-from benchmark.cache import anchors_khw5, build_cache, dataset_fingerprint
-from benchmark.configs import get_config
+from benchmark.cache import anchors_khw5, build_cache
 from benchmark.data import FrameDataset
 from benchmark.inference import predict, score
-from benchmark.runner import JobFactory, open_dataset, plan_rows
 from benchmark.train import checkpoint_path
 from models.registry import build_model
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("networks", nargs="+", help="ROW@RUN_DIR")
-    parser.add_argument("--config", default="cpu")
-    parser.add_argument("--data", type=Path, default=Path("data/v2xsim"))
-    parser.add_argument("--version", default="v1.0-trainval")
+    trained_networks.add_arguments(parser)
     parser.add_argument("--merge", default="none,0.5", help="comma list of merge IoUs or none")
     args = parser.parse_args()
-    config = get_config(args.config)
+    nets = trained_networks.resolve(args)
+    config = nets.config
     merges = [None if m == "none" else float(m) for m in args.merge.split(",")]
-    ds = open_dataset(args.data, args.version)
-    fingerprint = dataset_fingerprint(args.data, args.version)
-    first_run = Path(args.networks[0].split("@", 1)[1])
+    first_run = nets.rows[0][1]
     cache = build_cache(
-        ds, fingerprint, config, first_run / "val-cache", splits=("val",), progress=True
+        nets.dataset,
+        nets.fingerprint,
+        config,
+        first_run / "val-cache",
+        splits=("val",),
+        progress=True,
     )
     val = FrameDataset(cache, "val", config.grid, anchors_khw5(config), config.data.max_agents)
     print(f"val: {len(val)} frames (every {config.data.frame_stride}th key frame)")
-    rows = {r.key: r for r in plan_rows("all", JobFactory(config, fingerprint))}
-    for spec in args.networks:
-        key, run = spec.split("@", 1)
-        row = rows[key]
+    for row, run in nets.rows:
         ckpt = torch.load(
-            checkpoint_path(Path(run), row.job.run_name), map_location="cpu", weights_only=False
+            checkpoint_path(run, row.job.run_name), map_location="cpu", weights_only=False
         )
         model = build_model(row.method, config=row.job.model_config)
         model.load_state_dict(ckpt["model"])
@@ -70,7 +66,7 @@ def main() -> None:
             s = score(preds, val, tuple(config.eval.iou_thresholds), row.late, config.eval.nms_iou)
             name = "plain NMS" if merge is None else f"merge {merge}"
             figures.append(f"{name}: {100 * s.ap[0.5]:.1f} / {100 * s.ap[0.7]:.1f}")
-        print(f"{key} @ {run}: " + " | ".join(figures), flush=True)
+        print(f"{row.key} @ {run}: " + " | ".join(figures), flush=True)
 
 
 if __name__ == "__main__":
