@@ -249,7 +249,9 @@ class LidarCaster:
             out=buf.directions.reshape(num, n, 3),
         )
         dirs_global = buf.directions
-        buf.origins.reshape(num, n, 3)[:] = origins.astype(np.float32)[:, None, :]
+        ray_origins = buf.origins.reshape(num, n, 3)
+        for axis in range(3):  # column fills: broadcasting (S, 1, 3) into it is ~4x slower
+            ray_origins[:, :, axis] = origins[:, axis, None]
         far = np.float32(cfg.range_m)
         # misses keep their initial tfar = range_m; embree reports only hits nearer than that
         buf.tfar.fill(far)
