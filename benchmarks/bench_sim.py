@@ -1,6 +1,6 @@
 """Speed and memory of sim/: SUMO stepping, one LiDAR sweep, a 5-agent key frame, a scene.
 
-Run: .venv/bin/python benchmarks/bench_sim.py [--vehicles 300] [--repeats 50]
+Run: .venv/bin/python benchmarks/bench_sim.py [--vehicles 300] [--repeats 200]
 Prints one line per figure (medians over repeats; each ratio is the median of per-pair ratios of
 ours and bare embree timed alternately) and the targets from issue 2.
 """
@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from sim.allocator import retain_freed_memory
 from sim.config import SceneConfig, SimConfig, TrafficConfig
 from sim.geometry import rotation_z
 from sim.lidar import LidarCaster, Obstacles, embree_scene
@@ -97,12 +98,19 @@ def agent_distance_stats(config: SimConfig, scenes: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--vehicles", type=int, default=300)
-    parser.add_argument("--repeats", type=int, default=50)
+    parser.add_argument("--repeats", type=int, default=200)
     parser.add_argument("--route-source", default="randomtrips", help="randomtrips | random-walk")
     parser.add_argument(
         "--agent-scenes", type=int, default=10, help="scenes for the agent-distance statistics"
     )
+    parser.add_argument(
+        "--default-malloc",
+        action="store_true",
+        help="leave glibc's mmap/trim thresholds as they are (the simulator raises them)",
+    )
     args = parser.parse_args()
+    kept = False if args.default_malloc else retain_freed_memory()
+    print(f"allocator: {'freed memory kept (sim.allocator)' if kept else 'glibc defaults'}")
 
     config = SimConfig(
         traffic=TrafficConfig(vehicles=args.vehicles, route_source=args.route_source)

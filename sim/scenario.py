@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.allocator import retain_freed_memory
 from sim.config import SimConfig
 from sim.geometry import rotation_z, se3_from_yaw
 from sim.lidar import LidarCaster, Obstacles
@@ -41,9 +42,11 @@ MOVER_MIN_TRAVEL_M = 10.0
 
 
 def _caster(town: Town, config: SimConfig) -> LidarCaster:
-    """The static-world caster of a town, built once per process."""
+    """The static-world caster of a town, built once per process (which then keeps its freed
+    memory for the next sweep: `sim.allocator`)."""
     key = (town.config, town.seed, config.lidar)
     if key not in _CASTERS:
+        retain_freed_memory()
         if len(_CASTERS) >= 2:
             _CASTERS.clear()
         _CASTERS[key] = LidarCaster(config.lidar, town.world_vertices, town.world_faces)

@@ -1,8 +1,10 @@
 import dataclasses
+import sys
 
 import numpy as np
 import pytest
 
+from sim import allocator
 from sim.config import SceneConfig
 from sim.records import STATIC_HIT_ID, KeyFrame
 from sim.scenario import Scenario, town_map
@@ -47,6 +49,12 @@ def test_scene_info_and_frames(frames, small_config):
                 v.size_wlh_m, [model.width_m, model.length_m, model.height_m]
             )
             assert v.center_global_m[2] == pytest.approx(model.height_m / 2)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's mallopt")
+def test_a_casting_process_keeps_its_freed_memory(frames):
+    """The scene's sweeps ran with glibc's thresholds raised (`sim.allocator`)."""
+    assert allocator._applied == (allocator.MAX_MMAP_THRESHOLD_BYTES, 256 << 20)
 
 
 def test_agents_poses_points_and_never_self(frames):
