@@ -32,11 +32,31 @@ SCORING: dict[str, Any] = {
     "yet, else FP",
     "ground_truth": "vehicles whose centre is in the agent's BEV crop and that at least one LiDAR "
     "point of any agent hits",
-    "post_processing": "score > 0.7, rotated NMS at IoU 0.01 (late fusion: one more global NMS in "
-    "the ego frame over all agents' boxes)",
+    "post_processing": "score > 0.7, rotated NMS at IoU 0.01 (the reference's; a results file "
+    "states its config's, `scoring_rules`)",
     "bandwidth": "bytes one agent sends per frame: early = its points, late = its boxes, "
     "intermediate = its message map x rounds (float32 unless the method quantizes)",
 }
+
+
+def scoring_rules(config: dict) -> dict[str, Any]:
+    """`SCORING` with the post-processing and IoU thresholds of `config["eval"]` (a
+    `BenchConfig.to_dict()`), the settings the numbers beside it were scored with."""
+    ev = config.get("eval")
+    if not ev:
+        return dict(SCORING)
+    nms = f"rotated NMS at IoU {ev['nms_iou']:g}"
+    if ev.get("merge_iou") is not None:
+        nms = (
+            f"weighted {nms} (each kept box becomes the score-weighted mean of the candidates "
+            f"overlapping it at IoU >= {ev['merge_iou']:g}; its score stays the highest)"
+        )
+    return {
+        **SCORING,
+        "iou_thresholds": list(ev["iou_thresholds"]),
+        "post_processing": f"score > {ev['score_threshold']:g}, {nms}; late fusion: one more "
+        "global NMS in the ego frame over all agents' boxes",
+    }
 
 
 @dataclass(frozen=True)
@@ -133,7 +153,7 @@ def write_results(
 ) -> tuple[Path, Path]:
     """Write `out_dir/results.json` and `out_dir/results.md`; returns (json path, md path).
 
-    The JSON holds the config name and settings, the scoring rules (`SCORING`), `meta` (e.g. the
+    The JSON holds the config name and settings, the scoring rules (`scoring_rules`), `meta` (e.g. the
     command line, dataset, timings) and every `MethodResult` in order.
     """
     out = Path(out_dir)
@@ -146,7 +166,7 @@ def write_results(
         "title": title,
         "config_name": config_name,
         "config": _json_safe(config),
-        "scoring": SCORING,
+        "scoring": scoring_rules(config),
         "meta": _json_safe(meta or {}),
         "results": [_json_safe(asdict(r)) for r in results],
     }

@@ -64,3 +64,26 @@ def test_bad_files(tmp_path):
     (tmp_path / "results.json").write_text("{not json")
     with pytest.raises(ValueError, match="not valid JSON"):
         read_results(tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("name", "expected"),
+    [
+        (
+            "cpu",
+            "score > 0.3, weighted rotated NMS at IoU 0.01 (each kept box becomes the "
+            "score-weighted mean of the candidates overlapping it at IoU >= 0.5",
+        ),
+        ("paper", "score > 0.7, rotated NMS at IoU 0.01; late fusion"),
+    ],
+)
+def test_results_file_states_the_post_processing_its_config_ran(tmp_path, name, expected):
+    """Bug: every results.json said "score > 0.7, rotated NMS at IoU 0.01", the reference's,
+    also for the `cpu` config that keeps scores > 0.3 and merges boxes (weighted NMS)."""
+    from benchmark.configs import get_config
+
+    config = get_config(name).to_dict()
+    json_path, _ = write_results(ROWS, tmp_path, config_name=name, config=config)
+    scoring = json.loads(json_path.read_text())["scoring"]
+    assert scoring["post_processing"].startswith(expected)
+    assert scoring["iou_thresholds"] == [0.5, 0.7]
