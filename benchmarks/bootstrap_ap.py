@@ -4,7 +4,8 @@
         v2vnet@runs/cpu-150 when2com-pose-aware@runs/cpu-150 lower-bound@runs/cpu-150
 
 Each argument is ROW@RUN_DIR (a Table 1 row key and the `--out` folder of the run that trained
-it; the checkpoint must match the config). The test grids are read from the first run's cache.
+it; the checkpoint must match the config), with a variant's training settings after more `@`s:
+`disconet@runs/nokd@train.kd_layers=()`. The test grids are read from the first run's cache.
 Prints each method's AP@0.5 / AP@0.7 (%) with a 95 % percentile interval over `--samples`
 resamples of the test frames, then, for each neighbouring pair in the order given, the
 difference, its interval and how often the first is ahead (`benchmark.significance`).
@@ -44,8 +45,8 @@ def main() -> None:
         config.data.max_test_frames,
     )
     names, matches, entry_frame = [], {t: [] for t in ec.iou_thresholds}, None
-    for row, run in nets.rows:
-        model = load_row_network(row, config, run)
+    for row, run, trained_with in nets.networks():
+        model = load_row_network(row, trained_with, run)
         preds = predict(
             model,
             test,

@@ -1,18 +1,26 @@
 """Shared by the scripts that score trained networks (select_on_val.py, bootstrap_ap.py): the
-ROW@RUN_DIR arguments, the dataset they name, and each argument's Table 1 row."""
+ROW@RUN_DIR arguments, the dataset they name, and each argument's Table 1 row.
+
+A network trained as a variant (`v2xsim bench ... --set train.kd_layers=()`) is named with its
+training settings after further `@`s: `disconet@runs/nokd@train.kd_layers=()`. Only `train` and
+`model` settings may differ between the networks of one call: every network is scored with the
+same data, grid and post-processing (the first network's config)."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from benchmark.configs import BenchConfig, get_config
+from benchmark.configs import BenchConfig, get_config, with_overrides
 from benchmark.runner import JobFactory, Row, open_dataset, plan_rows
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("networks", nargs="+", help="ROW@RUN_DIR")
+    parser.add_argument(
+        "networks", nargs="+", help="ROW@RUN_DIR[@SECTION.FIELD=VALUE...] (train/model only)"
+    )
     parser.add_argument("--config", default="cpu")
     parser.add_argument("--data", type=Path, default=Path("data/v2xsim"))
     parser.add_argument("--version", default="v1.0-trainval")
@@ -24,6 +32,11 @@ class Networks:
     dataset: object  #: the opened v2xsim reader
     fingerprint: str  #: of the dataset
     rows: list[tuple[Row, Path]]  #: (Table 1 row, the run folder holding its checkpoint)
+    configs: list[BenchConfig]  #: each network's training config (`config` + its overrides)
+
+    def networks(self) -> list[tuple[Row, Path, BenchConfig]]:
+        """(row, run folder, the config it was trained with) of every network, in order."""
+        return [(row, run, c) for (row, run), c in zip(self.rows, self.configs, strict=True)]
 
 
 def resolve(args: argparse.Namespace) -> Networks:
@@ -32,13 +45,29 @@ def resolve(args: argparse.Namespace) -> Networks:
 
     config = get_config(args.config)
     fingerprint = dataset_fingerprint(args.data, args.version)
-    by_key = {r.key: r for r in plan_rows("all", JobFactory(config, fingerprint))}
-    rows = []
+    keys = [r.key for r in plan_rows("all", JobFactory(config, fingerprint))]
+    rows, configs = [], []
     for spec in args.networks:
-        key, at, run = spec.partition("@")
-        if not at or key not in by_key:
+        key, at, rest = spec.partition("@")
+        run, *overrides = rest.split("@")
+        if not at or not run or key not in keys:
             raise SystemExit(
-                f"bad network {spec!r}: expected ROW@RUN_DIR, ROW one of {', '.join(by_key)}"
+                f"bad network {spec!r}: expected ROW@RUN_DIR, ROW one of {', '.join(keys)}"
             )
-        rows.append((by_key[key], Path(run)))
-    return Networks(config, open_dataset(args.data, args.version), fingerprint, rows)
+        bad = [o for o in overrides if o.partition(".")[0] not in ("train", "model")]
+        if bad:
+            raise SystemExit(
+                f"bad network {spec!r}: {bad[0]!r} changes how it is scored; only train.* and "
+                "model.* settings may differ between networks"
+            )
+        try:
+            trained_with = with_overrides(config, overrides)
+        except ValueError as exc:
+            raise SystemExit(f"bad network {spec!r}: {exc}") from None
+        by_key = {r.key: r for r in plan_rows("all", JobFactory(trained_with, fingerprint))}
+        row = by_key[key]
+        if overrides:  # told apart from the plain network in every printout
+            row = dataclasses.replace(row, label=f"{row.label} [{', '.join(overrides)}]")
+        rows.append((row, Path(run)))
+        configs.append(trained_with)
+    return Networks(config, open_dataset(args.data, args.version), fingerprint, rows, configs)
