@@ -65,13 +65,14 @@ def main() -> None:
         names.append(row.label)
     print(f"test: {len(test)} frames, {len(entry_frame)} entries; {args.samples} resamples")
     boot = {t: bootstrap_ap(ms, entry_frame, args.samples, args.seed) for t, ms in matches.items()}
+    width = max(22, *map(len, names))
     for k, name in enumerate(names):
         cells = []
         for t in ec.iou_thresholds:
             b = boot[t][k]
             lo, hi = b.interval()
             cells.append(f"AP@{t}: {100 * b.ap:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]")
-        print(f"{name:22s} " + "   ".join(cells))
+        print(f"{name:{width}s} " + "   ".join(cells))
     for k in range(len(names) - 1):
         cells = []
         for t in ec.iou_thresholds:
