@@ -153,8 +153,8 @@ def write_results(
 ) -> tuple[Path, Path]:
     """Write `out_dir/results.json` and `out_dir/results.md`; returns (json path, md path).
 
-    The JSON holds the config name and settings, the scoring rules (`scoring_rules`), `meta` (e.g. the
-    command line, dataset, timings) and every `MethodResult` in order.
+    The JSON holds the config name and settings, the scoring rules (`scoring_rules`), `meta`
+    (e.g. the command line, dataset, timings) and every `MethodResult` in order.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
