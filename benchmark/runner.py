@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmark.configs import BenchConfig, get_config
+from benchmark.configs import BenchConfig, EvalConfig, get_config
 from benchmark.train import INPUT_OWN, INPUT_TEACHER, TrainJob, model_config_for
 
 SUITES: tuple[str, ...] = ("all", "ablation-fusion", "ablation-kd")
@@ -387,6 +387,27 @@ def load_row_network(row: Row, config: BenchConfig, out: Path):
     return model.eval().to(torch.device("cpu"))
 
 
+def predict_row(
+    model, row: Row, dataset, config: BenchConfig, eval_config: EvalConfig | None = None, **options
+) -> list:
+    """`inference.predict` of a row's network as a bench run scores it: the row's input grid,
+    the config's post-processing (`eval_config`, default `config.eval`) and batch size.
+    `options` go to `predict` (device, progress, ...)."""
+    from benchmark.inference import predict
+
+    ec = eval_config or config.eval
+    return predict(
+        model,
+        dataset,
+        row.job.input_grid,
+        ec.score_threshold,
+        ec.nms_iou,
+        batch_frames=config.train.batch_frames,
+        merge_iou=ec.merge_iou,
+        **options,
+    )
+
+
 def _showcase_frame(test_set, limit: int = 50) -> int:
     """Index of the early test frame whose first agent has the most ground-truth boxes."""
     best, best_n = 0, -1
@@ -412,7 +433,7 @@ def score_rows(
     import torch
 
     from benchmark.bev import unpack_dense
-    from benchmark.inference import predict, score
+    from benchmark.inference import score
     from benchmark.plots import plot_ap_vs_bandwidth, plot_edge_weights, render_bev_detections
     from benchmark.report import MethodResult
     from models.bandwidth import message_bytes_per_frame
@@ -431,18 +452,15 @@ def score_rows(
         key = (row.job.run_name, row.method)
         if key not in preds_by_net:
             model = load_row_network(row, config, out)
-            preds_by_net[key] = predict(
+            preds_by_net[key] = predict_row(
                 model,
+                row,
                 test_set,
-                row.job.input_grid,
-                ec.score_threshold,
-                ec.nms_iou,
-                batch_frames=config.train.batch_frames,
+                config,
                 device=device,
                 keep_edge_weights=len(test_set),
                 progress=progress,
                 desc=f"scoring {row.key}",
-                merge_iou=ec.merge_iou,
             )
         preds = preds_by_net[key]
         s = score(preds, test_set, tuple(ec.iou_thresholds), row.late, ec.nms_iou)

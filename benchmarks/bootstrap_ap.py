@@ -21,8 +21,8 @@ import trained_networks
 from benchmark.cache import anchors_khw5, build_cache
 from benchmark.data import FrameDataset
 from benchmark.evaluate import match_detections
-from benchmark.inference import entries, predict
-from benchmark.runner import load_row_network
+from benchmark.inference import entries
+from benchmark.runner import load_row_network, predict_row
 from benchmark.significance import bootstrap_ap, difference_summary
 
 
@@ -47,16 +47,7 @@ def main() -> None:
     names, matches, entry_frame = [], {t: [] for t in ec.iou_thresholds}, None
     for row, run, trained_with in nets.networks():
         model = load_row_network(row, trained_with, run)
-        preds = predict(
-            model,
-            test,
-            row.job.input_grid,
-            ec.score_threshold,
-            ec.nms_iou,
-            batch_frames=config.train.batch_frames,
-            progress=False,
-            merge_iou=ec.merge_iou,
-        )
+        preds = predict_row(model, row, test, config, progress=False)
         dets, gts = entries(preds, test, row.late, ec.nms_iou)
         frames = np.concatenate([np.full(len(p.boxes), p.dataset_index) for p in preds])
         entry_frame = frames if entry_frame is None else entry_frame

@@ -15,13 +15,15 @@ per network and post-processing. The val grids are cached under the first run's 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 
 import torch
 import trained_networks
 
 from benchmark.cache import anchors_khw5, build_cache
 from benchmark.data import FrameDataset
-from benchmark.inference import predict, score
+from benchmark.inference import score
+from benchmark.runner import predict_row
 from benchmark.train import checkpoint_path
 from models.registry import build_model
 
@@ -53,16 +55,8 @@ def main() -> None:
         model.load_state_dict(ckpt["model"])
         figures = []
         for merge in merges:
-            preds = predict(
-                model.eval(),
-                val,
-                row.job.input_grid,
-                config.eval.score_threshold,
-                config.eval.nms_iou,
-                batch_frames=config.train.batch_frames,
-                progress=False,
-                merge_iou=merge,
-            )
+            post = dataclasses.replace(config.eval, merge_iou=merge)
+            preds = predict_row(model, row, val, config, post, progress=False)
             s = score(preds, val, tuple(config.eval.iou_thresholds), row.late, config.eval.nms_iou)
             name = "plain NMS" if merge is None else f"merge {merge}"
             figures.append(f"{name}: {100 * s.ap[0.5]:.1f} / {100 * s.ap[0.7]:.1f}")
