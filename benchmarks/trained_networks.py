@@ -39,35 +39,44 @@ class Networks:
         return [(row, run, c) for (row, run), c in zip(self.rows, self.configs, strict=True)]
 
 
+def parse_network(
+    spec: str, config: BenchConfig, fingerprint: str
+) -> tuple[Row, Path, BenchConfig]:
+    """(Table 1 row, run folder, training config) of one ROW@RUN_DIR[@SECTION.FIELD=VALUE...].
+
+    SystemExit with a one-line message on an unknown row, a missing run folder part, a scoring
+    setting (only train.* / model.* may differ) or a bad assignment.
+    """
+    keys = [r.key for r in plan_rows("all", JobFactory(config, fingerprint))]
+    key, at, rest = spec.partition("@")
+    run, *overrides = rest.split("@")
+    if not at or not run or key not in keys:
+        raise SystemExit(
+            f"bad network {spec!r}: expected ROW@RUN_DIR, ROW one of {', '.join(keys)}"
+        )
+    bad = [o for o in overrides if o.partition(".")[0] not in ("train", "model")]
+    if bad:
+        raise SystemExit(
+            f"bad network {spec!r}: {bad[0]!r} changes how it is scored; only train.* and "
+            "model.* settings may differ between networks"
+        )
+    try:
+        trained_with = with_overrides(config, overrides)
+    except ValueError as exc:
+        raise SystemExit(f"bad network {spec!r}: {exc}") from None
+    row = {r.key: r for r in plan_rows("all", JobFactory(trained_with, fingerprint))}[key]
+    if overrides:  # told apart from the plain network in every printout
+        row = dataclasses.replace(row, label=f"{row.label} [{', '.join(overrides)}]")
+    return row, Path(run), trained_with
+
+
 def resolve(args: argparse.Namespace) -> Networks:
     """The config, dataset and (row, run folder) of every ROW@RUN_DIR; SystemExit on a bad one."""
     from benchmark.cache import dataset_fingerprint
 
     config = get_config(args.config)
     fingerprint = dataset_fingerprint(args.data, args.version)
-    keys = [r.key for r in plan_rows("all", JobFactory(config, fingerprint))]
-    rows, configs = [], []
-    for spec in args.networks:
-        key, at, rest = spec.partition("@")
-        run, *overrides = rest.split("@")
-        if not at or not run or key not in keys:
-            raise SystemExit(
-                f"bad network {spec!r}: expected ROW@RUN_DIR, ROW one of {', '.join(keys)}"
-            )
-        bad = [o for o in overrides if o.partition(".")[0] not in ("train", "model")]
-        if bad:
-            raise SystemExit(
-                f"bad network {spec!r}: {bad[0]!r} changes how it is scored; only train.* and "
-                "model.* settings may differ between networks"
-            )
-        try:
-            trained_with = with_overrides(config, overrides)
-        except ValueError as exc:
-            raise SystemExit(f"bad network {spec!r}: {exc}") from None
-        by_key = {r.key: r for r in plan_rows("all", JobFactory(trained_with, fingerprint))}
-        row = by_key[key]
-        if overrides:  # told apart from the plain network in every printout
-            row = dataclasses.replace(row, label=f"{row.label} [{', '.join(overrides)}]")
-        rows.append((row, Path(run)))
-        configs.append(trained_with)
+    parsed = [parse_network(spec, config, fingerprint) for spec in args.networks]
+    rows = [(row, run) for row, run, _ in parsed]
+    configs = [trained_with for _, _, trained_with in parsed]
     return Networks(config, open_dataset(args.data, args.version), fingerprint, rows, configs)
