@@ -22,7 +22,7 @@ from benchmark.cache import anchors_khw5, build_cache
 from benchmark.data import FrameDataset
 from benchmark.evaluate import match_detections
 from benchmark.inference import entries
-from benchmark.runner import load_row_network, predict_row
+from benchmark.runner import predict_row
 from benchmark.significance import bootstrap_ap, difference_summary
 
 
@@ -46,7 +46,7 @@ def main() -> None:
     )
     names, matches, entry_frame = [], {t: [] for t in ec.iou_thresholds}, None
     for row, run, trained_with in nets.networks():
-        model = load_row_network(row, trained_with, run)
+        model = trained_networks.load_network(row, run, trained_with)
         preds = predict_row(model, row, test, config, progress=False)
         dets, gts = entries(preds, test, row.late, ec.nms_iou)
         frames = np.concatenate([np.full(len(p.boxes), p.dataset_index) for p in preds])

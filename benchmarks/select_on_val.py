@@ -3,13 +3,13 @@ plain and weighted NMS: how the `cpu` config's merge IoU and lambda_kd were chos
 
     .venv/bin/python benchmarks/select_on_val.py upper-bound@runs/cpu-all-12ep \
         lower-bound@runs/cpu-all-12ep --merge none,0.3,0.5,0.7
-    .venv/bin/python benchmarks/select_on_val.py disconet@runs/cpu-all-12ep \
-        disconet@runs/exp-kd10 v2vnet@runs/cpu-all-12ep --merge none,0.5
+    .venv/bin/python benchmarks/select_on_val.py disconet@runs/cpu-150 \
+        disconet@runs/kd3@train.lambda_kd=3 v2vnet@runs/cpu-150 --merge 0.5
 
 Each argument is ROW@RUN_DIR: a Table 1 row key (e.g. `disconet`, `when2com-pose-aware`) and the
-`--out` folder of the run that trained it (its checkpoint is loaded as is, without the config
-check, so networks trained with other KD weights can be compared). Prints AP@0.5 / AP@0.7 (%)
-per network and post-processing. The val grids are cached under the first run's folder.
+`--out` folder of the run that trained it, with a variant's training settings after more `@`s
+(`disconet@runs/kd3@train.lambda_kd=3`): its checkpoint must match them. Prints AP@0.5 / AP@0.7
+(%) per network and post-processing. The val grids are cached under the first run's folder.
 """
 
 from __future__ import annotations
@@ -17,15 +17,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-import torch
 import trained_networks
 
 from benchmark.cache import anchors_khw5, build_cache
 from benchmark.data import FrameDataset
 from benchmark.inference import score
 from benchmark.runner import predict_row
-from benchmark.train import checkpoint_path
-from models.registry import build_model
 
 
 def main() -> None:
@@ -47,12 +44,8 @@ def main() -> None:
     )
     val = FrameDataset(cache, "val", config.grid, anchors_khw5(config), config.data.max_agents)
     print(f"val: {len(val)} frames (every {config.data.frame_stride}th key frame)")
-    for row, run in nets.rows:
-        ckpt = torch.load(
-            checkpoint_path(run, row.job.run_name), map_location="cpu", weights_only=False
-        )
-        model = build_model(row.method, config=row.job.model_config)
-        model.load_state_dict(ckpt["model"])
+    for row, run, trained_with in nets.networks():
+        model = trained_networks.load_network(row, run, trained_with)
         figures = []
         for merge in merges:
             post = dataclasses.replace(config.eval, merge_iou=merge)

@@ -70,6 +70,18 @@ def parse_network(
     return row, Path(run), trained_with
 
 
+def load_network(row: Row, run: Path, trained_with: BenchConfig):
+    """The trained network of `row` from `run` (eval mode, CPU), its checkpoint checked against
+    `trained_with`; SystemExit with one line when it is missing or was trained otherwise (name
+    a variant with its settings: ROW@RUN_DIR@train.FIELD=VALUE)."""
+    from benchmark.runner import load_row_network
+
+    try:
+        return load_row_network(row, trained_with, run)
+    except ValueError as exc:
+        raise SystemExit(f"{row.key}@{run}: {exc}") from None
+
+
 def resolve(args: argparse.Namespace) -> Networks:
     """The config, dataset and (row, run folder) of every ROW@RUN_DIR; SystemExit on a bad one."""
     from benchmark.cache import dataset_fingerprint

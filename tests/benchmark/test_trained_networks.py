@@ -8,22 +8,32 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
+from bench_fixtures import FakeReader
 
-from benchmark.configs import get_config
+from benchmark.cache import anchors_khw5, build_cache
+from benchmark.configs import SMOKE, get_config
+from benchmark.data import FrameDataset
+from benchmark.train import train_job
 
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "trained_networks.py"
 
 
 @pytest.fixture(scope="module")
-def parse_network():
+def script():
     spec = importlib.util.spec_from_file_location("trained_networks", SCRIPT)
     module = importlib.util.module_from_spec(spec)
     sys.modules["trained_networks"] = module  # its dataclasses look their module up there
     try:
         spec.loader.exec_module(module)
-        yield module.parse_network
+        yield module
     finally:
         sys.modules.pop("trained_networks", None)
+
+
+@pytest.fixture(scope="module")
+def parse_network(script):
+    return script.parse_network
 
 
 def test_plain_network_is_the_configs_own_row(parse_network):
@@ -62,3 +72,39 @@ def test_bad_network_is_a_one_line_error(parse_network, spec, message):
         parse_network(spec, get_config("cpu"), "data")
     text = str(err.value)
     assert message in text and "\n" not in text and spec in text
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory, parse_network) -> Path:
+    """A run folder holding a smoke-trained lower-bound network (dataset fingerprint "fake")."""
+    torch.set_num_threads(1)
+    out = tmp_path_factory.mktemp("run")
+    cache = build_cache(FakeReader(frames=2), "fake", SMOKE, out / "cache", progress=False)
+    data = FrameDataset(cache, "train", SMOKE.grid, anchors_khw5(SMOKE), max_frames=4)
+    row, _, _ = parse_network(f"lower-bound@{out}", SMOKE, "fake")
+    train_job(row.job, SMOKE, data, out, seed=0, progress=False)
+    return out
+
+
+def test_load_network_gives_the_trained_network(script, smoke_run):
+    row, run, trained_with = script.parse_network(f"lower-bound@{smoke_run}", SMOKE, "fake")
+    model = script.load_network(row, run, trained_with)
+    assert not model.training
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"),
+    [
+        # trained with lr 1e-3: named as another variant, its checkpoint is refused
+        ("lower-bound@{run}@train.lr=0.5", "was trained with config"),
+        # a row that borrows another job's weights (Who2com: When2com's), not trained here
+        ("who2com@{run}", "not trained yet"),
+        ("upper-bound@{run}", "not trained yet"),
+    ],
+)
+def test_load_network_refuses_with_one_line(script, smoke_run, spec, message):
+    row, run, trained_with = script.parse_network(spec.format(run=smoke_run), SMOKE, "fake")
+    with pytest.raises(SystemExit) as err:
+        script.load_network(row, run, trained_with)
+    text = str(err.value)
+    assert message in text and "\n" not in text and row.key in text
