@@ -29,6 +29,7 @@ test: setup
 
 lint: setup
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 bench-sim: setup
 	$(BIN)/python benchmarks/bench_sim.py
