@@ -375,20 +375,9 @@ def open_dataset(dataroot: Path, version: str):
 def load_row_network(row: Row, config: BenchConfig, out: Path):
     """The network `row.method` with the trained weights of `row.job` (eval mode, CPU);
     ValueError when the checkpoint is missing or was trained with another config."""
-    import torch
+    from benchmark.train import load_trained
 
-    from benchmark.train import checkpoint_path, load_checkpoint, load_trained
-    from models.registry import build_model
-
-    if row.method == row.job.method:
-        return load_trained(out, config, row.job)
-    path = checkpoint_path(out, row.job.run_name)
-    if not path.is_file():  # a clear message, not torch.load's "unreadable"
-        raise ValueError(f"{row.job.run_name} is not trained yet (no {path})")
-    ckpt = load_checkpoint(path, config, row.job)
-    model = build_model(row.method, config=row.job.model_config)
-    model.load_state_dict(ckpt["model"])
-    return model.eval().to(torch.device("cpu"))
+    return load_trained(out, config, row.job, method=row.method)
 
 
 def predict_row(

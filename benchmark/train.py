@@ -176,19 +176,25 @@ def is_finished(out_dir: Path, config: BenchConfig, job: TrainJob) -> bool:
     return path.is_file() and load_checkpoint(path, config, job)["epoch"] >= config.train.epochs
 
 
-def build_network(job: TrainJob) -> torch.nn.Module:
+def build_network(job: TrainJob, method: str | None = None) -> torch.nn.Module:
+    """`job`'s architecture, or `method`'s with `job`'s model sizes."""
     from models.registry import build_model
 
-    return build_model(job.method, config=job.model_config)
+    return build_model(method or job.method, config=job.model_config)
 
 
-def load_trained(out_dir: Path, config: BenchConfig, job: TrainJob) -> torch.nn.Module:
-    """The finished network of `job` in eval mode (CPU); ValueError when it is not trained."""
+def load_trained(
+    out_dir: Path, config: BenchConfig, job: TrainJob, method: str | None = None
+) -> torch.nn.Module:
+    """The finished network of `job` in eval mode (CPU); ValueError when it is not trained.
+
+    `method`: build that architecture around `job`'s weights instead (Who2com scores When2com's
+    network with another inference)."""
     path = checkpoint_path(out_dir, job.run_name)
     if not path.is_file():
         raise ValueError(f"{job.run_name} is not trained yet (no {path})")
     ckpt = load_checkpoint(path, config, job)
-    model = build_network(job)
+    model = build_network(job, method)
     model.load_state_dict(ckpt["model"])
     model.eval()
     return model

@@ -18,8 +18,6 @@ import argparse
 import numpy as np
 import trained_networks
 
-from benchmark.cache import anchors_khw5, build_cache
-from benchmark.data import FrameDataset
 from benchmark.evaluate import match_detections
 from benchmark.inference import entries
 from benchmark.runner import predict_row
@@ -34,16 +32,7 @@ def main() -> None:
     args = parser.parse_args()
     nets = trained_networks.resolve(args)
     config, ec = nets.config, nets.config.eval
-    first_run = nets.rows[0][1]
-    cache = build_cache(nets.dataset, nets.fingerprint, config, first_run / "cache", progress=False)
-    test = FrameDataset(
-        cache,
-        "test",
-        config.grid,
-        anchors_khw5(config),
-        config.data.max_agents,
-        config.data.max_test_frames,
-    )
+    test = nets.test_set()
     names, matches, entry_frame = [], {t: [] for t in ec.iou_thresholds}, None
     for row, run, trained_with in nets.networks():
         model = trained_networks.load_network(row, run, trained_with)

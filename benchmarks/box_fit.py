@@ -19,8 +19,6 @@ import argparse
 import numpy as np
 import trained_networks
 
-from benchmark.cache import anchors_khw5, build_cache
-from benchmark.data import FrameDataset
 from benchmark.evaluate import FrameDetections
 from benchmark.inference import entries
 from benchmark.rotated_iou import rotated_iou_matrix
@@ -53,17 +51,7 @@ def main() -> None:
     trained_networks.add_arguments(parser)
     nets = trained_networks.resolve(parser.parse_args())
     config = nets.config
-    cache = build_cache(
-        nets.dataset, nets.fingerprint, config, nets.rows[0][1] / "cache", progress=False
-    )
-    test = FrameDataset(
-        cache,
-        "test",
-        config.grid,
-        anchors_khw5(config),
-        config.data.max_agents,
-        config.data.max_test_frames,
-    )
+    test = nets.test_set()
     width = max(len(row.label) for row, _ in nets.rows)
     for row, run, trained_with in nets.networks():
         model = trained_networks.load_network(row, run, trained_with)

@@ -38,6 +38,19 @@ class Networks:
         """(row, run folder, the config it was trained with) of every network, in order."""
         return [(row, run, c) for (row, run), c in zip(self.rows, self.configs, strict=True)]
 
+    def test_set(self):
+        """The TEST frames `v2xsim bench` scores, from the first run's cache (built if missing)."""
+        from benchmark.cache import anchors_khw5, build_cache
+        from benchmark.data import FrameDataset
+
+        c = self.config
+        cache = build_cache(
+            self.dataset, self.fingerprint, c, self.rows[0][1] / "cache", progress=False
+        )
+        return FrameDataset(
+            cache, "test", c.grid, anchors_khw5(c), c.data.max_agents, c.data.max_test_frames
+        )
+
 
 def parse_network(
     spec: str, config: BenchConfig, fingerprint: str
