@@ -40,6 +40,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "which defaults to data/bench/<config>-<fingerprint>)",
     )
     parser.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="networks trained at once, each in its own process with cores/N threads "
+        "(default: 2 on a CPU with 2+ cores, 1 on a GPU or under torchrun)",
+    )
+    parser.add_argument(
         "--resume",
         action="store_true",
         help="resume interrupted trainings from their last checkpoint",
@@ -59,4 +67,5 @@ def run(args: argparse.Namespace) -> int:
         resume=args.resume,
         log=lambda line: print(line, flush=True),
         overrides=args.overrides,
+        jobs=args.jobs,
     )

@@ -238,8 +238,11 @@ def run_bench(
     log: Callable[[str], None] | None = None,
     progress: bool = True,
     overrides: Sequence[str] = (),
+    jobs: int | None = None,
 ) -> int:
     """Train what `target` needs (reusing finished checkpoints), score it, write results + plots.
+
+    `jobs`: networks trained at once (`benchmark.scheduler`; None: 2 on a CPU with 2+ cores).
 
     `overrides` ("train.lambda_kd=1", ...) change the named config (`configs.with_overrides`).
     A variant's results go to `<out>/<target>-<settings fingerprint>`, never over the plain
@@ -254,7 +257,8 @@ def run_bench(
 
     from benchmark.cache import anchors_khw5, build_cache, dataset_fingerprint
     from benchmark.data import FrameDataset
-    from benchmark.train import checkpoint_path, load_checkpoint, setup_distributed, train_job
+    from benchmark.scheduler import check_jobs, default_jobs, threads_per_job, train_all
+    from benchmark.train import checkpoint_path, load_checkpoint, setup_distributed
     from v2xsim.constants import DEFAULT_DATAROOT, DEFAULT_VERSION
 
     dataroot = Path(dataroot) if dataroot is not None else DEFAULT_DATAROOT
@@ -264,6 +268,9 @@ def run_bench(
         default_out = DEFAULT_OUT_ROOT / f"{config.name}-{config.fingerprint()[:8]}"
     out = Path(out_dir) if out_dir is not None else default_out
     info = setup_distributed()
+    at_once = default_jobs(info) if jobs is None else check_jobs(jobs)
+    if at_once > 1 and info.world_size > 1:
+        raise ValueError(f"--jobs {at_once}: under torchrun every process trains the same network")
     say = log if info.is_main else (lambda s: None)
     say(f"bench {target}: config {config.name!r} ({config.description})")
     say(f"config {config.name} = {config.to_dict()}")
@@ -300,16 +307,31 @@ def run_bench(
         )
     say(_describe_budget(config, len(train_set), len(test_set)))
 
-    say("networks: " + ", ".join(j.run_name for j in order))
-    train_seconds: dict[str, float] = {}
-    for job in order:
-        result = train_job(
-            job, config, train_set, out, seed=seed, resume=resume, progress=progress, dist_info=info
-        )
-        train_seconds[job.run_name] = result.seconds
+    how = (
+        f"{at_once} at a time, {threads_per_job(at_once)} threads each"
+        if at_once > 1
+        else "in turn"
+    )
+    say("networks: " + ", ".join(j.run_name for j in order) + f" ({how})")
+
+    def report(job, result) -> None:
         state = "reused" if result.reused else f"trained in {result.seconds:.0f} s"
         losses = ", ".join(f"{x:.4g}" for x in result.epoch_losses)
         say(f"  {job.run_name}: {state}; epoch losses [{losses}]")
+
+    trained = train_all(
+        order,
+        config,
+        train_set,
+        out,
+        seed=seed,
+        resume=resume,
+        progress=progress,
+        jobs=at_once,
+        dist_info=info,
+        on_done=report,
+    )
+    train_seconds = {name: result.seconds for name, result in trained.items()}
     if not info.is_main:
         return 0
 
@@ -336,6 +358,7 @@ def run_bench(
         "train_frames": len(train_set),
         "test_frames": len(test_set),
         "train_seconds": train_seconds,
+        "jobs": at_once,
         "total_seconds": time.perf_counter() - t0,
     }
     from benchmark.report import results_table, write_results

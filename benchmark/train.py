@@ -267,11 +267,13 @@ def train_job(
     progress: bool = True,
     dist_info: DistInfo | None = None,
     on_epoch_end: Callable[[int, float], None] | None = None,
+    progress_position: int = 0,
 ) -> TrainResult:
     """Train `job` to `config.train.epochs` epochs, checkpointing each; reuse a finished one.
 
     `stop_after_epochs` stops after that many epochs of this call (what a kill leaves behind);
     `resume` continues an unfinished checkpoint, without it one is an error (never overwritten).
+    `progress_position`: the progress bar's line (`benchmark.scheduler` trains several at once).
     """
     import time
 
@@ -352,6 +354,7 @@ def train_job(
             unit="step",
             disable=not (progress and info.is_main),
             leave=False,
+            position=progress_position,
         )
         for step, batch in enumerate(loader):
             if step >= steps:

@@ -35,6 +35,7 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
     )
     assert rc == 0, err
     assert "config 'smoke'" in stdout and "training budget per network" in stdout
+    assert "(2 at a time, 1 threads each)" in stdout  # the default on this 2-core CPU
     doc = json.loads((out / "all" / "results.json").read_text())
     assert doc["config_name"] == "smoke" and doc["config"]["grid"]["cell_m"] == 2.0
     labels = [r["label"] for r in doc["results"]]
@@ -119,6 +120,7 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
             ["disconet", "--config", "smoke", "--set", "train.nope=1"],
             "train has no field 'nope'; allowed: epochs",
         ),
+        (["disconet", "--config", "smoke", "--jobs", "0"], "--jobs 0: expected a whole number"),
     ],
 )
 def test_bad_method_or_config(args: list[str], message: str, tiny_dataset: Path, capsys) -> None:

@@ -1,0 +1,110 @@
+"""Training several networks at once: the same networks as one at a time, teachers first,
+the first error stops the rest."""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+from pathlib import Path
+
+import pytest
+import torch
+from bench_fixtures import FakeReader
+
+from benchmark import scheduler
+from benchmark.cache import anchors_khw5, build_cache
+from benchmark.configs import SMOKE
+from benchmark.data import FrameDataset
+from benchmark.runner import JobFactory
+from benchmark.train import checkpoint_path, load_checkpoint, train_job
+
+CONFIG = dataclasses.replace(
+    SMOKE, train=dataclasses.replace(SMOKE.train, epochs=2, steps_per_epoch=2, milestones=(1,))
+)
+
+
+def _train_set(tmp: Path) -> FrameDataset:
+    cache = build_cache(FakeReader(frames=2), "fake", CONFIG, tmp / "cache", progress=False)
+    return FrameDataset(cache, "train", CONFIG.grid, anchors_khw5(CONFIG), max_frames=4)
+
+
+def _weights(out: Path, run_name: str) -> dict[str, torch.Tensor]:
+    return torch.load(checkpoint_path(out, run_name), map_location="cpu", weights_only=False)[
+        "model"
+    ]
+
+
+@pytest.mark.slow
+def test_two_at_a_time_trains_the_networks_of_one_at_a_time(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setattr(scheduler, "available_cores", lambda: 2)  # 1 thread a worker
+    data = _train_set(tmp_path)
+    factory = JobFactory(CONFIG, "fake")
+    # the teacher, its student (which must wait for it) and an independent network
+    order = [factory.teacher(), factory.plain("disconet"), factory.plain("lower-bound")]
+    done: list[str] = []
+    parallel = scheduler.train_all(
+        order,
+        CONFIG,
+        data,
+        tmp_path / "two",
+        seed=1,
+        progress=False,
+        jobs=2,
+        on_done=lambda job, result: done.append(job.run_name),
+    )
+    assert list(parallel) == ["upper-bound", "disconet", "lower-bound"]
+    assert done.index("upper-bound") < done.index("disconet")
+    assert all(r.epochs == 2 and not r.reused for r in parallel.values())
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        for job in order:
+            train_job(job, CONFIG, data, tmp_path / "one", seed=1, progress=False)
+    finally:
+        torch.set_num_threads(threads)
+    for job in order:
+        a, b = _weights(tmp_path / "two", job.run_name), _weights(tmp_path / "one", job.run_name)
+        assert a.keys() == b.keys()
+        for name in a:
+            torch.testing.assert_close(a[name], b[name], rtol=0, atol=0, msg=name)
+        assert (
+            parallel[job.run_name].epoch_losses
+            == load_checkpoint(checkpoint_path(tmp_path / "one", job.run_name), CONFIG, job)[
+                "epoch_losses"
+            ]
+        )
+
+    # a second call reuses everything without starting workers
+    again = scheduler.train_all(order, CONFIG, data, tmp_path / "two", seed=1, jobs=2)
+    assert all(r.reused for r in again.values())
+
+
+@pytest.mark.slow
+def test_the_first_error_stops_the_others_and_is_raised(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setattr(scheduler, "available_cores", lambda: 2)
+    data = _train_set(tmp_path)
+    factory = JobFactory(CONFIG, "fake")
+    lower = factory.plain("lower-bound")
+    # an unfinished checkpoint without --resume is an error in its worker
+    train_job(lower, CONFIG, data, tmp_path, seed=0, progress=False, stop_after_epochs=1)
+    order = [factory.teacher(), factory.plain("disconet"), lower]
+    with pytest.raises(ValueError, match="--resume"):
+        scheduler.train_all(order, CONFIG, data, tmp_path, seed=0, progress=False, jobs=2)
+    assert not [p for p in multiprocessing.active_children() if p.is_alive()]  # all stopped
+    # and with resume, the run finishes what the failed one left
+    results = scheduler.train_all(
+        order, CONFIG, data, tmp_path, seed=0, progress=False, jobs=2, resume=True
+    )
+    assert all(r.epochs == 2 for r in results.values())
+
+
+def test_chains_train_in_this_process_and_bad_jobs_are_refused(tmp_path: Path) -> None:
+    factory = JobFactory(CONFIG, "fake")
+    teacher, student = factory.teacher(), factory.plain("disconet")
+    assert not scheduler._can_overlap([teacher, student])  # the student waits anyway
+    assert scheduler._can_overlap([teacher, factory.plain("lower-bound")])
+    assert scheduler._can_overlap([student, factory.compressed("disconet", 16)])
+    for bad in (0, -1):
+        with pytest.raises(ValueError, match=f"--jobs {bad}: expected a whole number >= 1"):
+            scheduler.check_jobs(bad)
