@@ -307,11 +307,9 @@ def run_bench(
         )
     say(_describe_budget(config, len(train_set), len(test_set)))
 
-    how = (
-        f"{at_once} at a time, {threads_per_job(at_once)} threads each"
-        if at_once > 1
-        else "in turn"
-    )
+    threads = threads_per_job(at_once)
+    each = f"{threads} thread{'s' * (threads > 1)} each"
+    how = f"{at_once} at a time, {each}" if at_once > 1 else "in turn"
     say("networks: " + ", ".join(j.run_name for j in order) + f" ({how})")
 
     def report(job, result) -> None:

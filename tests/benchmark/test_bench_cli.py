@@ -35,7 +35,7 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
     )
     assert rc == 0, err
     assert "config 'smoke'" in stdout and "training budget per network" in stdout
-    assert "(2 at a time, 1 threads each)" in stdout  # the default on this 2-core CPU
+    assert "(2 at a time, 1 thread each)" in stdout  # the default on this 2-core CPU
     doc = json.loads((out / "all" / "results.json").read_text())
     assert doc["config_name"] == "smoke" and doc["config"]["grid"]["cell_m"] == 2.0
     labels = [r["label"] for r in doc["results"]]
