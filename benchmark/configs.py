@@ -235,8 +235,10 @@ def with_overrides(config: BenchConfig, assignments: Sequence[str]) -> BenchConf
         changed.append(f"{section}.{name}={value!r}")
     if not changed:
         return config
+    # the overrides first: the description they change ("12 epochs x 150 steps") follows as
+    # what holds otherwise, so a printout never reads as the plain config's
     return dataclasses.replace(
-        config, description=f"{config.description}; overrides: {', '.join(changed)}"
+        config, description=f"overrides: {', '.join(changed)}; otherwise {config.description}"
     )
 
 

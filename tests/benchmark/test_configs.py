@@ -23,7 +23,9 @@ def test_overrides_take_the_field_types() -> None:
     assert c.train.kd_layers == ("H", "M1") and c.train.milestones == (6,)
     assert c.eval.merge_iou is None and c.train.autocast_bf16 is False
     assert c.data.max_test_frames == 50
-    assert c.name == "cpu" and "overrides: train.lambda_kd=1.0" in c.description
+    assert c.name == "cpu" and c.description.startswith("overrides: train.lambda_kd=1.0, ")
+    # the plain description (its "12 epochs x 150 steps") is what holds otherwise
+    assert c.description.endswith("; otherwise " + CPU.description)
     # untouched fields stay, and the base config is not modified
     assert c.train.epochs == CPU.train.epochs and CPU.train.lambda_kd == 10.0
     assert with_overrides(
