@@ -255,9 +255,17 @@ def run_bench(
     if target not in METHODS and target not in SUITES:
         raise ValueError(f"unknown method {target!r}; allowed: {', '.join([*METHODS, *SUITES])}")
 
+    import torch
+
     from benchmark.cache import anchors_khw5, build_cache, dataset_fingerprint
     from benchmark.data import FrameDataset
-    from benchmark.scheduler import check_jobs, default_jobs, threads_per_job, train_all
+    from benchmark.scheduler import (
+        check_jobs,
+        default_jobs,
+        effective_jobs,
+        threads_per_job,
+        train_all,
+    )
     from benchmark.train import checkpoint_path, load_checkpoint, setup_distributed
     from v2xsim.constants import DEFAULT_DATAROOT, DEFAULT_VERSION
 
@@ -307,9 +315,10 @@ def run_bench(
         )
     say(_describe_budget(config, len(train_set), len(test_set)))
 
-    threads = threads_per_job(at_once)
+    at_once = effective_jobs(order, config, out, at_once)
+    threads = threads_per_job(at_once) if at_once > 1 else torch.get_num_threads()
     each = f"{threads} thread{'s' * (threads > 1)} each"
-    how = f"{at_once} at a time, {each}" if at_once > 1 else "in turn"
+    how = f"{at_once} at a time, {each}" if at_once > 1 else f"in turn, {each}"
     say("networks: " + ", ".join(j.run_name for j in order) + f" ({how})")
 
     def report(job, result) -> None:
@@ -357,6 +366,7 @@ def run_bench(
         "test_frames": len(test_set),
         "train_seconds": train_seconds,
         "jobs": at_once,
+        "threads_per_job": threads,
         "total_seconds": time.perf_counter() - t0,
     }
     from benchmark.report import results_table, write_results

@@ -9,7 +9,8 @@ run resumes with `--resume` as before.
 
 The thread count is part of what a network's last digits depend on (oneDNN splits its sums by
 thread), so `jobs` is a setting like the seed: the same arguments on the same machine give the
-same networks.
+same networks. Networks that can only train one after another (a teacher and its one student)
+train in this process with every thread: faster, but other last digits than two at a time.
 """
 
 from __future__ import annotations
@@ -101,7 +102,7 @@ def train_all(
     starts once its teacher has finished. The first error stops the other workers and is raised here
     (what they finished is kept: every epoch is checkpointed).
     """
-    check_jobs(jobs)
+    jobs = effective_jobs(order, config, out, jobs)
     on_done = on_done or (lambda job, result: None)
     results: dict[str, TrainResult] = {}
     if jobs > 1:  # finished networks are reused here, without starting a worker for them
@@ -110,7 +111,7 @@ def train_all(
                 results[job.run_name] = train_job(job, config, train_set, out, seed=seed)
                 on_done(job, results[job.run_name])
     waiting = [job for job in order if job.run_name not in results]
-    if jobs == 1 or not _can_overlap(waiting):
+    if jobs == 1:
         for job in waiting:
             result = train_job(
                 job,
@@ -167,6 +168,17 @@ def train_all(
     return {job.run_name: results[job.run_name] for job in order}
 
 
+def effective_jobs(order: Sequence[TrainJob], config: BenchConfig, out: Path, jobs: int) -> int:
+    """How many networks `train_all` will train at once: `jobs`, or 1 when no two of the
+    networks still to train could run together (then one process with all its threads is faster).
+    """
+    check_jobs(jobs)
+    if jobs == 1:
+        return 1
+    waiting = [job for job in order if not is_finished(out, config, job)]
+    return jobs if _can_overlap(waiting) else 1
+
+
 def _can_overlap(jobs: Sequence[TrainJob]) -> bool:
     """Whether two of `jobs` could train at the same time (neither is the other's teacher)."""
 
@@ -183,8 +195,10 @@ def _can_overlap(jobs: Sequence[TrainJob]) -> bool:
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
     """Kill the pool's processes now (`shutdown` alone would wait for running trainings)."""
     processes = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         process.terminate()
+    # then let the pool's own manager thread see them gone and reap them (joining them here as
+    # well races with it: a process reaped by the other thread can look alive for a moment)
+    pool.shutdown(wait=True, cancel_futures=True)
     for process in processes:
         process.join(timeout=10)

@@ -404,6 +404,7 @@ def train_job(
                     "job": job.describe(),
                     "model_config": dataclasses.asdict(job.model_config),
                     "seed": seed,
+                    "threads": torch.get_num_threads(),  # its last digits depend on it
                     "epoch": epoch + 1,
                     "epoch_losses": epoch_losses,
                     "model": model.state_dict(),

@@ -105,6 +105,10 @@ def test_chains_train_in_this_process_and_bad_jobs_are_refused(tmp_path: Path) -
     assert not scheduler._can_overlap([teacher, student])  # the student waits anyway
     assert scheduler._can_overlap([teacher, factory.plain("lower-bound")])
     assert scheduler._can_overlap([student, factory.compressed("disconet", 16)])
+    lower = factory.plain("lower-bound")
+    assert scheduler.effective_jobs([teacher, student], CONFIG, tmp_path, 2) == 1
+    assert scheduler.effective_jobs([teacher, student, lower], CONFIG, tmp_path, 2) == 2
+    assert scheduler.effective_jobs([teacher, student, lower], CONFIG, tmp_path, 1) == 1
     for bad in (0, -1):
         with pytest.raises(ValueError, match=f"--jobs {bad}: expected a whole number >= 1"):
             scheduler.check_jobs(bad)
