@@ -58,28 +58,6 @@ def _init_worker(threads: int) -> None:
     torch.set_num_interop_threads(1)
 
 
-def _train_in_worker(
-    job: TrainJob,
-    config: BenchConfig,
-    train_set: FrameDataset,
-    out: Path,
-    seed: int,
-    resume: bool,
-    progress: bool,
-    position: int,
-) -> TrainResult:
-    return train_job(
-        job,
-        config,
-        train_set,
-        out,
-        seed=seed,
-        resume=resume,
-        progress=progress,
-        progress_position=position,
-    )
-
-
 def train_all(
     order: Sequence[TrainJob],
     config: BenchConfig,
@@ -111,18 +89,10 @@ def train_all(
                 results[job.run_name] = train_job(job, config, train_set, out, seed=seed)
                 on_done(job, results[job.run_name])
     waiting = [job for job in order if job.run_name not in results]
+    options = {"seed": seed, "resume": resume, "progress": progress}
     if jobs == 1:
         for job in waiting:
-            result = train_job(
-                job,
-                config,
-                train_set,
-                out,
-                seed=seed,
-                resume=resume,
-                progress=progress,
-                dist_info=dist_info,
-            )
+            result = train_job(job, config, train_set, out, **options, dist_info=dist_info)
             results[job.run_name] = result
             on_done(job, result)
         return {job.run_name: results[job.run_name] for job in order}
@@ -147,8 +117,10 @@ def train_all(
                     continue  # its teacher is still training (or waiting)
                 slot = free_slots.pop(0)
                 waiting.remove(job)
-                args = (job, config, train_set, out, seed, resume, progress, slot)
-                running[pool.submit(_train_in_worker, *args)] = (job, slot)
+                future = pool.submit(
+                    train_job, job, config, train_set, out, **options, progress_position=slot
+                )
+                running[future] = (job, slot)
             if not running:  # cannot happen with `training_order`'s order; never hang on it
                 raise ValueError(
                     "jobs wait for teachers that are not in the list: "
