@@ -28,7 +28,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--version", default=None, help="dataset version (default: v1.0-trainval)")
     parser.add_argument("--out", default=None, help="output folder (default: data/bench/<config>)")
-    parser.add_argument("--seed", type=int, default=0, help="seed for weights and data order")
+    parser.add_argument(
+        "--seed", type=int, default=None, help="seed for weights and data order (default 0)"
+    )
+    parser.add_argument(
+        "--seeds",
+        type=_seed_list,
+        default=None,
+        metavar="LIST",
+        help="train and score once per seed (e.g. 0,1,2) into <out>/seed-<n>, then write the "
+        "mean, spread and the paper's ordering per seed to <out>/<target>/seeds.md",
+    )
     parser.add_argument(
         "--set",
         dest="overrides",
@@ -54,18 +64,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def run(args: argparse.Namespace) -> int:
-    from benchmark.runner import run_bench
+def _seed_list(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: expected whole numbers separated by commas, e.g. 0,1,2"
+        ) from None
 
-    return run_bench(
+
+def run(args: argparse.Namespace) -> int:
+    from benchmark.runner import run_bench, run_bench_seeds
+
+    options = dict(
         target=args.target,
         config_name=args.config,
         dataroot=args.data,
         version=args.version,
         out_dir=args.out,
-        seed=args.seed,
         resume=args.resume,
         log=lambda line: print(line, flush=True),
         overrides=args.overrides,
         jobs=args.jobs,
     )
+    if args.seeds is not None:
+        if args.seed is not None:
+            raise ValueError("--seed and --seeds: give one of them")
+        return run_bench_seeds(seeds=args.seeds, **options)
+    return run_bench(seed=0 if args.seed is None else args.seed, **options)

@@ -97,22 +97,23 @@ def _mark(flag: bool) -> str:
     return "✓" if flag else "✗"
 
 
-def _json_safe(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
     """NaN/inf -> None, tuples -> lists, other odd objects -> str, recursively."""
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
+        return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
+        return [json_safe(v) for v in value]
     if value is None or isinstance(value, bool | int | str):
         return value
     if hasattr(value, "item"):  # numpy scalars
-        return _json_safe(value.item())
+        return json_safe(value.item())
     return str(value)
 
 
-def _write_atomic(path: Path, text: str) -> None:
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write `text` to a temp file beside `path`, then rename: a killed run never leaves half a file."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         os.fchmod(fd, 0o644)  # mkstemp makes 0600; results are for everyone to read
@@ -165,13 +166,13 @@ def write_results(
         "format": FORMAT,
         "title": title,
         "config_name": config_name,
-        "config": _json_safe(config),
+        "config": json_safe(config),
         "scoring": scoring_rules(config),
-        "meta": _json_safe(meta or {}),
-        "results": [_json_safe(asdict(r)) for r in results],
+        "meta": json_safe(meta or {}),
+        "results": [json_safe(asdict(r)) for r in results],
     }
     json_path, md_path = out / RESULTS_JSON, out / RESULTS_MD
-    _write_atomic(json_path, json.dumps(doc, indent=2, ensure_ascii=False) + "\n")
+    write_text_atomic(json_path, json.dumps(doc, indent=2, ensure_ascii=False) + "\n")
     md = [
         f"# {title}",
         "",
@@ -181,7 +182,7 @@ def write_results(
         "",
         results_table(results),
     ]
-    _write_atomic(md_path, "\n".join(md))
+    write_text_atomic(md_path, "\n".join(md))
     return json_path, md_path
 
 

@@ -227,6 +227,21 @@ def _describe_budget(config: BenchConfig, train_frames: int, test_frames: int) -
     )
 
 
+def default_out_dir(config_name: str, overrides: Sequence[str] = ()) -> Path:
+    """`data/bench/<config>`; a variant that trains differently: `data/bench/<config>-<fp>`."""
+    config = get_config(config_name, overrides)
+    if config.fingerprint() != get_config(config_name).fingerprint():
+        return DEFAULT_OUT_ROOT / f"{config.name}-{config.fingerprint()[:8]}"
+    return DEFAULT_OUT_ROOT / config.name
+
+
+def results_folder(out: Path, target: str, config_name: str, overrides: Sequence[str] = ()) -> Path:
+    """Where a run writes its results: `<out>/<target>`, a variant `<out>/<target>-<fp>`."""
+    if not overrides:
+        return Path(out) / target
+    return Path(out) / f"{target}-{get_config(config_name, overrides).settings_fingerprint()[:8]}"
+
+
 def run_bench(
     target: str,
     config_name: str,
@@ -239,6 +254,7 @@ def run_bench(
     progress: bool = True,
     overrides: Sequence[str] = (),
     jobs: int | None = None,
+    cache_root: str | Path | None = None,
 ) -> int:
     """Train what `target` needs (reusing finished checkpoints), score it, write results + plots.
 
@@ -247,6 +263,7 @@ def run_bench(
     `overrides` ("train.lambda_kd=1", ...) change the named config (`configs.with_overrides`).
     A variant's results go to `<out>/<target>-<settings fingerprint>`, never over the plain
     config's; without `out_dir`, a variant that trains differently gets its own folder.
+    `cache_root`: where the BEV cache lives (default `<out>/cache`; seeds share one).
     """
     from models.registry import METHODS
 
@@ -271,10 +288,8 @@ def run_bench(
 
     dataroot = Path(dataroot) if dataroot is not None else DEFAULT_DATAROOT
     version = version or DEFAULT_VERSION
-    default_out = DEFAULT_OUT_ROOT / config.name
-    if config.fingerprint() != get_config(config_name).fingerprint():
-        default_out = DEFAULT_OUT_ROOT / f"{config.name}-{config.fingerprint()[:8]}"
-    out = Path(out_dir) if out_dir is not None else default_out
+    out = Path(out_dir) if out_dir is not None else default_out_dir(config_name, overrides)
+    cache_root = Path(cache_root) if cache_root is not None else out / "cache"
     info = setup_distributed()
     at_once = default_jobs(info) if jobs is None else check_jobs(jobs)
     if at_once > 1 and info.world_size > 1:
@@ -293,13 +308,13 @@ def run_bench(
             load_checkpoint(path, config, job, seed)
     t0 = time.perf_counter()
     if info.is_main:
-        cache = build_cache(ds, fingerprint, config, out / "cache", progress=progress)
+        cache = build_cache(ds, fingerprint, config, cache_root, progress=progress)
     if info.world_size > 1:
         import torch.distributed as dist
 
         dist.barrier()
     if not info.is_main:
-        cache = build_cache(ds, fingerprint, config, out / "cache", progress=False)
+        cache = build_cache(ds, fingerprint, config, cache_root, progress=False)
     say(f"cache {cache.folder} ({time.perf_counter() - t0:.1f} s)")
     anchors = anchors_khw5(config)
     train_set = FrameDataset(
@@ -342,7 +357,7 @@ def run_bench(
     if not info.is_main:
         return 0
 
-    results_dir = out / (f"{target}-{config.settings_fingerprint()[:8]}" if overrides else target)
+    results_dir = results_folder(out, target, config_name, overrides)
     results = score_rows(
         rows,
         config,
@@ -377,6 +392,61 @@ def run_bench(
     say(results_table(results))
     say(f"wrote {json_path} and {md_path}")
     return 0
+
+
+def run_bench_seeds(
+    target: str,
+    config_name: str,
+    seeds: Sequence[int],
+    out_dir: str | Path | None = None,
+    overrides: Sequence[str] = (),
+    log: Callable[[str], None] | None = None,
+    **options,
+) -> int:
+    """`run_bench` once per seed into `<out>/seed-<n>` (one shared BEV cache), then the
+    summary over seeds (`benchmark.seeds`) in `<out>/<target>/seeds.{json,md}`.
+
+    A finished seed is reused like any finished network, so a killed run continues with
+    `--resume` where it stopped. `options` go to `run_bench` (dataroot, jobs, resume, ...).
+    """
+    from benchmark.seeds import summarize_seeds, summary_markdown, write_seed_summary
+    from benchmark.train import setup_distributed
+
+    log = log or (lambda s: None)
+    seeds = check_seeds(seeds)
+    out = Path(out_dir) if out_dir is not None else default_out_dir(config_name, overrides)
+    folders = []
+    for k, seed in enumerate(seeds, 1):
+        log(f"seed {seed} ({k} of {len(seeds)}): {out / f'seed-{seed}'}")
+        run_bench(
+            target,
+            config_name,
+            out_dir=out / f"seed-{seed}",
+            seed=seed,
+            overrides=overrides,
+            log=log,
+            cache_root=out / "cache",
+            **options,
+        )
+        folders.append(results_folder(out / f"seed-{seed}", target, config_name, overrides))
+    if not setup_distributed().is_main:
+        return 0
+    summary = summarize_seeds(folders)
+    json_path, md_path = write_seed_summary(
+        summary, results_folder(out, target, config_name, overrides)
+    )
+    log(summary_markdown(summary))
+    log(f"wrote {json_path} and {md_path}")
+    return 0
+
+
+def check_seeds(seeds: Sequence[int]) -> tuple[int, ...]:
+    """Distinct non-negative seeds, as given; ValueError naming the bad list otherwise."""
+    seeds = tuple(seeds)
+    if not seeds or len(set(seeds)) != len(seeds) or any(s < 0 for s in seeds):
+        shown = ",".join(map(str, seeds))
+        raise ValueError(f"--seeds {shown}: expected distinct whole numbers >= 0, e.g. 0,1,2")
+    return seeds
 
 
 def open_dataset(dataroot: Path, version: str):

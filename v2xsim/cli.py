@@ -23,6 +23,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "bird's-eye picture of a sample: every agent's points + boxes",
     ),
     "bench": ("benchmark.command", "train and score DiscoNet and the baselines (paper Tables 1-3)"),
+    "seeds": (
+        "benchmark.seeds_command",
+        "mean, spread and the paper's ordering over several seeds' bench results",
+    ),
 }
 
 

@@ -157,3 +157,55 @@ def test_missing_or_broken_dataset(tmp_path: Path, capsys, tiny_dataset: Path) -
         capsys, "disconet", "--config", "smoke", "--data", str(broken), "--out", str(tmp_path / "o")
     )
     assert rc == 2 and str(broken) in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_seeds_trains_each_seed_and_summarises(tiny_dataset: Path, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "seeds"
+    args = ["lower-bound", "--config", "smoke", "--data", str(tiny_dataset)]
+    rc, stdout, err = _bench(capsys, *args, "--out", str(out), "--seeds", "0,1")
+    assert rc == 0, err
+    assert "seed 1 (2 of 2)" in stdout and "The paper's ordering" not in stdout  # no chain
+    assert sorted(p.name for p in out.iterdir()) == ["cache", "lower-bound", "seed-0", "seed-1"]
+    assert not (out / "seed-0" / "cache").exists()  # one cache for every seed
+    doc = json.loads((out / "lower-bound" / "seeds.json").read_text())
+    assert doc["seeds"] == [0, 1] and [r["key"] for r in doc["rows"]] == [
+        "lower-bound",
+        "lower-bound+late",
+    ]
+    per_seed = [
+        json.loads((out / f"seed-{s}" / "lower-bound" / "results.json").read_text()) for s in (0, 1)
+    ]
+    assert [d["meta"]["seed"] for d in per_seed] == [0, 1]
+    assert doc["rows"][0]["ap_50"] == [d["results"][0]["ap_50"] for d in per_seed]
+    # seed 1 of --seeds is the network `--seed 1` trains: same score
+    rc, _, err = _bench(capsys, *args, "--out", str(tmp_path / "one"), "--seed", "1")
+    assert rc == 0, err
+    alone = json.loads((tmp_path / "one" / "lower-bound" / "results.json").read_text())
+    assert [r["extra"]["ap"] for r in alone["results"]] == [
+        r["extra"]["ap"] for r in per_seed[1]["results"]
+    ]
+    import torch
+
+    ckpt = [
+        torch.load(p / "checkpoints" / "lower-bound.pt", weights_only=False)
+        for p in (out / "seed-0", out / "seed-1", tmp_path / "one")
+    ]
+    assert ckpt[1]["epoch_losses"] == ckpt[2]["epoch_losses"] != ckpt[0]["epoch_losses"]
+    assert all(torch.equal(v, ckpt[2]["model"][k]) for k, v in ckpt[1]["model"].items())
+    # again: every seed's network is reused
+    rc, stdout, err = _bench(capsys, *args, "--out", str(out), "--seeds", "0,1")
+    assert rc == 0, err
+    assert stdout.count("lower-bound: reused") == 2
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--seeds", "0,0"], "--seeds 0,0: expected distinct whole numbers >= 0"),
+        (["--seeds", "0,1", "--seed", "1"], "--seed and --seeds: give one of them"),
+    ],
+)
+def test_bad_seeds(extra: list[str], message: str, tiny_dataset: Path, capsys) -> None:
+    rc, _, err = _bench(capsys, "lower-bound", "--config", "smoke", *extra)
+    assert rc == 2 and message in err and len(err.strip().splitlines()) == 1

@@ -1,0 +1,240 @@
+"""Several training seeds of one target: each row's mean and spread, and the paper's ordering
+seed by seed.
+
+On the `cpu` benchmark one seed moves a network by about as much as neighbouring methods
+differ (docs/results.md), so "DiscoNet beats V2VNet" is a claim about several seeds, not one
+table. This module reads the `results.json` of runs that differ only in `--seed` (same
+target, config and dataset; `v2xsim bench --seeds` makes them, `v2xsim seeds` summarises any
+set on disk) and reports, per row, the mean, sample standard deviation and range over seeds,
+and, per link of the paper's chain (upper-bound >= DiscoNet >= V2VNet >= When2com* >=
+lower-bound), the difference on each seed, its mean and on how many seeds it holds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from benchmark.report import RESULTS_JSON, json_safe, read_results, write_text_atomic
+
+SEEDS_JSON = "seeds.json"
+SEEDS_MD = "seeds.md"
+SEEDS_FORMAT = "v2xsim-bench-seeds/1"
+#: Table 1's rows in the paper's order of AP (issue 5; paper §4): each link is "left >= right"
+PAPER_CHAIN: tuple[str, ...] = (
+    "upper-bound",
+    "disconet",
+    "v2vnet",
+    "when2com-pose-aware",
+    "lower-bound",
+)
+THRESHOLDS: tuple[str, ...] = ("ap_50", "ap_70")
+
+
+@dataclass(frozen=True)
+class RowOverSeeds:
+    """One results row on every seed (AP as fractions, in the order of `SeedSummary.seeds`)."""
+
+    key: str
+    label: str
+    bytes_per_frame: int  #: the mean over runs (late fusion's varies with the boxes sent)
+    ap_50: tuple[float, ...]
+    ap_70: tuple[float, ...]
+
+    def mean(self, threshold: str) -> float:
+        return float(np.mean(getattr(self, threshold)))
+
+    def std(self, threshold: str) -> float:
+        """Sample standard deviation (ddof 1); NaN for a single seed."""
+        values = getattr(self, threshold)
+        return float(np.std(values, ddof=1)) if len(values) > 1 else float("nan")
+
+
+@dataclass(frozen=True)
+class ChainLink:
+    """`upper` >= `lower` on each seed? The per-seed differences upper - lower (fractions)."""
+
+    upper: str
+    lower: str
+    upper_label: str
+    lower_label: str
+    ap_50: tuple[float, ...]
+    ap_70: tuple[float, ...]
+
+    def holds(self, threshold: str) -> int:
+        """On how many seeds upper >= lower."""
+        return int(sum(d >= 0 for d in getattr(self, threshold)))
+
+
+@dataclass(frozen=True)
+class SeedSummary:
+    target: str
+    config_name: str
+    seeds: tuple[int, ...]
+    sources: tuple[str, ...]  #: the results.json of each seed
+    rows: tuple[RowOverSeeds, ...]
+    chain: tuple[ChainLink, ...]
+
+
+def _load(path: Path) -> tuple[Path, dict]:
+    p = Path(path)
+    if p.is_dir():
+        p = p / RESULTS_JSON
+    read_results(p)  # the format and row checks, with their one-line errors
+    return p, json.loads(p.read_text(encoding="utf-8"))
+
+
+def _draw(doc: dict) -> tuple[int, int, object]:
+    """What makes two runs different networks: the seed, and how many networks trained at
+    once with how many threads (a network's last digits depend on its thread count)."""
+    meta = doc.get("meta", {})
+    return int(meta.get("seed", 0)), int(meta.get("jobs") or 1), meta.get("threads_per_job")
+
+
+def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CHAIN) -> SeedSummary:
+    """Read the results of runs that differ only in their seed; ValueError names the first
+    file that does not fit (another target, config or dataset, or the same seed twice)."""
+    if not paths:
+        raise ValueError("no results given; pass the results.json (or its folder) of each seed")
+    docs = [_load(p) for p in paths]
+    first_path, first = docs[0]
+    meta0 = first.get("meta", {})
+    seen: dict[tuple[int, int, object], Path] = {}
+    for p, doc in docs:
+        meta = doc.get("meta", {})
+        for what, value, expected in (
+            ("target", meta.get("target"), meta0.get("target")),
+            ("config", doc.get("config"), first.get("config")),
+            ("dataset", meta.get("dataset_fingerprint"), meta0.get("dataset_fingerprint")),
+        ):
+            if value != expected:
+                raise ValueError(
+                    f"{p} has another {what} than {first_path}; only runs that differ in "
+                    "their seed can be summarised together"
+                )
+        draw = _draw(doc)
+        if draw in seen:
+            raise ValueError(
+                f"{p} is seed {draw[0]} again, trained as {seen[draw]}; give each seed once"
+            )
+        seen[draw] = p
+    tables = [{r.extra.get("row", r.method): r for r in read_results(p)} for p, _ in docs]
+    keys = [k for k in tables[0] if all(k in t for t in tables[1:])]
+    if not keys:
+        raise ValueError(f"{first_path} and the others have no results row in common")
+    rows = tuple(
+        RowOverSeeds(
+            key=k,
+            label=tables[0][k].label,
+            bytes_per_frame=int(round(np.mean([t[k].bytes_per_frame for t in tables]))),
+            ap_50=tuple(t[k].ap_50 for t in tables),
+            ap_70=tuple(t[k].ap_70 for t in tables),
+        )
+        for k in keys
+    )
+    by_key = {r.key: r for r in rows}
+    present = [k for k in chain if k in by_key]
+    links = tuple(
+        ChainLink(
+            upper=a,
+            lower=b,
+            upper_label=by_key[a].label,
+            lower_label=by_key[b].label,
+            ap_50=tuple(x - y for x, y in zip(by_key[a].ap_50, by_key[b].ap_50, strict=True)),
+            ap_70=tuple(x - y for x, y in zip(by_key[a].ap_70, by_key[b].ap_70, strict=True)),
+        )
+        for a, b in zip(present, present[1:], strict=False)
+    )
+    return SeedSummary(
+        target=str(meta0.get("target", "?")),
+        config_name=str(first.get("config_name", "?")),
+        seeds=tuple(_draw(doc)[0] for _, doc in docs),
+        sources=tuple(str(p) for p, _ in docs),
+        rows=rows,
+        chain=links,
+    )
+
+
+def _pct(x: float) -> str:
+    return "n/a" if math.isnan(x) else f"{100 * x:.1f}"
+
+
+def _signed(x: float) -> str:
+    return "n/a" if math.isnan(x) else f"{100 * x:+.1f}"
+
+
+def summary_markdown(summary: SeedSummary) -> str:
+    """The per-row table (mean ± sd, range) and the chain table, as Markdown."""
+    n = len(summary.seeds)
+    seeds = ", ".join(map(str, summary.seeds))
+    lines = [
+        f"# `{summary.target}` over {n} run{'s' * (n != 1)} (seeds {seeds}), "
+        f"config `{summary.config_name}`",
+        "",
+        "AP in %: mean ± sample standard deviation over the runs, then the lowest and highest.",
+        "",
+        "| Method | AP@0.5 | AP@0.5 range | AP@0.7 | AP@0.7 range | Bytes per frame |",
+        "|---|--:|--:|--:|--:|--:|",
+    ]
+    for r in summary.rows:
+        cells = []
+        for t in THRESHOLDS:
+            sd = r.std(t)
+            spread = "" if math.isnan(sd) else f" ± {100 * sd:.1f}"
+            values = getattr(r, t)
+            cells += [f"{_pct(r.mean(t))}{spread}", f"{_pct(min(values))}–{_pct(max(values))}"]
+        lines.append(f"| {r.label} | " + " | ".join(cells) + f" | {r.bytes_per_frame:,} |")
+    if summary.chain:
+        lines += [
+            "",
+            "## The paper's ordering, seed by seed",
+            "",
+            f"Each link's AP difference on each run (points; seeds {seeds}), its mean, and on "
+            "how many runs it holds (≥ 0).",
+            "",
+            "| Link | AP@0.5 per run | mean | holds | AP@0.7 per run | mean | holds |",
+            "|---|--:|--:|:-:|--:|--:|:-:|",
+        ]
+        for link in summary.chain:
+            cells = []
+            for t in THRESHOLDS:
+                diffs = getattr(link, t)
+                cells += [
+                    ", ".join(map(_signed, diffs)),
+                    _signed(float(np.mean(diffs))),
+                    f"{link.holds(t)}/{n}",
+                ]
+            lines.append(f"| {link.upper_label} ≥ {link.lower_label} | " + " | ".join(cells) + " |")
+    lines += ["", "From: " + ", ".join(f"`{s}`" for s in summary.sources), ""]
+    return "\n".join(lines)
+
+
+def write_seed_summary(summary: SeedSummary, out_dir: str | Path) -> tuple[Path, Path]:
+    """`out_dir/seeds.json` and `out_dir/seeds.md`, written atomically."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    doc = {
+        "format": SEEDS_FORMAT,
+        **{k: v for k, v in asdict(summary).items() if k not in ("rows", "chain")},
+        "rows": [
+            {
+                **asdict(r),
+                **{f"{t}_mean": r.mean(t) for t in THRESHOLDS},
+                **{f"{t}_std": r.std(t) for t in THRESHOLDS},
+            }
+            for r in summary.rows
+        ],
+        "chain": [
+            {**asdict(link), **{f"{t}_holds": link.holds(t) for t in THRESHOLDS}}
+            for link in summary.chain
+        ],
+    }
+    json_path, md_path = out / SEEDS_JSON, out / SEEDS_MD
+    write_text_atomic(json_path, json.dumps(json_safe(doc), indent=2, ensure_ascii=False) + "\n")
+    write_text_atomic(md_path, summary_markdown(summary))
+    return json_path, md_path

@@ -1,0 +1,159 @@
+"""Summaries over seeds (`benchmark.seeds`, `v2xsim seeds`): means, spread, the paper's chain
+seed by seed, and the one-line errors for runs that cannot be summarised together."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from benchmark.report import MethodResult, write_results
+from benchmark.seeds import PAPER_CHAIN, summarize_seeds, summary_markdown, write_seed_summary
+from v2xsim.cli import main
+
+CONFIG = {"name": "cpu", "train": {"epochs": 12}}
+LABELS = {
+    "upper-bound": "Upper-bound",
+    "disconet": "DiscoNet",
+    "v2vnet": "V2VNet",
+    "when2com-pose-aware": "When2com*",
+    "lower-bound": "Lower-bound",
+}
+
+
+def _run(
+    folder: Path,
+    seed: int,
+    ap50: dict[str, float],
+    ap70: dict[str, float] | None = None,
+    *,
+    target: str = "all",
+    config: dict = CONFIG,
+    dataset: str = "d1",
+    meta: dict | None = None,
+) -> Path:
+    rows = [
+        MethodResult(
+            key,
+            LABELS.get(key, key),
+            key == "upper-bound",
+            key not in ("upper-bound", "lower-bound"),
+            False,
+            ap50[key],
+            (ap70 or ap50)[key],
+            100 * (k + 1),
+            {"row": key, "seed": seed},
+        )
+        for k, key in enumerate(ap50)
+    ]
+    json_path, _ = write_results(
+        rows,
+        folder,
+        config_name="cpu",
+        config=config,
+        meta={"target": target, "seed": seed, "dataset_fingerprint": dataset, **(meta or {})},
+    )
+    return json_path
+
+
+def _three_seeds(tmp_path: Path) -> list[Path]:
+    base = {"upper-bound": 0.94, "disconet": 0.91, "v2vnet": 0.90, "when2com-pose-aware": 0.89}
+    base["lower-bound"] = 0.82
+    swing = [{}, {"disconet": 0.89}, {"v2vnet": 0.92, "when2com-pose-aware": 0.93}]
+    return [
+        _run(tmp_path / f"seed-{s}", s, {**base, **swing[s]}, {k: v - 0.2 for k, v in base.items()})
+        for s in range(3)
+    ]
+
+
+def test_means_spread_and_chain_per_seed(tmp_path: Path) -> None:
+    summary = summarize_seeds(_three_seeds(tmp_path))
+    assert summary.seeds == (0, 1, 2) and summary.target == "all"
+    assert [r.key for r in summary.rows] == list(LABELS)
+    disco = {r.key: r for r in summary.rows}["disconet"]
+    assert disco.ap_50 == (0.91, 0.89, 0.91)
+    assert disco.mean("ap_50") == pytest.approx(0.90333333)
+    assert disco.std("ap_50") == pytest.approx(0.011547005)  # sample sd, ddof 1
+    assert disco.std("ap_70") == pytest.approx(0.0, abs=1e-12)
+    links = {(c.upper, c.lower): c for c in summary.chain}
+    assert list(links) == list(zip(PAPER_CHAIN, PAPER_CHAIN[1:], strict=False))
+    dv = links[("disconet", "v2vnet")]
+    assert dv.ap_50 == pytest.approx((0.01, -0.01, -0.01)) and dv.holds("ap_50") == 1
+    assert dv.holds("ap_70") == 3
+    vw = links[("v2vnet", "when2com-pose-aware")]
+    assert vw.ap_50 == pytest.approx((0.01, 0.01, -0.01)) and vw.holds("ap_50") == 2
+    md = summary_markdown(summary)
+    assert "`all` over 3 runs (seeds 0, 1, 2)" in md
+    assert "| DiscoNet | 90.3 ± 1.2 | 89.0–91.0 | 71.0 ± 0.0 | 71.0–71.0 | 200 |" in md
+    assert "| DiscoNet ≥ V2VNet | +1.0, -1.0, -1.0 | -0.3 | 1/3 |" in md
+
+
+def test_written_summary_is_strict_json(tmp_path: Path) -> None:
+    one = _run(tmp_path / "s0", 0, {"disconet": 0.9, "lower-bound": float("nan")})
+    summary = summarize_seeds([one.parent])  # a folder works as well as its results.json
+    (link,) = summary.chain  # members missing from the results are skipped, not fatal
+    assert (link.upper, link.lower) == ("disconet", "lower-bound") and link.holds("ap_50") == 0
+    json_path, md_path = write_seed_summary(summary, tmp_path / "out")
+    doc = json.loads(json_path.read_text())  # no NaN literal: strict parsers read it
+    assert doc["format"] == "v2xsim-bench-seeds/1" and doc["seeds"] == [0]
+    rows = {r["key"]: r for r in doc["rows"]}
+    assert rows["disconet"]["ap_50_mean"] == 0.9 and rows["disconet"]["ap_50_std"] is None
+    assert rows["lower-bound"]["ap_50_mean"] is None
+    assert "n/a" in md_path.read_text() and not list((tmp_path / "out").glob("*.tmp"))
+    assert math.isnan(summary.rows[0].std("ap_50"))
+
+
+def test_rows_common_to_every_run(tmp_path: Path) -> None:
+    a = _run(tmp_path / "a", 0, {"disconet": 0.9, "v2vnet": 0.8, "sum": 0.7})
+    b = _run(tmp_path / "b", 1, {"v2vnet": 0.85, "disconet": 0.95})
+    summary = summarize_seeds([a, b])
+    assert [r.key for r in summary.rows] == ["disconet", "v2vnet"]  # first file's order
+    assert [(c.upper, c.lower) for c in summary.chain] == [("disconet", "v2vnet")]
+
+
+@pytest.mark.parametrize(
+    ("second", "message"),
+    [
+        (dict(target="ablation-kd"), "has another target than"),
+        (dict(config={"name": "cpu", "train": {"epochs": 8}}), "has another config than"),
+        (dict(dataset="d2"), "has another dataset than"),
+        (dict(seed=0), "is seed 0 again"),
+    ],
+)
+def test_runs_that_do_not_fit_together(tmp_path: Path, second: dict, message: str) -> None:
+    first = _run(tmp_path / "a", 0, {"disconet": 0.9})
+    seed = second.pop("seed", 1)
+    other = _run(tmp_path / "b", seed, {"disconet": 0.8}, **second)
+    with pytest.raises(ValueError, match=message):
+        summarize_seeds([first, other])
+
+
+def test_same_seed_trained_another_way_is_another_draw(tmp_path: Path) -> None:
+    # one at a time with all threads vs two at a time with one thread: other last digits
+    first = _run(tmp_path / "a", 0, {"disconet": 0.9})
+    other = _run(tmp_path / "b", 0, {"disconet": 0.8}, meta={"jobs": 2, "threads_per_job": 1})
+    assert summarize_seeds([first, other]).seeds == (0, 0)
+
+
+def test_missing_and_unrelated_inputs(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="no results given"):
+        summarize_seeds([])
+    with pytest.raises(ValueError, match="no results file"):
+        summarize_seeds([tmp_path / "nothing"])
+    a = _run(tmp_path / "a", 0, {"disconet": 0.9})
+    b = _run(tmp_path / "b", 1, {"sum": 0.8})
+    with pytest.raises(ValueError, match="no results row in common"):
+        summarize_seeds([a, b])
+
+
+def test_seeds_command(tmp_path: Path, capsys) -> None:
+    paths = _three_seeds(tmp_path)
+    rc = main(["seeds", *map(str, paths), "--out", str(tmp_path / "summary")])
+    out = capsys.readouterr().out
+    assert rc == 0 and "## The paper's ordering, seed by seed" in out
+    assert (tmp_path / "summary" / "seeds.md").read_text() in out
+    rc = main(["seeds", str(paths[0]), str(paths[0])])
+    err = capsys.readouterr().err
+    assert rc == 2 and "is seed 0 again" in err and len(err.strip().splitlines()) == 1
