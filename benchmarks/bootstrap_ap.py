@@ -3,9 +3,9 @@
     .venv/bin/python benchmarks/bootstrap_ap.py upper-bound@runs/cpu-150 disconet@runs/cpu-150 \
         v2vnet@runs/cpu-150 when2com-pose-aware@runs/cpu-150 lower-bound@runs/cpu-150
 
-Each argument is ROW@RUN_DIR (a Table 1 row key and the `--out` folder of the run that trained
-it; the checkpoint must match the config), with a variant's training settings after more `@`s:
-`disconet@runs/nokd@train.kd_layers=()`. The test grids are read from the first run's cache.
+Each argument is ROW@RUN_DIR (a row key of Table 1 or an ablation suite, e.g. `sum-kd`, and
+the `--out` folder that trained it; the checkpoint must match the config), with a variant's
+training settings after more `@`s: `disconet@runs/nokd@train.kd_layers=()`. The test grids are read from the first run's cache.
 Prints each method's AP@0.5 / AP@0.7 (%) with a 95 % percentile interval over `--samples`
 resamples of the test frames, then, for each neighbouring pair in the order given, the
 difference, its interval and how often the first is ahead (`benchmark.significance`).

@@ -6,9 +6,9 @@ plain and weighted NMS: how the `cpu` config's merge IoU and lambda_kd were chos
     .venv/bin/python benchmarks/select_on_val.py disconet@runs/cpu-150 \
         disconet@runs/kd3@train.lambda_kd=3 v2vnet@runs/cpu-150 --merge 0.5
 
-Each argument is ROW@RUN_DIR: a Table 1 row key (e.g. `disconet`, `when2com-pose-aware`) and the
-`--out` folder of the run that trained it, with a variant's training settings after more `@`s
-(`disconet@runs/kd3@train.lambda_kd=3`): its checkpoint must match them. Prints AP@0.5 / AP@0.7
+Each argument is ROW@RUN_DIR: a row key of Table 1 or an ablation suite (e.g. `disconet`,
+`sum-kd`) and the `--out` folder of the run that trained it, with a variant's training settings
+after more `@`s (`disconet@runs/kd3@train.lambda_kd=3`): its checkpoint must match them. Prints AP@0.5 / AP@0.7
 (%) per network and post-processing. The val grids are cached under the first run's folder.
 """
 

@@ -1,5 +1,6 @@
 """Shared by the scripts that score trained networks (select_on_val.py, bootstrap_ap.py): the
-ROW@RUN_DIR arguments, the dataset they name, and each argument's Table 1 row.
+ROW@RUN_DIR arguments, the dataset they name, and each argument's row (a row key of Table 1 or
+of an ablation suite, e.g. `sum-kd`).
 
 A network trained as a variant (`v2xsim bench ... --set train.kd_layers=()`) is named with its
 training settings after further `@`s: `disconet@runs/nokd@train.kd_layers=()`. Only `train` and
@@ -14,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from benchmark.configs import BenchConfig, get_config, with_overrides
-from benchmark.runner import JobFactory, Row, open_dataset, plan_rows
+from benchmark.runner import SUITES, JobFactory, Row, open_dataset, plan_rows
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,7 +32,7 @@ class Networks:
     config: BenchConfig
     dataset: object  #: the opened v2xsim reader
     fingerprint: str  #: of the dataset
-    rows: list[tuple[Row, Path]]  #: (Table 1 row, the run folder holding its checkpoint)
+    rows: list[tuple[Row, Path]]  #: (row, the run folder holding its checkpoint)
     configs: list[BenchConfig]  #: each network's training config (`config` + its overrides)
 
     def networks(self) -> list[tuple[Row, Path, BenchConfig]]:
@@ -52,15 +53,24 @@ class Networks:
         )
 
 
+def _rows_by_key(config: BenchConfig, fingerprint: str) -> dict[str, Row]:
+    """Every row of Table 1, then the ablation suites' other rows (e.g. sum-kd, disconet-nokd)."""
+    rows: dict[str, Row] = {}
+    for suite in SUITES:
+        for row in plan_rows(suite, JobFactory(config, fingerprint)):
+            rows.setdefault(row.key, row)
+    return rows
+
+
 def parse_network(
     spec: str, config: BenchConfig, fingerprint: str
 ) -> tuple[Row, Path, BenchConfig]:
-    """(Table 1 row, run folder, training config) of one ROW@RUN_DIR[@SECTION.FIELD=VALUE...].
+    """(row, run folder, training config) of one ROW@RUN_DIR[@SECTION.FIELD=VALUE...].
 
     SystemExit with a one-line message on an unknown row, a missing run folder part, a scoring
     setting (only train.* / model.* may differ) or a bad assignment.
     """
-    keys = [r.key for r in plan_rows("all", JobFactory(config, fingerprint))]
+    keys = list(_rows_by_key(config, fingerprint))
     key, at, rest = spec.partition("@")
     run, *overrides = rest.split("@")
     if not at or not run or key not in keys:
@@ -77,7 +87,7 @@ def parse_network(
         trained_with = with_overrides(config, overrides)
     except ValueError as exc:
         raise SystemExit(f"bad network {spec!r}: {exc}") from None
-    row = {r.key: r for r in plan_rows("all", JobFactory(trained_with, fingerprint))}[key]
+    row = _rows_by_key(trained_with, fingerprint)[key]
     if overrides:  # told apart from the plain network in every printout
         row = dataclasses.replace(row, label=f"{row.label} [{', '.join(overrides)}]")
     return row, Path(run), trained_with

@@ -57,6 +57,23 @@ def test_variant_network_is_built_and_labelled_with_its_settings(parse_network):
     assert trained_with.fingerprint() != config.fingerprint()
 
 
+def test_ablation_rows_are_named_by_their_keys(parse_network):
+    config = get_config("cpu")
+    row, _, _ = parse_network("sum-kd@runs/ablation-fusion", config, "data")
+    assert (row.job.run_name, row.method, row.job.kd_layers) == (
+        "sum-kd",
+        "sum",
+        ("H", "M1", "M2", "M3"),
+    )
+    row, _, _ = parse_network("disconet-nokd@runs/ablation-fusion", config, "data")
+    assert row.job.run_name == "disconet-nokd" and row.job.teacher is None
+    row, _, _ = parse_network("disconet-kd-H@runs/ablation-kd", config, "data")
+    assert row.job.kd_layers == ("H",)
+    # Table 1's own rows keep their Table 1 meaning
+    row, _, _ = parse_network("lower-bound@runs/ablation-fusion", config, "data")
+    assert row.job.run_name == "lower-bound" and row.label == "Lower-bound"
+
+
 @pytest.mark.parametrize(
     ("spec", "message"),
     [
