@@ -143,6 +143,53 @@ def results_table(results: Sequence[MethodResult]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def kd_gain_table(results: Sequence[MethodResult]) -> str:
+    """Paper Table 3's layout: one column per network trained both without and with KD (rows
+    `<name>-nokd` and `<name>-kd`, in order), AP@0.5/AP@0.7 (%) w/o KD, w/ KD, the gain in points
+    and in % of the w/o-KD AP. '' when no row has both."""
+    by_row = {r.extra.get("row"): r for r in results}
+    pairs = []
+    for r in results:
+        key = str(r.extra.get("row", ""))
+        if key.endswith("-nokd") and key[: -len("-nokd")] + "-kd" in by_row:
+            pairs.append((r, by_row[key[: -len("-nokd")] + "-kd"]))
+    if not pairs:
+        return ""
+
+    def both(a: float, b: float, fmt) -> str:
+        return f"{fmt(a)}/{fmt(b)}"
+
+    def gain(new: float, old: float) -> float:
+        return 100.0 * (new - old)
+
+    def gain_pct(new: float, old: float) -> float:
+        return 100.0 * (new - old) / old if old else float("nan")
+
+    def signed(x: float) -> str:
+        return "n/a" if x is None or math.isnan(x) else f"{x:+.1f}"
+
+    names = [off.label.removesuffix(" w/o KD") for off, _ in pairs]
+    lines = [
+        "| Collaboration strategy | " + " | ".join(names) + " |",
+        "|---|" + "--:|" * len(pairs),
+        "| w/o KD (AP@0.5/0.7) | "
+        + " | ".join(both(o.ap_50, o.ap_70, _percent) for o, _ in pairs)
+        + " |",
+        "| w/ KD (AP@0.5/0.7) | "
+        + " | ".join(both(k.ap_50, k.ap_70, _percent) for _, k in pairs)
+        + " |",
+        "| Gain (points) | "
+        + " | ".join(both(gain(k.ap_50, o.ap_50), gain(k.ap_70, o.ap_70), signed) for o, k in pairs)
+        + " |",
+        "| Gain (%) | "
+        + " | ".join(
+            both(gain_pct(k.ap_50, o.ap_50), gain_pct(k.ap_70, o.ap_70), signed) for o, k in pairs
+        )
+        + " |",
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def write_results(
     results: Sequence[MethodResult],
     out_dir: Path,
@@ -151,11 +198,13 @@ def write_results(
     config: dict,
     title: str = "v2xsim benchmark: detection comparison (paper Table 1)",
     meta: dict | None = None,
+    sections: Sequence[str] = (),
 ) -> tuple[Path, Path]:
     """Write `out_dir/results.json` and `out_dir/results.md`; returns (json path, md path).
 
     The JSON holds the config name and settings, the scoring rules (`scoring_rules`), `meta`
-    (e.g. the command line, dataset, timings) and every `MethodResult` in order.
+    (e.g. the command line, dataset, timings) and every `MethodResult` in order. `sections`
+    (Markdown) follow the table in results.md, e.g. `kd_gain_table` for Table 3.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -181,6 +230,7 @@ def write_results(
         "per frame = what one agent sends per frame (see docs/evaluation.md).",
         "",
         results_table(results),
+        *(f"{section}\n" for section in sections if section),
     ]
     write_text_atomic(md_path, "\n".join(md))
     return json_path, md_path

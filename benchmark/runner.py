@@ -384,14 +384,30 @@ def run_bench(
         "threads_per_job": threads,
         "total_seconds": time.perf_counter() - t0,
     }
-    from benchmark.report import results_table, write_results
+    from benchmark.report import kd_gain_table, results_table, write_results
 
     json_path, md_path = write_results(
-        results, results_dir, config_name=config.name, config=config.to_dict(), meta=meta
+        results,
+        results_dir,
+        config_name=config.name,
+        config=config.to_dict(),
+        title=results_title(target),
+        meta=meta,
+        sections=[kd_gain_table(results)] if target == "ablation-fusion" else [],
     )
     say(results_table(results))
     say(f"wrote {json_path} and {md_path}")
     return 0
+
+
+def results_title(target: str) -> str:
+    """The heading of a target's results.md."""
+    titles = {
+        "all": "detection comparison (paper Table 1)",
+        "ablation-fusion": "collaboration strategies without and with KD (paper Table 3)",
+        "ablation-kd": "which layers to distil (paper Table 2)",
+    }
+    return "v2xsim benchmark: " + titles.get(target, f"{target}")
 
 
 def run_bench_seeds(

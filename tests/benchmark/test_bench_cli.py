@@ -209,3 +209,29 @@ def test_seeds_trains_each_seed_and_summarises(tiny_dataset: Path, tmp_path: Pat
 def test_bad_seeds(extra: list[str], message: str, tiny_dataset: Path, capsys) -> None:
     rc, _, err = _bench(capsys, "lower-bound", "--config", "smoke", *extra)
     assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_ablation_fusion_smoke_writes_table_three(
+    tiny_dataset: Path, tmp_path: Path, capsys
+) -> None:
+    out = tmp_path / "t3"
+    rc, stdout, err = _bench(
+        capsys,
+        "ablation-fusion",
+        "--config",
+        "smoke",
+        "--data",
+        str(tiny_dataset),
+        "--out",
+        str(out),
+    )
+    assert rc == 0, err
+    assert len(list((out / "checkpoints").glob("*.pt"))) == 15  # 14 networks + the teacher
+    md = (out / "ablation-fusion" / "results.md").read_text()
+    assert md.startswith("# v2xsim benchmark: collaboration strategies without and with KD")
+    header = "| Collaboration strategy | No fusion | Sum | Average | Weighted Average | Max | Cat | DiscoNet |"
+    assert header in md
+    assert "| Gain (points) |" in md and "| Gain (%) |" in md
+    doc = json.loads((out / "ablation-fusion" / "results.json").read_text())
+    assert len(doc["results"]) == 14

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from benchmark.report import MethodResult, human_bytes, read_results, write_results
+from benchmark.report import MethodResult, human_bytes, kd_gain_table, read_results, write_results
 
 ROWS = [
     MethodResult("upper-bound", "Upper-bound", True, False, False, 0.633, 0.602, 1_000_000),
@@ -87,3 +87,30 @@ def test_results_file_states_the_post_processing_its_config_ran(tmp_path, name, 
     scoring = json.loads(json_path.read_text())["scoring"]
     assert scoring["post_processing"].startswith(expected)
     assert scoring["iou_thresholds"] == [0.5, 0.7]
+
+
+def _kd_row(key: str, label: str, ap50: float, ap70: float) -> MethodResult:
+    return MethodResult("sum", label, False, True, False, ap50, ap70, 4096, {"row": key})
+
+
+def test_kd_gain_table_has_table_three_layout(tmp_path):
+    rows = [
+        _kd_row("lower-bound-nokd", "No fusion w/o KD", 0.458, 0.423),
+        _kd_row("sum-nokd", "Sum w/o KD", 0.557, 0.509),
+        _kd_row("solo-nokd", "Solo w/o KD", 0.5, 0.5),  # no w/ KD partner: not a column
+        _kd_row("lower-bound-kd", "No fusion w/ KD", 0.465, 0.429),
+        _kd_row("sum-kd", "Sum w/ KD", 0.544, 0.463),
+    ]
+    table = kd_gain_table(rows)
+    assert table.splitlines() == [
+        "| Collaboration strategy | No fusion | Sum |",
+        "|---|--:|--:|",
+        "| w/o KD (AP@0.5/0.7) | 45.8/42.3 | 55.7/50.9 |",
+        "| w/ KD (AP@0.5/0.7) | 46.5/42.9 | 54.4/46.3 |",
+        "| Gain (points) | +0.7/+0.6 | -1.3/-4.6 |",
+        "| Gain (%) | +1.5/+1.4 | -2.3/-9.0 |",  # the paper's Table 3 figures
+    ]
+    assert kd_gain_table(ROWS) == ""
+    _, md_path = write_results(rows, tmp_path, config_name="cpu", config={}, sections=[table])
+    text = md_path.read_text()
+    assert text.index("| Method |") < text.index("| Collaboration strategy |")

@@ -1,0 +1,83 @@
+"""Which networks each `v2xsim bench` target trains, under which run names, in which order."""
+
+from __future__ import annotations
+
+import pytest
+
+from benchmark.configs import get_config
+from benchmark.runner import FUSION_STRATEGIES, JobFactory, plan_rows, results_title, training_order
+
+
+@pytest.fixture(scope="module")
+def jobs() -> JobFactory:
+    return JobFactory(get_config("cpu"), "data-fingerprint")
+
+
+def test_table_one_trains_seven_networks_teacher_first(jobs):
+    rows = plan_rows("all", jobs)
+    assert len(rows) == 11 and rows[0].key == "upper-bound" and rows[-1].key == "lower-bound"
+    by_key = {r.key: r for r in rows}
+    assert by_key["who2com"].job == by_key["when2com"].job  # argmax inference, same weights
+    assert (
+        by_key["lower-bound+late"].late and by_key["lower-bound+late"].job.run_name == "lower-bound"
+    )
+    order = [j.run_name for j in training_order(rows)]
+    assert order == [
+        "upper-bound",
+        "when2com-pose-aware",
+        "when2com",
+        "v2vnet",
+        "disconet",
+        "disconet-r16",
+        "lower-bound",
+    ]
+    assert by_key["disconet-r16"].job.model_config.compression_ratio == 16
+
+
+def test_table_three_is_every_strategy_without_and_with_kd(jobs):
+    rows = plan_rows("ablation-fusion", jobs)
+    kd_layers = jobs.config.train.kd_layers
+    assert [r.key for r in rows] == [f"{m}-nokd" for m in FUSION_STRATEGIES] + [
+        f"{m}-kd" for m in FUSION_STRATEGIES
+    ]
+    for r in rows:
+        distilled = r.key.endswith("-kd")
+        assert (r.job.teacher is not None) == distilled
+        assert r.job.kd_layers == (kd_layers if distilled else ())
+        assert r.label.endswith(" w/ KD" if distilled else " w/o KD")
+    by_key = {r.key: r for r in rows}
+    # shared with Table 1: its lower-bound (no KD) and its DiscoNet (KD): same checkpoints
+    table1 = {r.key: r.job for r in plan_rows("all", jobs)}
+    assert by_key["lower-bound-nokd"].job == table1["lower-bound"]
+    assert by_key["disconet-kd"].job == table1["disconet"]
+    order = training_order(rows)
+    names = [j.run_name for j in order]
+    assert len(names) == len(set(names)) == 15  # 14 networks + the teacher
+    assert all(names.index("upper-bound") < names.index(j.run_name) for j in order if j.teacher)
+
+
+def test_table_two_is_disconet_on_each_layer_set(jobs):
+    rows = plan_rows("ablation-kd", jobs)
+    names = [r.job.run_name for r in rows]
+    assert names == [
+        "disconet-nokd",
+        "disconet-kd-H",
+        "disconet-kd-H+M1",
+        "disconet-kd-H+M1+M2",
+        "disconet",  # the config's layers: Table 1's DiscoNet
+        "disconet-kd-H+M1+M2+M3+M4",
+        "disconet-kd-M1+M2+M3+M4",
+    ]
+    assert rows[1].job.kd_layers == ("H",) and rows[0].job.teacher is None
+
+
+def test_titles_name_the_papers_table():
+    assert "Table 1" in results_title("all")
+    assert "Table 3" in results_title("ablation-fusion")
+    assert "Table 2" in results_title("ablation-kd")
+    assert results_title("disconet").endswith("disconet")
+
+
+def test_unknown_target(jobs):
+    with pytest.raises(ValueError, match="unknown method 'nope'; allowed: lower-bound"):
+        plan_rows("nope", jobs)
