@@ -21,7 +21,7 @@ from matplotlib.patches import Polygon
 from matplotlib.ticker import FuncFormatter, LogLocator
 
 from benchmark.evaluate import PrecisionRecall
-from benchmark.report import MethodResult
+from benchmark.report import MethodResult, kd_pairs
 from benchmark.rotated_iou import as_boxes
 from sim.geometry import bev_box_corners
 
@@ -104,6 +104,39 @@ def plot_ap_vs_bandwidth(results: Sequence[MethodResult], out_path: Path) -> Pat
         ax.set_ylabel(f"{name} (%)")
         ax.set_title(f"({'ab'[panel]}) {name}")
         ax.grid(True, which="major", alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, out_path)
+
+
+def plot_kd_gain(results: Sequence[MethodResult], out_path: Path) -> Path:
+    """Paper Table 3 as bars: AP@0.5 and AP@0.7 of each strategy without and with KD
+    (`report.kd_pairs`), the gain printed over each pair."""
+    pairs = kd_pairs(results)
+    if not pairs:
+        raise ValueError("no network was trained both without and with KD (rows *-nokd, *-kd)")
+    names = [off.label.removesuffix(" w/o KD") for off, _ in pairs]
+    x = np.arange(len(pairs))
+    fig = Figure(figsize=(max(5.0, 0.95 * len(pairs)) * 2, 4.2))
+    for k, (attr, title) in enumerate((("ap_50", "(a) AP@IoU 0.5"), ("ap_70", "(b) AP@IoU 0.7"))):
+        ax = fig.add_subplot(1, 2, k + 1)
+        off = np.array([100 * getattr(o, attr) for o, _ in pairs])
+        on = np.array([100 * getattr(w, attr) for _, w in pairs])
+        ax.bar(x - 0.2, off, 0.4, label="w/o KD", color="#9ecae1")
+        ax.bar(x + 0.2, on, 0.4, label="w/ KD", color="#3182bd")
+        finite = np.concatenate([off, on])
+        finite = finite[np.isfinite(finite)]
+        low = max(0.0, float(finite.min()) - 5) if finite.size else 0.0
+        high = float(finite.max()) + 3 if finite.size else 100.0
+        ax.set_ylim(low, high)
+        for xi, a, b in zip(x, off, on, strict=True):
+            if np.isfinite(a) and np.isfinite(b):
+                ax.text(xi, max(a, b) + 0.4, f"{b - a:+.1f}", ha="center", fontsize=8)
+        ax.set_xticks(x, names, rotation=20, ha="right")
+        ax.set_ylabel(f"{title[4:]} (%)")
+        ax.set_title(title)
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    fig.suptitle("Collaboration strategies without and with KD (gain over each pair)")
     fig.tight_layout()
     return _save(fig, out_path)
 

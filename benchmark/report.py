@@ -143,16 +143,22 @@ def results_table(results: Sequence[MethodResult]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def kd_gain_table(results: Sequence[MethodResult]) -> str:
-    """Paper Table 3's layout: one column per network trained both without and with KD (rows
-    `<name>-nokd` and `<name>-kd`, in order), AP@0.5/AP@0.7 (%) w/o KD, w/ KD, the gain in points
-    and in % of the w/o-KD AP. '' when no row has both."""
+def kd_pairs(results: Sequence[MethodResult]) -> list[tuple[MethodResult, MethodResult]]:
+    """(without KD, with KD) for every network trained both ways: rows `<name>-nokd` and
+    `<name>-kd`, in the order of the `-nokd` rows."""
     by_row = {r.extra.get("row"): r for r in results}
     pairs = []
     for r in results:
         key = str(r.extra.get("row", ""))
-        if key.endswith("-nokd") and key[: -len("-nokd")] + "-kd" in by_row:
-            pairs.append((r, by_row[key[: -len("-nokd")] + "-kd"]))
+        if key.endswith("-nokd") and key.removesuffix("-nokd") + "-kd" in by_row:
+            pairs.append((r, by_row[key.removesuffix("-nokd") + "-kd"]))
+    return pairs
+
+
+def kd_gain_table(results: Sequence[MethodResult]) -> str:
+    """Paper Table 3's layout: one column per network of `kd_pairs`, AP@0.5/AP@0.7 (%) w/o KD,
+    w/ KD, the gain in points and in % of the w/o-KD AP. '' when no network has both."""
+    pairs = kd_pairs(results)
     if not pairs:
         return ""
 

@@ -544,8 +544,13 @@ def score_rows(
 
     from benchmark.bev import unpack_dense
     from benchmark.inference import score
-    from benchmark.plots import plot_ap_vs_bandwidth, plot_edge_weights, render_bev_detections
-    from benchmark.report import MethodResult
+    from benchmark.plots import (
+        plot_ap_vs_bandwidth,
+        plot_edge_weights,
+        plot_kd_gain,
+        render_bev_detections,
+    )
+    from benchmark.report import MethodResult, kd_pairs
     from models.bandwidth import message_bytes_per_frame
     from models.registry import METHODS
 
@@ -638,4 +643,6 @@ def score_rows(
                     title=f"{row.label}: W_(j->i) of agent {int(frame.agent_indices[0])}, test frame {p.dataset_index}",
                 )
     plot_ap_vs_bandwidth(results, results_dir / "ap_vs_bandwidth.png")
+    if kd_pairs(results):  # Table 3: the strategies send the same bytes; bars tell them apart
+        plot_kd_gain(results, results_dir / "kd_gain.png")
     return results

@@ -233,5 +233,6 @@ def test_ablation_fusion_smoke_writes_table_three(
     header = "| Collaboration strategy | No fusion | Sum | Average | Weighted Average | Max | Cat | DiscoNet |"
     assert header in md
     assert "| Gain (points) |" in md and "| Gain (%) |" in md
+    assert (out / "ablation-fusion" / "kd_gain.png").stat().st_size > 1000
     doc = json.loads((out / "ablation-fusion" / "results.json").read_text())
     assert len(doc["results"]) == 14

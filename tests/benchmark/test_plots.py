@@ -10,6 +10,7 @@ from benchmark.evaluate import precision_recall_curve
 from benchmark.plots import (
     plot_ap_vs_bandwidth,
     plot_edge_weights,
+    plot_kd_gain,
     plot_precision_recall,
     render_bev_detections,
 )
@@ -45,6 +46,26 @@ def test_ap_vs_bandwidth(tmp_path):
     nan_row = MethodResult("x", "X", False, True, False, float("nan"), 0.1, 100)
     assert _is_png(plot_ap_vs_bandwidth([*RESULTS, nan_row], tmp_path / "nan.png"))
     assert _is_png(plot_ap_vs_bandwidth(RESULTS[-1:], tmp_path / "only_lower.png"))
+
+
+def test_kd_gain_bars(tmp_path):
+    def row(key, ap50, ap70):
+        label = key.replace("-nokd", " w/o KD").replace("-kd", " w/ KD")
+        return MethodResult("sum", label, False, True, False, ap50, ap70, 4096, {"row": key})
+
+    rows = [
+        row("sum-nokd", 0.557, 0.509),
+        row("disconet-nokd", 0.572, 0.523),
+        row("sum-kd", 0.544, float("nan")),  # a NaN bar is left out, the rest drawn
+        row("disconet-kd", 0.603, 0.539),
+    ]
+    out = plot_kd_gain(rows, tmp_path / "kd_gain.png")
+    assert _is_png(out)
+    image = imread(out)
+    assert image.shape[1] > image.shape[0]
+    assert _count_colour(image, (0x31 / 255, 0x82 / 255, 0xBD / 255), tol=0.03) > 500  # w/ KD bars
+    with pytest.raises(ValueError, match="trained both without and with KD"):
+        plot_kd_gain(RESULTS, tmp_path / "none.png")
 
 
 def test_bev_detections_draw_green_truth_and_red_predictions(tmp_path):
