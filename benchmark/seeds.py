@@ -81,12 +81,13 @@ class SeedSummary:
     chain: tuple[ChainLink, ...]
 
 
-def _load(path: Path) -> tuple[Path, dict]:
+def _load(path: Path) -> tuple[Path, dict, dict]:
+    """(results.json path, its document, its rows by row key); read_results' one-line errors."""
     p = Path(path)
     if p.is_dir():
         p = p / RESULTS_JSON
-    read_results(p)  # the format and row checks, with their one-line errors
-    return p, json.loads(p.read_text(encoding="utf-8"))
+    rows = {r.extra.get("row", r.method): r for r in read_results(p)}
+    return p, json.loads(p.read_text(encoding="utf-8")), rows
 
 
 def _draw(doc: dict) -> tuple[int, int, object]:
@@ -102,10 +103,10 @@ def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CH
     if not paths:
         raise ValueError("no results given; pass the results.json (or its folder) of each seed")
     docs = [_load(p) for p in paths]
-    first_path, first = docs[0]
+    first_path, first, _ = docs[0]
     meta0 = first.get("meta", {})
     seen: dict[tuple[int, int, object], Path] = {}
-    for p, doc in docs:
+    for p, doc, _ in docs:
         meta = doc.get("meta", {})
         for what, value, expected in (
             ("target", meta.get("target"), meta0.get("target")),
@@ -123,7 +124,7 @@ def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CH
                 f"{p} is seed {draw[0]} again, trained as {seen[draw]}; give each seed once"
             )
         seen[draw] = p
-    tables = [{r.extra.get("row", r.method): r for r in read_results(p)} for p, _ in docs]
+    tables = [rows for _, _, rows in docs]
     keys = [k for k in tables[0] if all(k in t for t in tables[1:])]
     if not keys:
         raise ValueError(f"{first_path} and the others have no results row in common")
@@ -153,8 +154,8 @@ def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CH
     return SeedSummary(
         target=str(meta0.get("target", "?")),
         config_name=str(first.get("config_name", "?")),
-        seeds=tuple(_draw(doc)[0] for _, doc in docs),
-        sources=tuple(str(p) for p, _ in docs),
+        seeds=tuple(_draw(doc)[0] for _, doc, _ in docs),
+        sources=tuple(str(p) for p, _, _ in docs),
         rows=rows,
         chain=links,
     )
