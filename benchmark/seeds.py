@@ -7,7 +7,9 @@ table. This module reads the `results.json` of runs that differ only in `--seed`
 target, config and dataset; `v2xsim bench --seeds` makes them, `v2xsim seeds` summarises any
 set on disk) and reports, per row, the mean, sample standard deviation and range over seeds,
 and, per link of the paper's chain (upper-bound >= DiscoNet >= V2VNet >= When2com* >=
-lower-bound), the difference on each seed, its mean and on how many seeds it holds.
+lower-bound), the difference on each seed, its mean, a 95 % t-interval of that mean over
+seeds, and on how many seeds it holds. The interval answers "is the gap there for a new seed
+too?" (the test-set bootstrap of `benchmark.significance` answers it for new test frames).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
 from benchmark.report import RESULTS_JSON, json_safe, read_results, write_text_atomic
 
@@ -34,6 +37,7 @@ PAPER_CHAIN: tuple[str, ...] = (
     "lower-bound",
 )
 THRESHOLDS: tuple[str, ...] = ("ap_50", "ap_70")
+SEED_INTERVAL_LEVEL = 0.95
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,20 @@ class ChainLink:
     def holds(self, threshold: str) -> int:
         """On how many seeds upper >= lower."""
         return int(sum(d >= 0 for d in getattr(self, threshold)))
+
+    def interval(self, threshold: str, level: float = SEED_INTERVAL_LEVEL) -> tuple[float, float]:
+        """Student-t interval of the mean difference over seeds: mean ± t(n-1) sd / sqrt(n).
+
+        Treats each seed as one independent draw of the gap; (NaN, NaN) for fewer than two.
+        """
+        diffs = np.asarray(getattr(self, threshold), dtype=float)
+        if diffs.size < 2 or not np.all(np.isfinite(diffs)):
+            return float("nan"), float("nan")
+        mean = float(diffs.mean())
+        half = float(stats.t.ppf(0.5 + level / 2, diffs.size - 1)) * float(
+            diffs.std(ddof=1) / math.sqrt(diffs.size)
+        )
+        return mean - half, mean + half
 
 
 @dataclass(frozen=True)
@@ -195,19 +213,24 @@ def summary_markdown(summary: SeedSummary) -> str:
             "",
             "## The paper's ordering, seed by seed",
             "",
-            f"Each link's AP difference on each run (points; seeds {seeds}), its mean, and on "
-            "how many runs it holds (≥ 0).",
+            f"Each link's AP difference on each run (points; seeds {seeds}), its mean with a "
+            f"{100 * SEED_INTERVAL_LEVEL:.0f} % Student-t interval over the runs (none for one run), "
+            "and on how many runs it holds (≥ 0). An interval above zero says the gap is there "
+            "for a new seed, not only for these.",
             "",
-            "| Link | AP@0.5 per run | mean | holds | AP@0.7 per run | mean | holds |",
+            "| Link | AP@0.5 per run | mean [interval] | holds "
+            "| AP@0.7 per run | mean [interval] | holds |",
             "|---|--:|--:|:-:|--:|--:|:-:|",
         ]
         for link in summary.chain:
             cells = []
             for t in THRESHOLDS:
                 diffs = getattr(link, t)
+                low, high = link.interval(t)
+                bracket = "" if math.isnan(low) else f" [{_signed(low)}, {_signed(high)}]"
                 cells += [
                     ", ".join(map(_signed, diffs)),
-                    _signed(float(np.mean(diffs))),
+                    _signed(float(np.mean(diffs))) + bracket,
                     f"{link.holds(t)}/{n}",
                 ]
             lines.append(f"| {link.upper_label} ≥ {link.lower_label} | " + " | ".join(cells) + " |")
@@ -231,10 +254,15 @@ def write_seed_summary(summary: SeedSummary, out_dir: str | Path) -> tuple[Path,
             for r in summary.rows
         ],
         "chain": [
-            {**asdict(link), **{f"{t}_holds": link.holds(t) for t in THRESHOLDS}}
+            {
+                **asdict(link),
+                **{f"{t}_holds": link.holds(t) for t in THRESHOLDS},
+                **{f"{t}_interval": list(link.interval(t)) for t in THRESHOLDS},
+            }
             for link in summary.chain
         ],
     }
+    doc["interval_level"] = SEED_INTERVAL_LEVEL
     json_path, md_path = out / SEEDS_JSON, out / SEEDS_MD
     write_text_atomic(json_path, json.dumps(json_safe(doc), indent=2, ensure_ascii=False) + "\n")
     write_text_atomic(md_path, summary_markdown(summary))

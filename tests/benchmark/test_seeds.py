@@ -87,7 +87,20 @@ def test_means_spread_and_chain_per_seed(tmp_path: Path) -> None:
     md = summary_markdown(summary)
     assert "`all` over 3 runs (seeds 0, 1, 2)" in md
     assert "| DiscoNet | 90.3 ± 1.2 | 89.0–91.0 | 71.0 ± 0.0 | 71.0–71.0 | 200 |" in md
-    assert "| DiscoNet ≥ V2VNet | +1.0, -1.0, -1.0 | -0.3 | 1/3 |" in md
+    assert "| DiscoNet ≥ V2VNet | +1.0, -1.0, -1.0 | -0.3 [-3.2, +2.5] | 1/3 |" in md
+
+
+def test_interval_over_seeds_is_student_t() -> None:
+    """mean ± t(n-1, 0.975) sd / sqrt(n): 0.02 ± 4.3027 x 0.01 / sqrt(3) for (0.01, 0.02, 0.03)."""
+    from benchmark.seeds import ChainLink
+
+    link = ChainLink("a", "b", "A", "B", (0.01, 0.02, 0.03), (0.05, 0.05))
+    low, high = link.interval("ap_50")
+    assert (low, high) == pytest.approx((0.02 - 0.0248414, 0.02 + 0.0248414), abs=1e-6)
+    assert link.interval("ap_70") == pytest.approx((0.05, 0.05))  # no spread, no width
+    assert link.interval("ap_50", level=0.5)[1] - 0.02 < high - 0.02  # a lower level, narrower
+    one = ChainLink("a", "b", "A", "B", (0.01,), (0.01,))
+    assert all(math.isnan(x) for x in one.interval("ap_50"))  # one seed says nothing about the next
 
 
 def test_written_summary_is_strict_json(tmp_path: Path) -> None:
@@ -98,6 +111,7 @@ def test_written_summary_is_strict_json(tmp_path: Path) -> None:
     json_path, md_path = write_seed_summary(summary, tmp_path / "out")
     doc = json.loads(json_path.read_text())  # no NaN literal: strict parsers read it
     assert doc["format"] == "v2xsim-bench-seeds/1" and doc["seeds"] == [0]
+    assert doc["chain"][0]["ap_50_interval"] == [None, None] and doc["interval_level"] == 0.95
     rows = {r["key"]: r for r in doc["rows"]}
     assert rows["disconet"]["ap_50_mean"] == 0.9 and rows["disconet"]["ap_50_std"] is None
     assert rows["lower-bound"]["ap_50_mean"] is None
