@@ -163,7 +163,13 @@ def ap_from_precision_recall(precision: np.ndarray, recall: np.ndarray) -> float
     return float(np.sum((mrec[rises + 1] - mrec[rises]) * mpre[rises + 1]))
 
 
-def _curve(pooled: _Pooled, iou_threshold: float) -> PrecisionRecall:
+def _outcomes(
+    pooled: _Pooled, iou_threshold: float, counted: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """(ranked detection indices, true_positive per ranked detection, ground truth counted).
+
+    `counted` (G,) bool over all ground truth keeps a subset (`subset_matches`): detections
+    that hit an uncounted box are dropped from the ranking."""
     if not 0.0 < iou_threshold <= 1.0:
         raise ValueError(f"iou_threshold must be in (0, 1], got {iou_threshold}")
     ranked = pooled.ranking()
@@ -174,9 +180,18 @@ def _curve(pooled: _Pooled, iou_threshold: float) -> PrecisionRecall:
     hit_ranks = np.flatnonzero(hit)
     _, first = np.unique(best_gt[hit_ranks], return_index=True)
     true_positive[hit_ranks[first]] = True
+    if counted is None:
+        return ranked, true_positive, pooled.num_ground_truth
+    kept = ~(hit & ~counted[np.maximum(best_gt, 0)])
+    return ranked[kept], true_positive[kept], int(np.count_nonzero(counted))
+
+
+def _curve(
+    pooled: _Pooled, iou_threshold: float, counted: np.ndarray | None = None
+) -> PrecisionRecall:
+    ranked, true_positive, num_gt = _outcomes(pooled, iou_threshold, counted)
     tp = np.cumsum(true_positive)
     precision = tp / np.arange(1, ranked.size + 1)
-    num_gt = pooled.num_ground_truth
     if num_gt == 0:
         recall = np.full(ranked.size, np.nan)
         ap = float("nan")
@@ -280,4 +295,57 @@ def match_detections(
             true_positive=curve.true_positive,
             entry_ground_truth=pooled.entry_ground_truth,
         )
+    return out
+
+
+def _counted_mask(
+    counted: Sequence[np.ndarray], ground_truths: Sequence[FrameGroundTruth | np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """(G,) bool over all ground truth in pooled order, and (E,) counted boxes per entry."""
+    if len(counted) != len(ground_truths):
+        raise ValueError(
+            f"counted must have one mask per entry, got {len(counted)} for "
+            f"{len(ground_truths)} entries"
+        )
+    masks = []
+    for k, (c, g) in enumerate(zip(counted, ground_truths, strict=True)):
+        m = np.asarray(c, dtype=bool).reshape(-1)
+        n = _entry_ground_truth(g, k).shape[0]
+        if m.shape[0] != n:
+            raise ValueError(f"counted[{k}] has {m.shape[0]} flags for {n} ground-truth boxes")
+        masks.append(m)
+    flat = np.concatenate(masks + [np.zeros(0, dtype=bool)])
+    return flat, np.array([int(m.sum()) for m in masks], dtype=np.int64)
+
+
+def subset_matches(
+    detections: Sequence[FrameDetections | tuple],
+    ground_truths: Sequence[FrameGroundTruth | np.ndarray],
+    counted: Sequence[np.ndarray],
+    iou_thresholds: Sequence[float] = IOU_THRESHOLDS,
+) -> dict[float, tuple[DetectionMatches, PrecisionRecall]]:
+    """AP and recall on a subset of the ground truth, e.g. the cars an agent cannot see itself.
+
+    `counted[k]` is a (M_k,) bool mask over entry k's ground-truth boxes. Matching is done
+    against ALL ground truth, as `average_precision`; then, as KITTI does with its "don't care"
+    boxes, a detection that hits (IoU >= threshold) an uncounted box is left out of the ranking
+    (neither true nor false positive), only counted boxes enter recall, and every other
+    detection is scored as usual (a detection of nothing stays a false positive in every
+    subset). With every flag True this is exactly `average_precision` / `match_detections`.
+    Returns {iou_threshold: (matches for `benchmark.significance`, the curve)}.
+    """
+    pooled = _pool(detections, ground_truths)
+    flat, per_entry = _counted_mask(counted, ground_truths)
+    out = {}
+    for t in iou_thresholds:
+        curve = _curve(pooled, t, flat)
+        ranked, _, _ = _outcomes(pooled, t, flat)
+        matches = DetectionMatches(
+            iou_threshold=float(t),
+            entry=pooled.entry[ranked],
+            scores=curve.scores,
+            true_positive=curve.true_positive,
+            entry_ground_truth=per_entry,
+        )
+        out[float(t)] = (matches, curve)
     return out

@@ -14,7 +14,9 @@ from benchmark.evaluate import (
     ap_from_precision_recall,
     average_precision,
     evaluate_detections,
+    match_detections,
     precision_recall_curve,
+    subset_matches,
 )
 from benchmark.rotated_iou import rotated_iou_matrix
 
@@ -191,3 +193,58 @@ def test_matches_a_plain_loop_reference_on_random_scenes():
         assert average_precision(detections, gts, threshold) == pytest.approx(
             voc_reference_ap(detections, gts, threshold), abs=1e-12
         )
+
+
+def _random_scenes(seed: int, n: int = 30):
+    rng = np.random.default_rng(seed)
+    detections, gts = [], []
+    for _ in range(n):
+        g = random_cars(rng, int(rng.integers(0, 6)))
+        d = g + rng.normal(0, [0.5, 0.5, 0, 0, 0.1], g.shape)
+        d = np.vstack([d, random_cars(rng, 2)])
+        detections.append(FrameDetections(d, rng.uniform(0, 1, len(d))))
+        gts.append(g)
+    return detections, gts, rng
+
+
+def test_subset_with_every_box_counted_is_the_plain_score():
+    detections, gts, _ = _random_scenes(5)
+    counted = [np.ones(len(g), dtype=bool) for g in gts]
+    plain = match_detections(detections, gts, (0.5, 0.7))
+    for t, (m, curve) in subset_matches(detections, gts, counted, (0.5, 0.7)).items():
+        assert curve.ap == average_precision(detections, gts, t)
+        np.testing.assert_array_equal(m.true_positive, plain[t].true_positive)
+        np.testing.assert_array_equal(m.entry, plain[t].entry)
+        np.testing.assert_array_equal(m.entry_ground_truth, plain[t].entry_ground_truth)
+
+
+def test_subset_leaves_out_detections_of_uncounted_cars():
+    # Entry 0: a counted car and an uncounted one, both found; a detection of nothing; entry 1:
+    # an uncounted car found twice (a duplicate) and a counted car missed.
+    gts = [np.stack([car(0, 0), car(10, 0)]), np.stack([car(0, 0), car(-10, 5)])]
+    counted = [np.array([True, False]), np.array([False, True])]
+    detections = [
+        dets([car(10, 0), car(0, 0), car(30, 30)], [0.95, 0.9, 0.5]),
+        dets([car(0, 0), car(0.2, 0)], [0.8, 0.7]),
+    ]
+    (m, curve) = subset_matches(detections, gts, counted, (0.5,))[0.5]
+    # left: 0.9 (TP, counted car) and 0.5 (FP, nothing there); the rest hit uncounted cars
+    np.testing.assert_allclose(curve.scores, [0.9, 0.5])
+    np.testing.assert_array_equal(curve.true_positive, [True, False])
+    assert curve.num_ground_truth == 2 and curve.recall[-1] == 0.5
+    assert curve.ap == pytest.approx(0.5)  # precision 1 up to recall 1/2, never more recall
+    np.testing.assert_array_equal(m.entry, [0, 0])
+    np.testing.assert_array_equal(m.entry_ground_truth, [1, 1])
+    # the complement: the uncounted cars become the counted ones; the FP is there too
+    flipped = [~c for c in counted]
+    (_, other) = subset_matches(detections, gts, flipped, (0.5,))[0.5]
+    np.testing.assert_allclose(other.scores, [0.95, 0.8, 0.7, 0.5])
+    np.testing.assert_array_equal(other.true_positive, [True, True, False, False])
+
+
+def test_subset_masks_must_fit_the_ground_truth():
+    gts = [np.stack([car(0, 0)])]
+    with pytest.raises(ValueError, match="one mask per entry"):
+        subset_matches([NO_DETS], gts, [])
+    with pytest.raises(ValueError, match=r"counted\[0\] has 2 flags for 1"):
+        subset_matches([NO_DETS], gts, [np.array([True, False])])

@@ -1,0 +1,100 @@
+"""AP split by who sees the car: the agent itself, or only its partners (TEST frames).
+
+    .venv/bin/python benchmarks/ap_by_visibility.py upper-bound@runs/cpu disconet@runs/cpu \
+        v2vnet@runs/cpu when2com-pose-aware@runs/cpu lower-bound@runs/cpu
+
+Arguments as in bootstrap_ap.py (ROW@RUN_DIR[@SECTION.FIELD=VALUE...]). Every test entry's
+ground truth is split in two (`benchmark.visibility`): cars that at least one of the agent's
+own points hits ("seen by self"), and cars only other agents' points hit ("others only"; the
+lower-bound can find these only by luck, collaboration is what finds them). Each subset is
+scored KITTI-style (`benchmark.evaluate.subset_matches`: detections of the other subset's cars
+are left out). Prints, per network and subset, AP@0.5 / AP@0.7 (%) with a 95 % interval over
+`--samples` resamples of test frames and the recall at the end of the ranking, then each
+neighbouring pair's paired difference per subset (`benchmark.significance`).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import trained_networks
+
+from benchmark.evaluate import subset_matches
+from benchmark.inference import entries
+from benchmark.runner import predict_row
+from benchmark.significance import bootstrap_ap, difference_summary
+from benchmark.visibility import seen_by_self
+
+SUBSETS = ("all", "seen by self", "others only")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    trained_networks.add_arguments(parser)
+    parser.add_argument("--samples", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--min-points", type=int, default=1, help="own points that make 'seen'")
+    args = parser.parse_args()
+    nets = trained_networks.resolve(args)
+    config, ec = nets.config, nets.config.eval
+    test = nets.test_set()
+    frames = [test.cached_frame(i) for i in range(len(test))]
+    seen = seen_by_self(nets.dataset, frames, config, args.min_points)
+    masks = {"all": [np.ones_like(m) for m in seen], "seen by self": seen}
+    masks["others only"] = [~m for m in seen]
+    counts = {name: int(sum(m.sum() for m in ms)) for name, ms in masks.items()}
+    print(
+        f"test: {len(test)} frames, {len(seen)} entries; ground truth: "
+        + ", ".join(f"{name} {counts[name]:,}" for name in SUBSETS)
+        + f" ({100 * counts['others only'] / max(1, counts['all']):.1f} % others only); "
+        f"{args.samples} resamples",
+        flush=True,
+    )
+    names, entry_frame = [], None
+    matches = {(s, t): [] for s in SUBSETS for t in ec.iou_thresholds}
+    recall = {}
+    for row, run, trained_with in nets.networks():
+        model = trained_networks.load_network(row, run, trained_with)
+        preds = predict_row(model, row, test, config, progress=False)
+        dets, gts = entries(preds, test, row.late, ec.nms_iou)
+        if entry_frame is None:
+            entry_frame = np.concatenate([np.full(len(p.boxes), p.dataset_index) for p in preds])
+        for subset in SUBSETS:
+            for t, (m, curve) in subset_matches(
+                dets, gts, masks[subset], ec.iou_thresholds
+            ).items():
+                matches[(subset, t)].append(m)
+                recall[(row.label, subset, t)] = (
+                    float(curve.recall[-1]) if curve.recall.size else 0.0
+                )
+        names.append(row.label)
+    boot = {
+        key: bootstrap_ap(ms, entry_frame, args.samples, args.seed) for key, ms in matches.items()
+    }
+    width = max(22, *map(len, names))
+    for subset in SUBSETS:
+        print(f"\n{subset} ({counts[subset]:,} cars)")
+        for k, name in enumerate(names):
+            cells = []
+            for t in ec.iou_thresholds:
+                b = boot[(subset, t)][k]
+                lo, hi = b.interval()
+                cells.append(
+                    f"AP@{t}: {100 * b.ap:.1f} [{100 * lo:.1f}, {100 * hi:.1f}] "
+                    f"recall {100 * recall[(name, subset, t)]:.1f}"
+                )
+            print(f"  {name:{width}s} " + "   ".join(cells))
+        for k in range(len(names) - 1):
+            cells = []
+            for t in ec.iou_thresholds:
+                d = difference_summary(boot[(subset, t)][k], boot[(subset, t)][k + 1])
+                cells.append(
+                    f"AP@{t}: {100 * d['difference']:+.1f} [{100 * d['low']:+.1f}, "
+                    f"{100 * d['high']:+.1f}], ahead in {100 * d['fraction_a_better']:.1f} %"
+                )
+            print(f"  {names[k]} - {names[k + 1]}: " + "   ".join(cells), flush=True)
+
+
+if __name__ == "__main__":
+    main()
