@@ -17,7 +17,7 @@ from torch.utils.data import DataLoader
 from tqdm import tqdm
 
 from benchmark.data import FrameDataset, collate_frames
-from benchmark.evaluate import FrameDetections, evaluate_detections
+from benchmark.evaluate import FrameDetections, evaluate_detections, subset_matches
 from benchmark.late_fusion import late_fuse
 from benchmark.nms import postprocess_detections
 from benchmark.train import INPUT_TEACHER
@@ -160,11 +160,25 @@ def score(
     iou_thresholds: tuple[float, ...],
     late: bool,
     nms_iou: float,
+    others_only: list[np.ndarray] | None = None,
 ) -> Scores:
-    """AP at every IoU threshold, pooled over every agent of every frame."""
+    """AP at every IoU threshold, pooled over every agent of every frame.
+
+    `others_only`: one bool mask per entry (`entries` order) of the ground truth that only
+    other agents' points hit (`benchmark.visibility.seen_by_self`, negated); when given, the AP
+    on those cars alone goes to `extra["ap_others_only"]` (`evaluate.subset_matches`).
+    """
     dets, gts = entries(preds, dataset, late, nms_iou)
     ap = evaluate_detections(dets, gts, iou_thresholds)
     sent = [len(b) for p in preds for b in p.boxes]
+    extra = {}
+    if others_only is not None:
+        subset = subset_matches(dets, gts, others_only, iou_thresholds)
+        extra["ap_others_only"] = {t: curve.ap for t, (_, curve) in subset.items()}
+        extra["others_only_cars"] = int(sum(int(np.count_nonzero(m)) for m in others_only))
     return Scores(
-        ap=ap, boxes_sent_per_agent=float(np.mean(sent)) if sent else 0.0, entries=len(dets)
+        ap=ap,
+        boxes_sent_per_agent=float(np.mean(sent)) if sent else 0.0,
+        entries=len(dets),
+        extra=extra,
     )

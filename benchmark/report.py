@@ -124,22 +124,44 @@ def write_text_atomic(path: Path, text: str) -> None:
         Path(tmp).unlink(missing_ok=True)  # only left behind when writing failed
 
 
+def others_only_ap(result: MethodResult, threshold: float) -> float:
+    """The row's AP on the cars only other agents see (`extra["ap_others_only"]`), NaN if absent."""
+    value = (result.extra.get("ap_others_only") or {}).get(str(threshold))
+    return float("nan") if value is None else float(value)
+
+
 def results_table(results: Sequence[MethodResult]) -> str:
-    """Table 1 as Markdown: method, early/intermediate/late, AP@0.5, AP@0.7 (%), bytes per frame."""
-    lines = [
-        "| Method | Early | Intermediate | Late | AP@0.5 | AP@0.7 | Bytes per frame |",
-        "|---|:-:|:-:|:-:|--:|--:|--:|",
-    ]
+    """Table 1 as Markdown: method, early/intermediate/late, AP@0.5, AP@0.7 (%), bytes per frame;
+    plus AP@0.5 / AP@0.7 on the cars only other agents see, when the results have it."""
+    hidden = any("ap_others_only" in r.extra for r in results)
+    head = "| Method | Early | Intermediate | Late | AP@0.5 | AP@0.7 |"
+    rule = "|---|:-:|:-:|:-:|--:|--:|"
+    if hidden:
+        head += " Others only AP@0.5 | Others only AP@0.7 |"
+        rule += "--:|--:|"
+    lines = [head + " Bytes per frame |", rule + "--:|"]
     for r in results:
         size = (
             f"{r.bytes_per_frame:,}"
             if r.bytes_per_frame == 0
             else (f"{r.bytes_per_frame:,} ({human_bytes(r.bytes_per_frame)})")
         )
+        cells = [_percent(r.ap_50), _percent(r.ap_70)]
+        if hidden:
+            cells += [_percent(others_only_ap(r, 0.5)), _percent(others_only_ap(r, 0.7))]
         lines.append(
             f"| {r.label} | {_mark(r.early)} | {_mark(r.intermediate)} | {_mark(r.late)} | "
-            f"{_percent(r.ap_50)} | {_percent(r.ap_70)} | {size} |"
+            + " | ".join(cells)
+            + f" | {size} |"
         )
+    if hidden:
+        cars = next(r.extra.get("others_only_cars") for r in results if "ap_others_only" in r.extra)
+        lines += [
+            "",
+            f"Others only: the {cars:,} ground-truth cars that none of the agent's own points hit, "
+            "only its partners' (`benchmark.visibility`); detections of the other cars are left "
+            "out of that ranking (`evaluate.subset_matches`). Collaboration has to pay here.",
+        ]
     return "\n".join(lines) + "\n"
 
 

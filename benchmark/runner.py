@@ -358,6 +358,10 @@ def run_bench(
         return 0
 
     results_dir = results_folder(out, target, config_name, overrides)
+    from benchmark.visibility import seen_by_self
+
+    frames = [test_set.cached_frame(i) for i in range(len(test_set))]
+    others_only = [~seen for seen in seen_by_self(ds, frames, config)]
     results = score_rows(
         rows,
         config,
@@ -368,6 +372,7 @@ def run_bench(
         train_seconds=train_seconds,
         log=say,
         progress=progress,
+        others_only=others_only,
     )
     meta = {
         "command": " ".join(sys.argv),
@@ -538,8 +543,13 @@ def score_rows(
     train_seconds: dict[str, float] | None = None,
     log: Callable[[str], None] | None = None,
     progress: bool = True,
+    others_only: list[np.ndarray] | None = None,
 ) -> list:
-    """A `MethodResult` per row (AP pooled over every agent of every test frame) + pictures."""
+    """A `MethodResult` per row (AP pooled over every agent of every test frame) + pictures.
+
+    With `others_only` (per entry, the ground truth only other agents see) each row also gets
+    the AP on those cars alone (`extra["ap_others_only"]`), where collaboration has to pay.
+    """
     import torch
 
     from benchmark.bev import unpack_dense
@@ -578,7 +588,7 @@ def score_rows(
                 desc=f"scoring {row.key}",
             )
         preds = preds_by_net[key]
-        s = score(preds, test_set, tuple(ec.iou_thresholds), row.late, ec.nms_iou)
+        s = score(preds, test_set, tuple(ec.iou_thresholds), row.late, ec.nms_iou, others_only)
         spec = METHODS[row.method]
         mc = row.job.model_config
         # early fusion sends points; "+ late" adds its boxes on top (upper-bound + late sends
@@ -612,11 +622,27 @@ def score_rows(
                 "mean_boxes_per_agent": s.boxes_sent_per_agent,
                 "train_seconds": (train_seconds or {}).get(row.job.run_name),
                 "ap": {str(k): v for k, v in s.ap.items()},
+                **(
+                    {
+                        "ap_others_only": {str(k): v for k, v in s.extra["ap_others_only"].items()},
+                        "others_only_cars": s.extra["others_only_cars"],
+                    }
+                    if "ap_others_only" in s.extra
+                    else {}
+                ),
             },
         )
         results.append(result)
+        hidden = s.extra.get("ap_others_only")
         log(
-            f"  {row.label}: AP@0.5 {100 * result.ap_50:.1f}, AP@0.7 {100 * result.ap_70:.1f}, {nbytes} B/frame"
+            f"  {row.label}: AP@0.5 {100 * result.ap_50:.1f}, AP@0.7 {100 * result.ap_70:.1f}, "
+            + (
+                f"others only {100 * hidden.get(0.5, float('nan')):.1f} / "
+                f"{100 * hidden.get(0.7, float('nan')):.1f}, "
+                if hidden
+                else ""
+            )
+            + f"{nbytes} B/frame"
         )
         if not row.late and len(preds) > showcase:
             p = preds[showcase]

@@ -23,7 +23,13 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from benchmark.report import RESULTS_JSON, json_safe, read_results, write_text_atomic
+from benchmark.report import (
+    RESULTS_JSON,
+    json_safe,
+    others_only_ap,
+    read_results,
+    write_text_atomic,
+)
 
 SEEDS_JSON = "seeds.json"
 SEEDS_MD = "seeds.md"
@@ -37,6 +43,8 @@ PAPER_CHAIN: tuple[str, ...] = (
     "lower-bound",
 )
 THRESHOLDS: tuple[str, ...] = ("ap_50", "ap_70")
+#: AP on the cars only other agents see (results.json rows' `extra["ap_others_only"]`)
+OTHERS_ONLY: tuple[str, ...] = ("ap_50_others_only", "ap_70_others_only")
 SEED_INTERVAL_LEVEL = 0.95
 
 
@@ -49,6 +57,8 @@ class RowOverSeeds:
     bytes_per_frame: int  #: the mean over runs (late fusion's varies with the boxes sent)
     ap_50: tuple[float, ...]
     ap_70: tuple[float, ...]
+    ap_50_others_only: tuple[float, ...] = ()  #: NaN on a run scored without the split
+    ap_70_others_only: tuple[float, ...] = ()
 
     def mean(self, threshold: str) -> float:
         return float(np.mean(getattr(self, threshold)))
@@ -69,6 +79,8 @@ class ChainLink:
     lower_label: str
     ap_50: tuple[float, ...]
     ap_70: tuple[float, ...]
+    ap_50_others_only: tuple[float, ...] = ()
+    ap_70_others_only: tuple[float, ...] = ()
 
     def holds(self, threshold: str) -> int:
         """On how many seeds upper >= lower."""
@@ -153,6 +165,8 @@ def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CH
             bytes_per_frame=int(round(np.mean([t[k].bytes_per_frame for t in tables]))),
             ap_50=tuple(t[k].ap_50 for t in tables),
             ap_70=tuple(t[k].ap_70 for t in tables),
+            ap_50_others_only=tuple(others_only_ap(t[k], 0.5) for t in tables),
+            ap_70_others_only=tuple(others_only_ap(t[k], 0.7) for t in tables),
         )
         for k in keys
     )
@@ -164,8 +178,12 @@ def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CH
             lower=b,
             upper_label=by_key[a].label,
             lower_label=by_key[b].label,
-            ap_50=tuple(x - y for x, y in zip(by_key[a].ap_50, by_key[b].ap_50, strict=True)),
-            ap_70=tuple(x - y for x, y in zip(by_key[a].ap_70, by_key[b].ap_70, strict=True)),
+            **{
+                t: tuple(
+                    x - y for x, y in zip(getattr(by_key[a], t), getattr(by_key[b], t), strict=True)
+                )
+                for t in THRESHOLDS + OTHERS_ONLY
+            },
         )
         for a, b in zip(present, present[1:], strict=False)
     )
@@ -187,8 +205,54 @@ def _signed(x: float) -> str:
     return "n/a" if math.isnan(x) else f"{100 * x:+.1f}"
 
 
+def _has_split(summary: SeedSummary) -> bool:
+    """Did every run score the others-only split (`v2xsim bench` since it exists)?"""
+    return bool(summary.rows) and all(
+        v == v for r in summary.rows for t in OTHERS_ONLY for v in getattr(r, t)
+    )
+
+
+def _row_table(summary: SeedSummary, thresholds: tuple[str, str]) -> list[str]:
+    lines = [
+        "| Method | AP@0.5 | AP@0.5 range | AP@0.7 | AP@0.7 range | Bytes per frame |",
+        "|---|--:|--:|--:|--:|--:|",
+    ]
+    for r in summary.rows:
+        cells = []
+        for t in thresholds:
+            sd = r.std(t)
+            spread = "" if math.isnan(sd) else f" ± {100 * sd:.1f}"
+            values = getattr(r, t)
+            cells += [f"{_pct(r.mean(t))}{spread}", f"{_pct(min(values))}–{_pct(max(values))}"]
+        lines.append(f"| {r.label} | " + " | ".join(cells) + f" | {r.bytes_per_frame:,} |")
+    return lines
+
+
+def _chain_table(summary: SeedSummary, thresholds: tuple[str, str]) -> list[str]:
+    n = len(summary.seeds)
+    lines = [
+        "| Link | AP@0.5 per run | mean [interval] | holds "
+        "| AP@0.7 per run | mean [interval] | holds |",
+        "|---|--:|--:|:-:|--:|--:|:-:|",
+    ]
+    for link in summary.chain:
+        cells = []
+        for t in thresholds:
+            diffs = getattr(link, t)
+            low, high = link.interval(t)
+            bracket = "" if math.isnan(low) else f" [{_signed(low)}, {_signed(high)}]"
+            cells += [
+                ", ".join(map(_signed, diffs)),
+                _signed(float(np.mean(diffs))) + bracket,
+                f"{link.holds(t)}/{n}",
+            ]
+        lines.append(f"| {link.upper_label} ≥ {link.lower_label} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def summary_markdown(summary: SeedSummary) -> str:
-    """The per-row table (mean ± sd, range) and the chain table, as Markdown."""
+    """The per-row table (mean ± sd, range) and the chain table, as Markdown; the same two for
+    the cars only other agents see, when every run scored that split."""
     n = len(summary.seeds)
     seeds = ", ".join(map(str, summary.seeds))
     lines = [
@@ -197,17 +261,8 @@ def summary_markdown(summary: SeedSummary) -> str:
         "",
         "AP in %: mean ± sample standard deviation over the runs, then the lowest and highest.",
         "",
-        "| Method | AP@0.5 | AP@0.5 range | AP@0.7 | AP@0.7 range | Bytes per frame |",
-        "|---|--:|--:|--:|--:|--:|",
+        *_row_table(summary, THRESHOLDS),
     ]
-    for r in summary.rows:
-        cells = []
-        for t in THRESHOLDS:
-            sd = r.std(t)
-            spread = "" if math.isnan(sd) else f" ± {100 * sd:.1f}"
-            values = getattr(r, t)
-            cells += [f"{_pct(r.mean(t))}{spread}", f"{_pct(min(values))}–{_pct(max(values))}"]
-        lines.append(f"| {r.label} | " + " | ".join(cells) + f" | {r.bytes_per_frame:,} |")
     if summary.chain:
         lines += [
             "",
@@ -218,22 +273,20 @@ def summary_markdown(summary: SeedSummary) -> str:
             "and on how many runs it holds (≥ 0). An interval above zero says the gap is there "
             "for a new seed, not only for these.",
             "",
-            "| Link | AP@0.5 per run | mean [interval] | holds "
-            "| AP@0.7 per run | mean [interval] | holds |",
-            "|---|--:|--:|:-:|--:|--:|:-:|",
+            *_chain_table(summary, THRESHOLDS),
         ]
-        for link in summary.chain:
-            cells = []
-            for t in THRESHOLDS:
-                diffs = getattr(link, t)
-                low, high = link.interval(t)
-                bracket = "" if math.isnan(low) else f" [{_signed(low)}, {_signed(high)}]"
-                cells += [
-                    ", ".join(map(_signed, diffs)),
-                    _signed(float(np.mean(diffs))) + bracket,
-                    f"{link.holds(t)}/{n}",
-                ]
-            lines.append(f"| {link.upper_label} ≥ {link.lower_label} | " + " | ".join(cells) + " |")
+    if _has_split(summary):
+        lines += [
+            "",
+            "## Cars only other agents see",
+            "",
+            "AP on the ground truth that none of the agent's own points hit (`benchmark.visibility`;"
+            " detections of the other cars left out), where collaboration has to pay.",
+            "",
+            *_row_table(summary, OTHERS_ONLY),
+        ]
+        if summary.chain:
+            lines += ["", *_chain_table(summary, OTHERS_ONLY)]
     lines += ["", "From: " + ", ".join(f"`{s}`" for s in summary.sources), ""]
     return "\n".join(lines)
 
@@ -248,16 +301,16 @@ def write_seed_summary(summary: SeedSummary, out_dir: str | Path) -> tuple[Path,
         "rows": [
             {
                 **asdict(r),
-                **{f"{t}_mean": r.mean(t) for t in THRESHOLDS},
-                **{f"{t}_std": r.std(t) for t in THRESHOLDS},
+                **{f"{t}_mean": r.mean(t) for t in THRESHOLDS + OTHERS_ONLY},
+                **{f"{t}_std": r.std(t) for t in THRESHOLDS + OTHERS_ONLY},
             }
             for r in summary.rows
         ],
         "chain": [
             {
                 **asdict(link),
-                **{f"{t}_holds": link.holds(t) for t in THRESHOLDS},
-                **{f"{t}_interval": list(link.interval(t)) for t in THRESHOLDS},
+                **{f"{t}_holds": link.holds(t) for t in THRESHOLDS + OTHERS_ONLY},
+                **{f"{t}_interval": list(link.interval(t)) for t in THRESHOLDS + OTHERS_ONLY},
             }
             for link in summary.chain
         ],

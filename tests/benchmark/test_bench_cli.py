@@ -16,7 +16,9 @@ from v2xsim.sources import SyntheticSource
 def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("data") / "v2xsim"
     generate_dataset(
-        SyntheticSource(seed=0, frames=3), GenerateOptions(out_dir=root, scenes=10, progress=False)
+        # a 20 m LiDAR reach in the 64 m crop: some cars only another agent sees
+        SyntheticSource(seed=0, frames=3, range_m=20.0),
+        GenerateOptions(out_dir=root, scenes=10, progress=False),
     )
     return root
 
@@ -69,8 +71,13 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
     )
     for r in doc["results"]:
         assert r["ap_50"] is None or 0.0 <= r["ap_50"] <= 1.0
+    # every row is also scored on the cars only other agents see (benchmark.visibility)
+    hidden = {r["extra"]["others_only_cars"] for r in doc["results"]}
+    assert len(hidden) == 1 and 0 < hidden.pop()
+    for r in doc["results"]:
+        assert set(r["extra"]["ap_others_only"]) == {"0.5", "0.7"}
     md = (out / "all" / "results.md").read_text()
-    assert "DiscoNet(16)" in md and "AP@0.5" in md
+    assert "DiscoNet(16)" in md and "AP@0.5" in md and "| Others only AP@0.5 |" in md
     for picture in ("ap_vs_bandwidth.png", "bev_disconet.png", "edge_weights_disconet.png"):
         assert (out / "all" / picture).stat().st_size > 1000
     # who2com shares when2com's trained weights: no separate checkpoint

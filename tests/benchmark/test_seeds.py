@@ -171,3 +171,26 @@ def test_seeds_command(tmp_path: Path, capsys) -> None:
     rc = main(["seeds", str(paths[0]), str(paths[0])])
     err = capsys.readouterr().err
     assert rc == 2 and "is seed 0 again" in err and len(err.strip().splitlines()) == 1
+
+
+def test_others_only_split_is_summarised_when_every_run_has_it(tmp_path: Path) -> None:
+    ap50 = {"disconet": 0.9, "v2vnet": 0.9}
+    runs = []
+    for seed, (d, v) in enumerate([(0.75, 0.70), (0.72, 0.71)]):
+        path = _run(tmp_path / f"s{seed}", seed, ap50)
+        doc = json.loads(path.read_text())
+        for row, ap in zip(doc["results"], (d, v), strict=True):
+            row["extra"]["ap_others_only"] = {"0.5": ap, "0.7": ap - 0.3}
+        path.write_text(json.dumps(doc))
+        runs.append(path)
+    summary = summarize_seeds(runs)
+    (link,) = summary.chain
+    assert link.ap_50_others_only == pytest.approx((0.05, 0.01)) and link.ap_50 == (0.0, 0.0)
+    md = summary_markdown(summary)
+    assert "## Cars only other agents see" in md
+    assert "| DiscoNet | 73.5 ± 2.1 | 72.0–75.0 | 43.5 ± 2.1 |" in md
+    assert "| DiscoNet ≥ V2VNet | +5.0, +1.0 | +3.0 [" in md
+    # a run scored before the split existed: no such section, the rest as before
+    older = _run(tmp_path / "s2", 2, ap50)
+    md = summary_markdown(summarize_seeds([*runs, older]))
+    assert "Cars only other agents see" not in md and "| DiscoNet ≥ V2VNet |" in md
