@@ -158,7 +158,8 @@ def results_table(results: Sequence[MethodResult]) -> str:
         cars = next(r.extra.get("others_only_cars") for r in results if "ap_others_only" in r.extra)
         lines += [
             "",
-            f"Others only: the {cars:,} ground-truth cars that none of the agent's own points hit, "
+            f"Others only: the{'' if cars is None else f' {cars:,}'} ground-truth cars that none "
+            "of the agent's own points hit, "
             "only its partners' (`benchmark.visibility`); detections of the other cars are left "
             "out of that ranking (`evaluate.subset_matches`). Collaboration has to pay here.",
         ]
@@ -215,6 +216,25 @@ def kd_gain_table(results: Sequence[MethodResult]) -> str:
         )
         + " |",
     ]
+    if all("ap_others_only" in r.extra for pair in pairs for r in pair):
+
+        def hidden(r: MethodResult) -> tuple[float, float]:
+            return others_only_ap(r, 0.5), others_only_ap(r, 0.7)
+
+        lines += [
+            "| Others only, w/o KD | "
+            + " | ".join(both(*hidden(o), _percent) for o, _ in pairs)
+            + " |",
+            "| Others only, w/ KD | "
+            + " | ".join(both(*hidden(k), _percent) for _, k in pairs)
+            + " |",
+            "| Others only, gain (points) | "
+            + " | ".join(
+                both(*(gain(a, b) for a, b in zip(hidden(k), hidden(o), strict=True)), signed)
+                for o, k in pairs
+            )
+            + " |",
+        ]
     return "\n".join(lines) + "\n"
 
 

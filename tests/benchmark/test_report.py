@@ -111,6 +111,14 @@ def test_kd_gain_table_has_table_three_layout(tmp_path):
         "| Gain (%) | +1.5/+1.4 | -2.3/-9.0 |",  # the paper's Table 3 figures
     ]
     assert kd_gain_table(ROWS) == ""
+    # rows scored on the cars only other agents see get three more lines
+    for r, hidden in zip(rows, (0.08, 0.70, 0.5, 0.09, 0.73), strict=True):
+        r.extra["ap_others_only"] = {"0.5": hidden, "0.7": hidden / 2}
+    assert kd_gain_table(rows).splitlines()[-3:] == [
+        "| Others only, w/o KD | 8.0/4.0 | 70.0/35.0 |",
+        "| Others only, w/ KD | 9.0/4.5 | 73.0/36.5 |",
+        "| Others only, gain (points) | +1.0/+0.5 | +3.0/+1.5 |",
+    ]
     _, md_path = write_results(rows, tmp_path, config_name="cpu", config={}, sections=[table])
     text = md_path.read_text()
     assert text.index("| Method |") < text.index("| Collaboration strategy |")
