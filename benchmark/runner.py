@@ -560,7 +560,7 @@ def score_rows(
         plot_kd_gain,
         render_bev_detections,
     )
-    from benchmark.report import MethodResult, kd_pairs
+    from benchmark.report import MethodResult, kd_pairs, others_only_ap
     from models.bandwidth import message_bytes_per_frame
     from models.registry import METHODS
 
@@ -622,27 +622,22 @@ def score_rows(
                 "mean_boxes_per_agent": s.boxes_sent_per_agent,
                 "train_seconds": (train_seconds or {}).get(row.job.run_name),
                 "ap": {str(k): v for k, v in s.ap.items()},
-                **(
-                    {
-                        "ap_others_only": {str(k): v for k, v in s.extra["ap_others_only"].items()},
-                        "others_only_cars": s.extra["others_only_cars"],
-                    }
-                    if "ap_others_only" in s.extra
-                    else {}
-                ),
             },
         )
+        hidden = ""
+        if "ap_others_only" in s.extra:
+            result.extra["ap_others_only"] = {
+                str(k): v for k, v in s.extra["ap_others_only"].items()
+            }
+            result.extra["others_only_cars"] = s.extra["others_only_cars"]
+            hidden = (
+                f"others only {100 * others_only_ap(result, 0.5):.1f} / "
+                f"{100 * others_only_ap(result, 0.7):.1f}, "
+            )
         results.append(result)
-        hidden = s.extra.get("ap_others_only")
         log(
             f"  {row.label}: AP@0.5 {100 * result.ap_50:.1f}, AP@0.7 {100 * result.ap_70:.1f}, "
-            + (
-                f"others only {100 * hidden.get(0.5, float('nan')):.1f} / "
-                f"{100 * hidden.get(0.7, float('nan')):.1f}, "
-                if hidden
-                else ""
-            )
-            + f"{nbytes} B/frame"
+            f"{hidden}{nbytes} B/frame"
         )
         if not row.late and len(preds) > showcase:
             p = preds[showcase]
