@@ -353,7 +353,15 @@ def run_bench(
         dist_info=info,
         on_done=report,
     )
-    train_seconds = {name: result.seconds for name, result in trained.items()}
+    # what the scored networks were trained with, read back from their checkpoints for
+    # networks reused here (so a rescoring run reports the training it scores, not itself)
+    train_seconds = {
+        name: r.seconds if r.recorded_seconds is None else r.recorded_seconds
+        for name, r in trained.items()
+    }
+    network_threads = {name: r.threads for name, r in trained.items()}
+    if len(set(network_threads.values())) == 1 and None not in network_threads.values():
+        threads = next(iter(network_threads.values()))
     if not info.is_main:
         return 0
 
@@ -387,6 +395,7 @@ def run_bench(
         "train_seconds": train_seconds,
         "jobs": at_once,
         "threads_per_job": threads,
+        "network_threads": network_threads,
         "total_seconds": time.perf_counter() - t0,
     }
     from benchmark.report import kd_gain_table, results_table, write_results

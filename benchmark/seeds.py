@@ -120,11 +120,11 @@ def _load(path: Path) -> tuple[Path, dict, dict]:
     return p, json.loads(p.read_text(encoding="utf-8")), rows
 
 
-def _draw(doc: dict) -> tuple[int, int, object]:
-    """What makes two runs different networks: the seed, and how many networks trained at
-    once with how many threads (a network's last digits depend on its thread count)."""
+def _draw(doc: dict) -> tuple[int, object]:
+    """What makes two runs different networks: the seed, and the thread count they were
+    trained with (a network's last digits depend on it; how many trained at once does not)."""
     meta = doc.get("meta", {})
-    return int(meta.get("seed", 0)), int(meta.get("jobs") or 1), meta.get("threads_per_job")
+    return int(meta.get("seed", 0)), meta.get("threads_per_job")
 
 
 def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CHAIN) -> SeedSummary:
@@ -135,7 +135,7 @@ def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CH
     docs = [_load(p) for p in paths]
     first_path, first, _ = docs[0]
     meta0 = first.get("meta", {})
-    seen: dict[tuple[int, int, object], Path] = {}
+    seen: dict[tuple[int, object], Path] = {}
     for p, doc, _ in docs:
         meta = doc.get("meta", {})
         for what, value, expected in (

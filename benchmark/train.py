@@ -65,7 +65,11 @@ class TrainResult:
     epochs: int
     epoch_losses: list[float] = field(default_factory=list)
     reused: bool = False
-    seconds: float = 0.0
+    seconds: float = 0.0  #: spent training in this call (0 for a reused network)
+    #: the whole training's seconds as its checkpoint records them (over resumes; None for
+    #: checkpoints written before they recorded it) and its torch thread count
+    recorded_seconds: float | None = None
+    threads: int | None = None
 
 
 def model_config_for(config: BenchConfig, **overrides: object) -> ModelConfig:
@@ -284,7 +288,14 @@ def train_job(
     if path.is_file():
         ckpt = load_checkpoint(path, config, job, seed)
         if ckpt["epoch"] >= tc.epochs:
-            return TrainResult(path, ckpt["epoch"], list(ckpt["epoch_losses"]), reused=True)
+            return TrainResult(
+                path,
+                ckpt["epoch"],
+                list(ckpt["epoch_losses"]),
+                reused=True,
+                recorded_seconds=ckpt.get("train_seconds"),
+                threads=ckpt.get("threads"),
+            )
         if not resume:
             raise ValueError(
                 f"{path} is an unfinished training ({ckpt['epoch']}/{tc.epochs} epochs); "
@@ -341,6 +352,7 @@ def train_job(
     train_set.with_teacher = need_teacher_grid  # skip unpacking grids nobody reads
 
     t0 = time.perf_counter()
+    earlier_seconds = float((ckpt or {}).get("train_seconds") or 0.0)  # before a resume
     done_here = 0
     for epoch in range(start_epoch, tc.epochs):
         if stop_after_epochs is not None and done_here >= stop_after_epochs:
@@ -405,6 +417,7 @@ def train_job(
                     "model_config": dataclasses.asdict(job.model_config),
                     "seed": seed,
                     "threads": torch.get_num_threads(),  # its last digits depend on it
+                    "train_seconds": earlier_seconds + time.perf_counter() - t0,
                     "epoch": epoch + 1,
                     "epoch_losses": epoch_losses,
                     "model": model.state_dict(),
@@ -417,8 +430,14 @@ def train_job(
         _barrier(info)
         if on_epoch_end is not None:
             on_epoch_end(epoch + 1, mean_loss)
+    seconds = time.perf_counter() - t0
     return TrainResult(
-        path, start_epoch + done_here, epoch_losses, seconds=time.perf_counter() - t0
+        path,
+        start_epoch + done_here,
+        epoch_losses,
+        seconds=seconds,
+        recorded_seconds=earlier_seconds + seconds,
+        threads=torch.get_num_threads(),
     )
 
 

@@ -107,6 +107,14 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
     assert (
         single["results"][0]["ap_50"] == by_label["DiscoNet"]["ap_50"]
     )  # same weights, same score
+    # a run that only rescores reports the training it scores (from the checkpoints), not
+    # itself: the networks were trained two at a time with one thread each, in so many seconds
+    first, again = doc["meta"], single["meta"]
+    assert again["threads_per_job"] == first["threads_per_job"] == 1
+    assert again["network_threads"] == {"upper-bound": 1, "disconet": 1}
+    for name in ("upper-bound", "disconet"):
+        assert again["train_seconds"][name] == pytest.approx(first["train_seconds"][name], rel=0.2)
+        assert again["train_seconds"][name] > 0
 
     # the same --out with another config: a clear one-line error about the checkpoint
     rc, _, err = _bench(

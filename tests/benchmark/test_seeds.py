@@ -149,6 +149,10 @@ def test_same_seed_trained_another_way_is_another_draw(tmp_path: Path) -> None:
     first = _run(tmp_path / "a", 0, {"disconet": 0.9})
     other = _run(tmp_path / "b", 0, {"disconet": 0.8}, meta={"jobs": 2, "threads_per_job": 1})
     assert summarize_seeds([first, other]).seeds == (0, 0)
+    # two or one at a time, but the same threads: the same networks bitwise, so the same draw
+    again = _run(tmp_path / "c", 0, {"disconet": 0.8}, meta={"jobs": 1, "threads_per_job": 1})
+    with pytest.raises(ValueError, match="is seed 0 again"):
+        summarize_seeds([other, again])
 
 
 def test_missing_and_unrelated_inputs(tmp_path: Path) -> None:
