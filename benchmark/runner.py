@@ -355,10 +355,7 @@ def run_bench(
     )
     # what the scored networks were trained with, read back from their checkpoints for
     # networks reused here (so a rescoring run reports the training it scores, not itself)
-    train_seconds = {
-        name: r.seconds if r.recorded_seconds is None else r.recorded_seconds
-        for name, r in trained.items()
-    }
+    train_seconds = {name: r.recorded_seconds for name, r in trained.items()}  # None: unknown
     network_threads = {name: r.threads for name, r in trained.items()}
     if len(set(network_threads.values())) == 1 and None not in network_threads.values():
         threads = next(iter(network_threads.values()))
