@@ -23,7 +23,7 @@ import trained_networks
 from benchmark.evaluate import subset_matches
 from benchmark.inference import entries
 from benchmark.runner import predict_row
-from benchmark.significance import bootstrap_ap, difference_summary
+from benchmark.significance import bootstrap_ap
 from benchmark.visibility import seen_by_self
 
 SUBSETS = ("all", "seen by self", "others only")
@@ -85,15 +85,9 @@ def main() -> None:
                     f"recall {100 * recall[(name, subset, t)]:.1f}"
                 )
             print(f"  {name:{width}s} " + "   ".join(cells))
-        for k in range(len(names) - 1):
-            cells = []
-            for t in ec.iou_thresholds:
-                d = difference_summary(boot[(subset, t)][k], boot[(subset, t)][k + 1])
-                cells.append(
-                    f"AP@{t}: {100 * d['difference']:+.1f} [{100 * d['low']:+.1f}, "
-                    f"{100 * d['high']:+.1f}], ahead in {100 * d['fraction_a_better']:.1f} %"
-                )
-            print(f"  {names[k]} - {names[k + 1]}: " + "   ".join(cells), flush=True)
+        per_threshold = {t: boot[(subset, t)] for t in ec.iou_thresholds}
+        for line in trained_networks.difference_lines(names, per_threshold):
+            print(f"  {line}", flush=True)
 
 
 if __name__ == "__main__":

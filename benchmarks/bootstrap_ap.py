@@ -21,7 +21,7 @@ import trained_networks
 from benchmark.evaluate import match_detections
 from benchmark.inference import entries
 from benchmark.runner import predict_row
-from benchmark.significance import bootstrap_ap, difference_summary
+from benchmark.significance import bootstrap_ap
 
 
 def main() -> None:
@@ -53,15 +53,8 @@ def main() -> None:
             lo, hi = b.interval()
             cells.append(f"AP@{t}: {100 * b.ap:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]")
         print(f"{name:{width}s} " + "   ".join(cells))
-    for k in range(len(names) - 1):
-        cells = []
-        for t in ec.iou_thresholds:
-            d = difference_summary(boot[t][k], boot[t][k + 1])
-            cells.append(
-                f"AP@{t}: {100 * d['difference']:+.1f} [{100 * d['low']:+.1f}, "
-                f"{100 * d['high']:+.1f}], ahead in {100 * d['fraction_a_better']:.1f} %"
-            )
-        print(f"{names[k]} - {names[k + 1]}: " + "   ".join(cells), flush=True)
+    for line in trained_networks.difference_lines(names, boot):
+        print(line, flush=True)
 
 
 if __name__ == "__main__":

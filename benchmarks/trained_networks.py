@@ -115,3 +115,21 @@ def resolve(args: argparse.Namespace) -> Networks:
     rows = [(row, run) for row, run, _ in parsed]
     configs = [trained_with for _, _, trained_with in parsed]
     return Networks(config, open_dataset(args.data, args.version), fingerprint, rows, configs)
+
+
+def difference_lines(names: list[str], boot: dict) -> list[str]:
+    """One line per neighbouring pair of `names`: AP(a) - AP(b), its 95 % interval and how
+    often a is ahead, at each IoU threshold; `boot` is {threshold: [BootstrapAP per name]}."""
+    from benchmark.significance import difference_summary
+
+    lines = []
+    for k in range(len(names) - 1):
+        cells = []
+        for t, per_name in boot.items():
+            d = difference_summary(per_name[k], per_name[k + 1])
+            cells.append(
+                f"AP@{t}: {100 * d['difference']:+.1f} [{100 * d['low']:+.1f}, "
+                f"{100 * d['high']:+.1f}], ahead in {100 * d['fraction_a_better']:.1f} %"
+            )
+        lines.append(f"{names[k]} - {names[k + 1]}: " + "   ".join(cells))
+    return lines

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -121,6 +123,23 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
         capsys, "lower-bound", "--config", "cpu", "--data", str(tiny_dataset), "--out", str(out)
     )
     assert rc == 2 and "trained with config 'smoke'" in err and len(err.strip().splitlines()) == 1
+
+    # the per-subset script scores the same networks: its "all" AP is the table's
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "ap_by_visibility.py"
+    run = subprocess.run(
+        [sys.executable, str(script), f"upper-bound@{out}", f"lower-bound@{out}"]
+        + ["--config", "smoke", "--data", str(tiny_dataset), "--samples", "20"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    hidden = by_label["Lower-bound"]["extra"]["others_only_cars"]
+    assert f"others only {hidden:,}" in run and f"others only ({hidden:,} cars)" in run
+    all_part = run.split("\nseen by self")[0]
+    for label in ("Upper-bound", "Lower-bound"):
+        ap = by_label[label]["ap_50"]
+        assert f"{label:22s} AP@0.5: {100 * ap:.1f} [" in all_part
+    assert "Upper-bound - Lower-bound: AP@0.5:" in run
 
 
 @pytest.mark.parametrize(
