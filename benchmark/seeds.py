@@ -122,9 +122,12 @@ def _load(path: Path) -> tuple[Path, dict, dict]:
 
 def _draw(doc: dict) -> tuple[int, object]:
     """What makes two runs different networks: the seed, and the thread count they were
-    trained with (a network's last digits depend on it; how many trained at once does not)."""
+    trained with (a network's last digits depend on it; how many trained at once does not).
+    Results written before the thread count was recorded are told apart by `jobs` instead."""
     meta = doc.get("meta", {})
-    return int(meta.get("seed", 0)), meta.get("threads_per_job")
+    threads = meta.get("threads_per_job")
+    how = ("threads", threads) if threads is not None else ("jobs", int(meta.get("jobs") or 1))
+    return int(meta.get("seed", 0)), how
 
 
 def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CHAIN) -> SeedSummary:

@@ -153,6 +153,10 @@ def test_same_seed_trained_another_way_is_another_draw(tmp_path: Path) -> None:
     again = _run(tmp_path / "c", 0, {"disconet": 0.8}, meta={"jobs": 1, "threads_per_job": 1})
     with pytest.raises(ValueError, match="is seed 0 again"):
         summarize_seeds([other, again])
+    # results from before the thread count was recorded: one or two at a time tells them apart
+    old_one = _run(tmp_path / "d", 0, {"disconet": 0.9}, meta={"jobs": None})
+    old_two = _run(tmp_path / "e", 0, {"disconet": 0.8}, meta={"jobs": 2})
+    assert summarize_seeds([old_one, old_two]).seeds == (0, 0)
 
 
 def test_missing_and_unrelated_inputs(tmp_path: Path) -> None:
