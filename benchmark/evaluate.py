@@ -187,9 +187,13 @@ def _outcomes(
 
 
 def _curve(
-    pooled: _Pooled, iou_threshold: float, counted: np.ndarray | None = None
+    pooled: _Pooled,
+    iou_threshold: float,
+    counted: np.ndarray | None = None,
+    outcomes: tuple[np.ndarray, np.ndarray, int] | None = None,
 ) -> PrecisionRecall:
-    ranked, true_positive, num_gt = _outcomes(pooled, iou_threshold, counted)
+    """The curve of `_outcomes(pooled, iou_threshold, counted)` (pass them if already computed)."""
+    ranked, true_positive, num_gt = outcomes or _outcomes(pooled, iou_threshold, counted)
     tp = np.cumsum(true_positive)
     precision = tp / np.arange(1, ranked.size + 1)
     if num_gt == 0:
@@ -338,11 +342,11 @@ def subset_matches(
     flat, per_entry = _counted_mask(counted, ground_truths)
     out = {}
     for t in iou_thresholds:
-        curve = _curve(pooled, t, flat)
-        ranked, _, _ = _outcomes(pooled, t, flat)
+        outcomes = _outcomes(pooled, t, flat)
+        curve = _curve(pooled, t, outcomes=outcomes)
         matches = DetectionMatches(
             iou_threshold=float(t),
-            entry=pooled.entry[ranked],
+            entry=pooled.entry[outcomes[0]],
             scores=curve.scores,
             true_positive=curve.true_positive,
             entry_ground_truth=per_entry,
