@@ -208,11 +208,18 @@ def _signed(x: float) -> str:
     return "n/a" if math.isnan(x) else f"{100 * x:+.1f}"
 
 
+def _runs_without_split(summary: SeedSummary) -> list[str]:
+    """The runs that did not score the others-only split (written before `v2xsim bench` had it)."""
+    return [
+        source
+        for i, source in enumerate(summary.sources)
+        if any(math.isnan(getattr(r, t)[i]) for r in summary.rows for t in OTHERS_ONLY)
+    ]
+
+
 def _has_split(summary: SeedSummary) -> bool:
-    """Did every run score the others-only split (`v2xsim bench` since it exists)?"""
-    return bool(summary.rows) and all(
-        v == v for r in summary.rows for t in OTHERS_ONLY for v in getattr(r, t)
-    )
+    """Did every run score the others-only split?"""
+    return bool(summary.rows) and not _runs_without_split(summary)
 
 
 def _row_table(summary: SeedSummary, thresholds: tuple[str, str]) -> list[str]:
@@ -290,6 +297,14 @@ def summary_markdown(summary: SeedSummary) -> str:
         ]
         if summary.chain:
             lines += ["", *_chain_table(summary, OTHERS_ONLY)]
+    elif summary.rows:
+        missing = ", ".join(f"`{s}`" for s in _runs_without_split(summary))
+        lines += [
+            "",
+            "No section for the cars only other agents see: these runs were scored before that "
+            f"split existed: {missing}. Rescore them with the same `v2xsim bench` command "
+            "(finished networks are reused).",
+        ]
     lines += ["", "From: " + ", ".join(f"`{s}`" for s in summary.sources), ""]
     return "\n".join(lines)
 

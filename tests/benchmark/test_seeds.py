@@ -198,7 +198,10 @@ def test_others_only_split_is_summarised_when_every_run_has_it(tmp_path: Path) -
     assert "## Cars only other agents see" in md
     assert "| DiscoNet | 73.5 ± 2.1 | 72.0–75.0 | 43.5 ± 2.1 |" in md
     assert "| DiscoNet ≥ V2VNet | +5.0, +1.0 | +3.0 [" in md
-    # a run scored before the split existed: no such section, the rest as before
+    # a run scored before the split existed: no such section, the rest as before, and the
+    # summary names that run (and only it) instead of dropping the section silently
     older = _run(tmp_path / "s2", 2, ap50)
     md = summary_markdown(summarize_seeds([*runs, older]))
-    assert "Cars only other agents see" not in md and "| DiscoNet ≥ V2VNet |" in md
+    assert "## Cars only other agents see" not in md and "| DiscoNet ≥ V2VNet |" in md
+    (note,) = [line for line in md.splitlines() if line.startswith("No section for the cars")]
+    assert f"`{older}`" in note and not any(f"`{r}`" in note for r in runs)
