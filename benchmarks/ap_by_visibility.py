@@ -24,9 +24,8 @@ from benchmark.evaluate import subset_matches
 from benchmark.inference import entries
 from benchmark.runner import predict_row
 from benchmark.significance import bootstrap_ap
-from benchmark.visibility import seen_by_self
 
-SUBSETS = ("all", "seen by self", "others only")
+SUBSETS = trained_networks.SUBSETS
 
 
 def main() -> None:
@@ -39,10 +38,8 @@ def main() -> None:
     nets = trained_networks.resolve(args)
     config, ec = nets.config, nets.config.eval
     test = nets.test_set()
-    frames = [test.cached_frame(i) for i in range(len(test))]
-    seen = seen_by_self(nets.dataset, frames, config, args.min_points)
-    masks = {"all": [np.ones_like(m) for m in seen], "seen by self": seen}
-    masks["others only"] = [~m for m in seen]
+    masks = trained_networks.visibility_subsets(nets, test, args.min_points)
+    seen = masks["seen by self"]
     counts = {name: int(sum(m.sum() for m in ms)) for name, ms in masks.items()}
     print(
         f"test: {len(test)} frames, {len(seen)} entries; ground truth: "

@@ -117,6 +117,25 @@ def resolve(args: argparse.Namespace) -> Networks:
     return Networks(config, open_dataset(args.data, args.version), fingerprint, rows, configs)
 
 
+SUBSETS = ("all", "seen by self", "others only")
+
+
+def visibility_subsets(nets: Networks, test, min_points: int = 1) -> dict[str, list]:
+    """{subset: one bool mask per test entry} for SUBSETS: every car, the cars the agent's own
+    points hit (`benchmark.visibility.seen_by_self`), and the cars only its partners' points hit."""
+    import numpy as np
+
+    from benchmark.visibility import seen_by_self
+
+    frames = [test.cached_frame(i) for i in range(len(test))]
+    seen = seen_by_self(nets.dataset, frames, nets.config, min_points)
+    return {
+        "all": [np.ones_like(m) for m in seen],
+        "seen by self": seen,
+        "others only": [~m for m in seen],
+    }
+
+
 def difference_lines(names: list[str], boot: dict) -> list[str]:
     """One line per neighbouring pair of `names`: AP(a) - AP(b), its 95 % interval and how
     often a is ahead, at each IoU threshold; `boot` is {threshold: [BootstrapAP per name]}."""

@@ -141,6 +141,25 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
         assert f"{label:22s} AP@0.5: {100 * ap:.1f} [" in all_part
     assert "Upper-bound - Lower-bound: AP@0.5:" in run
 
+    # When2com's threshold sweep: at the config's 0.2 it scores what the table says; at 0 it
+    # keeps every partner pair (the training-time soft attention)
+    script = script.with_name("when2com_threshold.py")
+    base = ["--config", "smoke", "--data", str(tiny_dataset), "--samples", "20"]
+    run = subprocess.run(
+        [sys.executable, str(script), f"when2com-pose-aware@{out}", "--thresholds", "0.2,0", *base],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    at_default, at_zero = run.split("\nthreshold 0.2: ")[1].split("\nthreshold 0: ")
+    ap = by_label["When2com*"]["ap_50"]
+    assert f"  all          AP@0.5: {100 * ap:.1f} [" in at_default
+    assert at_zero.startswith("100.0 % of partner pairs kept") and "vs 0.2)" in at_zero
+    bad = subprocess.run(
+        [sys.executable, str(script), f"lower-bound@{out}", *base], capture_output=True, text=True
+    )
+    assert bad.returncode != 0 and "is not a When2com network" in bad.stderr
+
 
 @pytest.mark.parametrize(
     ("args", "message"),

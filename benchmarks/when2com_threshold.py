@@ -1,0 +1,122 @@
+"""When2com's eval-time "activated" threshold: AP by who sees the car, per threshold (TEST frames).
+
+    .venv/bin/python benchmarks/when2com_threshold.py when2com-pose-aware@runs/cpu \
+        --thresholds 0.2,0.1,0
+
+When2com trains with soft attention over every present agent, then at eval keeps a partner j
+only when a_ij > threshold (0.2, the reference's "activated" mode). This loads one trained
+When2com network (ROW@RUN_DIR as in bootstrap_ap.py) and scores it once per threshold, with
+the network's weights unchanged: threshold 0 keeps every partner, i.e. the training-time soft
+attention. Prints, per threshold, the share of present partner pairs kept and AP@0.5 / AP@0.7
+(%) with a 95 % interval over `--samples` resamples of test frames, on all cars, the cars the
+agent's own points hit and the cars only its partners see (`benchmark.visibility`), then each
+threshold's paired difference to the first one.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import torch
+import trained_networks
+
+from benchmark.evaluate import subset_matches
+from benchmark.inference import entries
+from benchmark.runner import predict_row
+from benchmark.significance import bootstrap_ap, difference_summary
+from models.collaboration.base import pair_mask
+from models.collaboration.when2com import When2comFusion
+
+
+def _thresholds(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise SystemExit(f"--thresholds {text!r}: expected numbers in [0, 1), e.g. 0.2,0.1,0")
+    if not values or not all(0.0 <= v < 1.0 for v in values):
+        raise SystemExit(f"--thresholds {text!r}: expected numbers in [0, 1), e.g. 0.2,0.1,0")
+    return values
+
+
+class KeptPartners:
+    """Forward hook on When2comFusion: counts present partner pairs (i != j) and the kept ones."""
+
+    def __init__(self) -> None:
+        self.present = 0
+        self.kept = 0
+
+    def __call__(self, module, inputs, output) -> None:
+        agent_mask = inputs[1]
+        partners = pair_mask(agent_mask, include_self=False)
+        self.present += int(partners.sum())
+        self.kept += int(((output.attention > 0) & partners).sum())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    trained_networks.add_arguments(parser)
+    parser.add_argument("--thresholds", default="0.2,0.1,0", help="comma-separated, in [0, 1)")
+    parser.add_argument("--samples", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    thresholds = _thresholds(args.thresholds)
+    nets = trained_networks.resolve(args)
+    if len(nets.rows) != 1:
+        raise SystemExit(f"give one When2com network, not {len(nets.rows)}")
+    (row, run, trained_with), = nets.networks()
+    model = trained_networks.load_network(row, run, trained_with)
+    fusions = [m for m in model.modules() if isinstance(m, When2comFusion)]
+    if not fusions or any(f.selection != "when2com" for f in fusions):
+        raise SystemExit(f"{row.key} is not a When2com network (its fusion has no threshold)")
+    config, ec = nets.config, nets.config.eval
+    test = nets.test_set()
+    masks = trained_networks.visibility_subsets(nets, test)
+    subsets = trained_networks.SUBSETS
+    counts = {s: int(sum(m.sum() for m in masks[s])) for s in subsets}
+    print(
+        f"{row.label} from {run}; test: {len(test)} frames; cars: "
+        + ", ".join(f"{s} {counts[s]:,}" for s in subsets)
+        + f"; {args.samples} resamples",
+        flush=True,
+    )
+    boot = {(s, t): [] for s in subsets for t in ec.iou_thresholds}
+    kept_share = []
+    entry_frame = None
+    for threshold in thresholds:
+        kept = KeptPartners()
+        hooks = [f.register_forward_hook(kept) for f in fusions]
+        for f in fusions:
+            f.threshold = threshold
+        with torch.no_grad():
+            preds = predict_row(model, row, test, config, progress=False)
+        for h in hooks:
+            h.remove()
+        kept_share.append(kept.kept / max(1, kept.present))
+        dets, gts = entries(preds, test, row.late, ec.nms_iou)
+        if entry_frame is None:
+            entry_frame = np.concatenate([np.full(len(p.boxes), p.dataset_index) for p in preds])
+        for s in subsets:
+            for t, (m, _) in subset_matches(dets, gts, masks[s], ec.iou_thresholds).items():
+                boot[(s, t)].append(m)
+    boot = {key: bootstrap_ap(ms, entry_frame, args.samples, args.seed) for key, ms in boot.items()}
+    for k, threshold in enumerate(thresholds):
+        print(f"\nthreshold {threshold:g}: {100 * kept_share[k]:.1f} % of partner pairs kept")
+        for s in subsets:
+            cells = []
+            for t in ec.iou_thresholds:
+                b = boot[(s, t)][k]
+                lo, hi = b.interval()
+                cell = f"AP@{t}: {100 * b.ap:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]"
+                if k:
+                    d = difference_summary(b, boot[(s, t)][0])
+                    cell += (
+                        f" ({100 * d['difference']:+.1f} [{100 * d['low']:+.1f}, "
+                        f"{100 * d['high']:+.1f}] vs {thresholds[0]:g})"
+                    )
+                cells.append(cell)
+            print(f"  {s:12s} " + "   ".join(cells), flush=True)
+
+
+if __name__ == "__main__":
+    main()
