@@ -30,12 +30,13 @@ from models.collaboration.when2com import When2comFusion
 
 
 def _thresholds(text: str) -> list[float]:
+    error = f"--thresholds {text!r}: expected numbers in [0, 1), e.g. 0.2,0.1,0"
     try:
         values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise SystemExit(f"--thresholds {text!r}: expected numbers in [0, 1), e.g. 0.2,0.1,0")
+        raise SystemExit(error) from None
     if not values or not all(0.0 <= v < 1.0 for v in values):
-        raise SystemExit(f"--thresholds {text!r}: expected numbers in [0, 1), e.g. 0.2,0.1,0")
+        raise SystemExit(error)
     return values
 
 
@@ -64,7 +65,7 @@ def main() -> None:
     nets = trained_networks.resolve(args)
     if len(nets.rows) != 1:
         raise SystemExit(f"give one When2com network, not {len(nets.rows)}")
-    (row, run, trained_with), = nets.networks()
+    ((row, run, trained_with),) = nets.networks()
     model = trained_networks.load_network(row, run, trained_with)
     fusions = [m for m in model.modules() if isinstance(m, When2comFusion)]
     if not fusions or any(f.selection != "when2com" for f in fusions):
