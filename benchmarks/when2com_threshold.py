@@ -41,17 +41,38 @@ def _thresholds(text: str) -> list[float]:
 
 
 class KeptPartners:
-    """Forward hook on When2comFusion: counts present partner pairs (i != j) and the kept ones."""
+    """Forward hook on When2comFusion: counts present partner pairs (i != j) and the kept ones,
+    by how many agents the frame has (a softmax over n agents that learned little spreads about
+    1/n on each, so a fixed threshold cuts by crowd size rather than by need)."""
 
     def __init__(self) -> None:
-        self.present = 0
-        self.kept = 0
+        self.present: dict[int, int] = {}
+        self.kept: dict[int, int] = {}
 
     def __call__(self, module, inputs, output) -> None:
         agent_mask = inputs[1]
         partners = pair_mask(agent_mask, include_self=False)
-        self.present += int(partners.sum())
-        self.kept += int(((output.attention > 0) & partners).sum())
+        kept = (output.attention > 0) & partners
+        for n, p, k in zip(
+            agent_mask.sum(1).tolist(),
+            partners.sum((1, 2)).tolist(),
+            kept.sum((1, 2)).tolist(),
+            strict=True,
+        ):
+            self.present[n] = self.present.get(n, 0) + p
+            self.kept[n] = self.kept.get(n, 0) + k
+
+    def share(self, agents: int | None = None) -> float:
+        """Kept / present partner pairs, over every frame or those with `agents` agents."""
+        if agents is None:
+            return sum(self.kept.values()) / max(1, sum(self.present.values()))
+        return self.kept.get(agents, 0) / max(1, self.present.get(agents, 0))
+
+    def line(self) -> str:
+        per_count = ", ".join(
+            f"{n} agents {100 * self.share(n):.1f} %" for n in sorted(self.present) if n > 1
+        )
+        return f"{100 * self.share():.1f} % of partner pairs kept ({per_count})"
 
 
 def main() -> None:
@@ -82,7 +103,7 @@ def main() -> None:
         flush=True,
     )
     boot = {(s, t): [] for s in subsets for t in ec.iou_thresholds}
-    kept_share = []
+    kept_lines = []
     entry_frame = None
     for threshold in thresholds:
         kept = KeptPartners()
@@ -93,7 +114,7 @@ def main() -> None:
             preds = predict_row(model, row, test, config, progress=False)
         for h in hooks:
             h.remove()
-        kept_share.append(kept.kept / max(1, kept.present))
+        kept_lines.append(kept.line())
         dets, gts = entries(preds, test, row.late, ec.nms_iou)
         if entry_frame is None:
             entry_frame = np.concatenate([np.full(len(p.boxes), p.dataset_index) for p in preds])
@@ -102,7 +123,7 @@ def main() -> None:
                 boot[(s, t)].append(m)
     boot = {key: bootstrap_ap(ms, entry_frame, args.samples, args.seed) for key, ms in boot.items()}
     for k, threshold in enumerate(thresholds):
-        print(f"\nthreshold {threshold:g}: {100 * kept_share[k]:.1f} % of partner pairs kept")
+        print(f"\nthreshold {threshold:g}: {kept_lines[k]}")
         for s in subsets:
             cells = []
             for t in ec.iou_thresholds:
