@@ -48,19 +48,22 @@ class KeptPartners:
     def __init__(self) -> None:
         self.present: dict[int, int] = {}
         self.kept: dict[int, int] = {}
+        self.weights: dict[int, list[np.ndarray]] = {}  #: the kept partners' a_ij
 
     def __call__(self, module, inputs, output) -> None:
         agent_mask = inputs[1]
         partners = pair_mask(agent_mask, include_self=False)
         kept = (output.attention > 0) & partners
+        counts = agent_mask.sum(1)
         for n, p, k in zip(
-            agent_mask.sum(1).tolist(),
-            partners.sum((1, 2)).tolist(),
-            kept.sum((1, 2)).tolist(),
-            strict=True,
+            counts.tolist(), partners.sum((1, 2)).tolist(), kept.sum((1, 2)).tolist(), strict=True
         ):
             self.present[n] = self.present.get(n, 0) + p
             self.kept[n] = self.kept.get(n, 0) + k
+        for n in counts.unique().tolist():
+            frames = counts == n
+            w = output.attention[frames][kept[frames]].float().cpu().numpy()
+            self.weights.setdefault(n, []).append(w)
 
     def share(self, agents: int | None = None) -> float:
         """Kept / present partner pairs, over every frame or those with `agents` agents."""
@@ -69,10 +72,16 @@ class KeptPartners:
         return self.kept.get(agents, 0) / max(1, self.present.get(agents, 0))
 
     def line(self) -> str:
-        per_count = ", ".join(
-            f"{n} agents {100 * self.share(n):.1f} %" for n in sorted(self.present) if n > 1
-        )
-        return f"{100 * self.share():.1f} % of partner pairs kept ({per_count})"
+        """The kept share, then per crowd size the share and the kept weights' mean ± sd
+        (against 1/n, what a uniform softmax over the n agents would give)."""
+        cells = []
+        for n in sorted(self.present):
+            if n < 2:
+                continue
+            w = np.concatenate(self.weights[n]) if self.weights.get(n) else np.zeros(0)
+            spread = f", a_ij {w.mean():.3f} ± {w.std():.3f} (1/n {1 / n:.3f})" if w.size else ""
+            cells.append(f"{n} agents {100 * self.share(n):.1f} %{spread}")
+        return f"{100 * self.share():.1f} % of partner pairs kept; " + "; ".join(cells)
 
 
 def main() -> None:
