@@ -61,7 +61,9 @@ def count_points_in_boxes(
     return counts
 
 
-def own_point_counts(ds, sample_token: str, config: BenchConfig) -> list[np.ndarray]:
+def own_point_counts(
+    ds, sample_token: str, config: BenchConfig, ground_clearance_m: float = GROUND_CLEARANCE_M
+) -> list[np.ndarray]:
     """Per agent slot of the cached frame (the cache's agent order), each ground-truth box's
     count of that agent's OWN points, in the order of `CachedFrame.boxes_of(slot)`.
 
@@ -81,22 +83,27 @@ def own_point_counts(ds, sample_token: str, config: BenchConfig) -> list[np.ndar
         sizes = np.array([b.size_wlh_m for b in boxes], dtype=np.float64)[keep]
         yaws = np.array([b.yaw_rad for b in boxes], dtype=np.float64)[keep]
         points = ds.agent_points(sample_token, k, frame="sensor")
-        out.append(count_points_in_boxes(points, centres[keep], sizes, yaws))
+        out.append(count_points_in_boxes(points, centres[keep], sizes, yaws, ground_clearance_m))
     return out
 
 
 def seen_by_self(
-    ds, frames: Sequence, config: BenchConfig, min_points: int = 1
+    ds,
+    frames: Sequence,
+    config: BenchConfig,
+    min_points: int = 1,
+    ground_clearance_m: float = GROUND_CLEARANCE_M,
 ) -> list[np.ndarray]:
     """One (M, ) bool mask per (frame, agent) entry, in `benchmark.inference.entries` order:
-    True where the agent's own points hit the box (>= `min_points`).
+    True where the agent's own points hit the box (>= `min_points`, counting only points more
+    than `ground_clearance_m` above its bottom).
 
     `frames` are the `CachedFrame`s scored, in order. ValueError when the reader's boxes do not
     line up with the cache's (a cache built from another dataset).
     """
     masks = []
     for frame in frames:
-        counts = own_point_counts(ds, frame.sample_token, config)
+        counts = own_point_counts(ds, frame.sample_token, config, ground_clearance_m)
         for slot in range(frame.num_agents):
             cached = frame.boxes_of(slot)
             if slot >= len(counts) or len(counts[slot]) != len(cached):

@@ -24,6 +24,7 @@ from benchmark.evaluate import subset_matches
 from benchmark.inference import entries
 from benchmark.runner import predict_row
 from benchmark.significance import bootstrap_ap
+from benchmark.visibility import GROUND_CLEARANCE_M
 
 SUBSETS = trained_networks.SUBSETS
 
@@ -34,17 +35,26 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--min-points", type=int, default=1, help="own points that make 'seen'")
+    parser.add_argument(
+        "--clearance",
+        type=float,
+        default=None,
+        help="count only points this many metres above a box's bottom (default: "
+        "benchmark.visibility.GROUND_CLEARANCE_M, as bench)",
+    )
     args = parser.parse_args()
     nets = trained_networks.resolve(args)
     config, ec = nets.config, nets.config.eval
     test = nets.test_set()
-    masks = trained_networks.visibility_subsets(nets, test, args.min_points)
+    clearance = GROUND_CLEARANCE_M if args.clearance is None else args.clearance
+    masks = trained_networks.visibility_subsets(nets, test, args.min_points, clearance)
     seen = masks["seen by self"]
     counts = {name: int(sum(m.sum() for m in ms)) for name, ms in masks.items()}
     print(
         f"test: {len(test)} frames, {len(seen)} entries; ground truth: "
         + ", ".join(f"{name} {counts[name]:,}" for name in SUBSETS)
-        + f" ({100 * counts['others only'] / max(1, counts['all']):.1f} % others only); "
+        + f" ({100 * counts['others only'] / max(1, counts['all']):.1f} % others only; seen ="
+        f" >= {args.min_points} own point(s) more than {clearance:g} m above the box's bottom); "
         f"{args.samples} resamples",
         flush=True,
     )

@@ -120,15 +120,18 @@ def resolve(args: argparse.Namespace) -> Networks:
 SUBSETS = ("all", "seen by self", "others only")
 
 
-def visibility_subsets(nets: Networks, test, min_points: int = 1) -> dict[str, list]:
+def visibility_subsets(
+    nets: Networks, test, min_points: int = 1, ground_clearance_m: float | None = None
+) -> dict[str, list]:
     """{subset: one bool mask per test entry} for SUBSETS: every car, the cars the agent's own
     points hit (`benchmark.visibility.seen_by_self`), and the cars only its partners' points hit."""
     import numpy as np
 
-    from benchmark.visibility import seen_by_self
+    from benchmark.visibility import GROUND_CLEARANCE_M, seen_by_self
 
     frames = [test.cached_frame(i) for i in range(len(test))]
-    seen = seen_by_self(nets.dataset, frames, nets.config, min_points)
+    clearance = GROUND_CLEARANCE_M if ground_clearance_m is None else ground_clearance_m
+    seen = seen_by_self(nets.dataset, frames, nets.config, min_points, clearance)
     return {
         "all": [np.ones_like(m) for m in seen],
         "seen by self": seen,

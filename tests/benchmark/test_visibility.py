@@ -78,5 +78,9 @@ def test_seen_by_self_lines_up_with_the_cached_ground_truth(tmp_path: Path):
             k, checked = k + 1, checked + ok.sum()
     assert seen > 0 and hidden > 0  # both kinds occur, so the test says something
     assert checked >= 0.8 * sum(len(m) for m in masks)
+    # the split's two settings reach the count: a clearance above every car's roof or more
+    # points than any scan puts on a car leaves nothing seen
+    assert not any(m.any() for m in seen_by_self(reader, frames, SMOKE, ground_clearance_m=5.0))
+    assert not any(m.any() for m in seen_by_self(reader, frames, SMOKE, min_points=10**6))
     with pytest.raises(ValueError, match="rebuild the cache"):
         seen_by_self(FakeReader(seed=1), frames, SMOKE)
