@@ -17,12 +17,8 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
 import trained_networks
 
-from benchmark.evaluate import subset_matches
-from benchmark.inference import entries
-from benchmark.runner import predict_row
 from benchmark.significance import bootstrap_ap
 from benchmark.visibility import GROUND_CLEARANCE_M
 
@@ -38,43 +34,34 @@ def main() -> None:
     parser.add_argument(
         "--clearance",
         type=float,
-        default=None,
+        default=GROUND_CLEARANCE_M,
         help="count only points this many metres above a box's bottom (default: "
         "benchmark.visibility.GROUND_CLEARANCE_M, as bench)",
     )
     args = parser.parse_args()
     nets = trained_networks.resolve(args)
-    config, ec = nets.config, nets.config.eval
+    ec = nets.config.eval
     test = nets.test_set()
-    clearance = GROUND_CLEARANCE_M if args.clearance is None else args.clearance
-    masks = trained_networks.visibility_subsets(nets, test, args.min_points, clearance)
+    masks = trained_networks.visibility_subsets(nets, test, args.min_points, args.clearance)
     seen = masks["seen by self"]
     counts = {name: int(sum(m.sum() for m in ms)) for name, ms in masks.items()}
     print(
         f"test: {len(test)} frames, {len(seen)} entries; ground truth: "
         + ", ".join(f"{name} {counts[name]:,}" for name in SUBSETS)
         + f" ({100 * counts['others only'] / max(1, counts['all']):.1f} % others only; seen ="
-        f" >= {args.min_points} own point(s) more than {clearance:g} m above the box's bottom); "
+        f" >= {args.min_points} own point(s) more than {args.clearance:g} m above the box's bottom); "
         f"{args.samples} resamples",
         flush=True,
     )
-    names, entry_frame = [], None
+    names = []
     matches = {(s, t): [] for s in SUBSETS for t in ec.iou_thresholds}
     recall = {}
     for row, run, trained_with in nets.networks():
         model = trained_networks.load_network(row, run, trained_with)
-        preds = predict_row(model, row, test, config, progress=False)
-        dets, gts = entries(preds, test, row.late, ec.nms_iou)
-        if entry_frame is None:
-            entry_frame = np.concatenate([np.full(len(p.boxes), p.dataset_index) for p in preds])
-        for subset in SUBSETS:
-            for t, (m, curve) in subset_matches(
-                dets, gts, masks[subset], ec.iou_thresholds
-            ).items():
-                matches[(subset, t)].append(m)
-                recall[(row.label, subset, t)] = (
-                    float(curve.recall[-1]) if curve.recall.size else 0.0
-                )
+        entry_frame, scored = trained_networks.score_by_subset(model, row, nets, test, masks)
+        for (subset, t), (m, curve) in scored.items():
+            matches[(subset, t)].append(m)
+            recall[(row.label, subset, t)] = float(curve.recall[-1]) if curve.recall.size else 0.0
         names.append(row.label)
     boot = {
         key: bootstrap_ap(ms, entry_frame, args.samples, args.seed) for key, ms in matches.items()

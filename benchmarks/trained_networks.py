@@ -16,6 +16,7 @@ from pathlib import Path
 
 from benchmark.configs import BenchConfig, get_config, with_overrides
 from benchmark.runner import SUITES, JobFactory, Row, open_dataset, plan_rows
+from benchmark.visibility import GROUND_CLEARANCE_M
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -121,22 +122,43 @@ SUBSETS = ("all", "seen by self", "others only")
 
 
 def visibility_subsets(
-    nets: Networks, test, min_points: int = 1, ground_clearance_m: float | None = None
+    nets: Networks, test, min_points: int = 1, ground_clearance_m: float = GROUND_CLEARANCE_M
 ) -> dict[str, list]:
     """{subset: one bool mask per test entry} for SUBSETS: every car, the cars the agent's own
     points hit (`benchmark.visibility.seen_by_self`), and the cars only its partners' points hit."""
     import numpy as np
 
-    from benchmark.visibility import GROUND_CLEARANCE_M, seen_by_self
+    from benchmark.visibility import seen_by_self
 
     frames = [test.cached_frame(i) for i in range(len(test))]
-    clearance = GROUND_CLEARANCE_M if ground_clearance_m is None else ground_clearance_m
-    seen = seen_by_self(nets.dataset, frames, nets.config, min_points, clearance)
+    seen = seen_by_self(nets.dataset, frames, nets.config, min_points, ground_clearance_m)
     return {
         "all": [np.ones_like(m) for m in seen],
         "seen by self": seen,
         "others only": [~m for m in seen],
     }
+
+
+def score_by_subset(model, row: Row, nets: Networks, test, masks: dict[str, list]):
+    """Predict `row`'s network on `test` as bench does and score it on every subset of `masks`:
+    (the test frame of each detection entry, for the bootstrap; {(subset, IoU threshold):
+    (DetectionMatches, PrecisionRecall)} from `benchmark.evaluate.subset_matches`)."""
+    import numpy as np
+
+    from benchmark.evaluate import subset_matches
+    from benchmark.inference import entries
+    from benchmark.runner import predict_row
+
+    ec = nets.config.eval
+    preds = predict_row(model, row, test, nets.config, progress=False)
+    dets, gts = entries(preds, test, row.late, ec.nms_iou)
+    entry_frame = np.concatenate([np.full(len(p.boxes), p.dataset_index) for p in preds])
+    scored = {
+        (subset, t): result
+        for subset, subset_masks in masks.items()
+        for t, result in subset_matches(dets, gts, subset_masks, ec.iou_thresholds).items()
+    }
+    return entry_frame, scored
 
 
 def difference_lines(names: list[str], boot: dict) -> list[str]:

@@ -18,12 +18,8 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-import torch
 import trained_networks
 
-from benchmark.evaluate import subset_matches
-from benchmark.inference import entries
-from benchmark.runner import predict_row
 from benchmark.significance import bootstrap_ap, difference_summary
 from models.collaboration.base import pair_mask
 from models.collaboration.when2com import When2comFusion
@@ -100,7 +96,7 @@ def main() -> None:
     fusions = [m for m in model.modules() if isinstance(m, When2comFusion)]
     if not fusions or any(f.selection != "when2com" for f in fusions):
         raise SystemExit(f"{row.key} is not a When2com network (its fusion has no threshold)")
-    config, ec = nets.config, nets.config.eval
+    ec = nets.config.eval
     test = nets.test_set()
     masks = trained_networks.visibility_subsets(nets, test)
     subsets = trained_networks.SUBSETS
@@ -113,23 +109,17 @@ def main() -> None:
     )
     boot = {(s, t): [] for s in subsets for t in ec.iou_thresholds}
     kept_lines = []
-    entry_frame = None
     for threshold in thresholds:
         kept = KeptPartners()
         hooks = [f.register_forward_hook(kept) for f in fusions]
         for f in fusions:
             f.threshold = threshold
-        with torch.no_grad():
-            preds = predict_row(model, row, test, config, progress=False)
+        entry_frame, scored = trained_networks.score_by_subset(model, row, nets, test, masks)
         for h in hooks:
             h.remove()
         kept_lines.append(kept.line())
-        dets, gts = entries(preds, test, row.late, ec.nms_iou)
-        if entry_frame is None:
-            entry_frame = np.concatenate([np.full(len(p.boxes), p.dataset_index) for p in preds])
-        for s in subsets:
-            for t, (m, _) in subset_matches(dets, gts, masks[s], ec.iou_thresholds).items():
-                boot[(s, t)].append(m)
+        for key, (m, _) in scored.items():
+            boot[key].append(m)
     boot = {key: bootstrap_ap(ms, entry_frame, args.samples, args.seed) for key, ms in boot.items()}
     for k, threshold in enumerate(thresholds):
         print(f"\nthreshold {threshold:g}: {kept_lines[k]}")
