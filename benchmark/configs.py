@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from models.anchors import REFERENCE_ANCHORS_WLYAW, AnchorConfig
+from models.backbone import post_collaboration_maps
 from models.bev_geometry import BevGridSpec
 
 
@@ -90,6 +91,9 @@ class BenchConfig:
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
 
+    def __post_init__(self) -> None:
+        check_kd_layers(self.train.kd_layers, self.model.collab_level)
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
@@ -104,6 +108,11 @@ class BenchConfig:
             payload["train"] = {
                 k: v for k, v in payload["train"].items() if k not in ("lambda_kd", "kd_layers")
             }
+        else:
+            # what the KD layer names mean (name -> encoder level): until session 12 "M1" was
+            # decoder stage 1 whatever the collaboration level, on `cpu` a map computed before
+            # the fusion; this keeps a network distilled under that naming from being reused
+            payload["kd_maps"] = post_collaboration_maps(self.model.collab_level)
         return _hash(payload)
 
     def settings_fingerprint(self) -> str:
@@ -120,6 +129,19 @@ class BenchConfig:
             "max_agents": self.data.max_agents,
         }
         return _hash(payload)
+
+
+def check_kd_layers(layers: Sequence[str], collab_level: int) -> tuple[str, ...]:
+    """`layers` when each names a map after collaboration at this level; ValueError otherwise."""
+    allowed = post_collaboration_maps(collab_level)
+    bad = [name for name in layers if name not in allowed]
+    if bad or len(set(layers)) != len(layers):
+        shown = ",".join(layers)
+        raise ValueError(
+            f"train.kd_layers={shown}: {', '.join(bad) or 'a repeated name'} is not a map after "
+            f"collaboration on level {collab_level}; allowed: {', '.join(allowed)} (distinct)"
+        )
+    return tuple(layers)
 
 
 def _hash(payload: dict) -> str:

@@ -20,6 +20,7 @@ import numpy as np
 
 from benchmark.configs import BenchConfig, EvalConfig, get_config
 from benchmark.train import INPUT_OWN, INPUT_TEACHER, TrainJob, model_config_for
+from models.backbone import post_collaboration_maps
 
 SUITES: tuple[str, ...] = ("all", "ablation-fusion", "ablation-kd")
 DEFAULT_OUT_ROOT = Path("data/bench")
@@ -33,16 +34,15 @@ FUSION_STRATEGIES: tuple[str, ...] = (
     "cat",
     "disconet",
 )
-#: Table 2's KD layer sets
-KD_LAYER_SETS: tuple[tuple[str, ...], ...] = (
-    (),
-    ("H",),
-    ("H", "M1"),
-    ("H", "M1", "M2"),
-    ("H", "M1", "M2", "M3"),
-    ("H", "M1", "M2", "M3", "M4"),
-    ("M1", "M2", "M3", "M4"),
-)
+def kd_layer_sets(collab_level: int) -> tuple[tuple[str, ...], ...]:
+    """Table 2's KD layer sets: none, H, H+M1, ..., H+M1..Mk, M1..Mk, where M1..Mk are the
+    decoder maps after collaboration (k = 4 with the paper's message level, 3 on `cpu`)."""
+    decoded = [name for name in post_collaboration_maps(collab_level) if name != "H"]
+    sets = [(), ("H",)]
+    sets += [("H", *decoded[:n]) for n in range(1, len(decoded) + 1)]
+    return (*sets, tuple(decoded))
+
+
 #: methods scored with another method's trained weights (same architecture, other inference)
 SHARED_WEIGHTS: dict[str, str] = {
     "who2com": "when2com",
@@ -177,7 +177,7 @@ def plan_rows(target: str, jobs: JobFactory) -> list[Row]:
         return rows
     if target == "ablation-kd":
         rows = []
-        for layers in KD_LAYER_SETS:
+        for layers in kd_layer_sets(jobs.config.model.collab_level):
             if tuple(layers) == tuple(jobs.config.train.kd_layers):
                 job = jobs.plain("disconet")
             elif layers:

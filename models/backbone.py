@@ -6,9 +6,13 @@ and a 3x3 conv-BN-ReLU. After levels 1 and 2 the reference code's ``Conv3D`` 1x1
 (conv-BN-ReLU, the appendix lists them) act on a single frame as 1x1 conv-BN-ReLU.
 
 Decoder stage d = 1..4 upsamples (nearest, x2) the previous map, concatenates encoder level
-``4 - d`` and applies two 3x3 conv-BN-ReLU down to ``widths[4 - d]`` channels. The outputs of
-stages 1..4 are the paper's M1..M4 (M1 at 1/8: 256 x 32 x 32, ..., M4 at full resolution:
-32 x 256 x 256 in the paper setting).
+``4 - d`` and applies two 3x3 conv-BN-ReLU down to ``widths[4 - d]`` channels.
+
+The paper's M1, M2, ... are the decoded maps *after* collaboration (the ones KD pairs), so they
+are numbered from the first stage that sees the fused map (`post_collaboration_maps`): with the
+message on 1/8 (the paper's 256 x 32 x 32) that is every stage, M1 at 1/8 ... M4 at full
+resolution; with the message on 1/4 (the `cpu` config) the 1/8 stage is computed from the
+agent's own deeper levels alone, so M1 is the 1/4 stage and there is no M4.
 """
 
 from __future__ import annotations
@@ -26,6 +30,25 @@ def conv_bn_relu(c_in: int, c_out: int, kernel: int = 3, stride: int = 1) -> nn.
         nn.BatchNorm2d(c_out),
         nn.ReLU(inplace=True),
     )
+
+
+def decoder_stage_level(stage: int) -> int:
+    """Encoder level (resolution 1 / 2**level) of decoder stage `stage` (0-based) output."""
+    return NUM_LEVELS - 2 - stage
+
+
+def post_collaboration_maps(collab_level: int) -> dict[str, int]:
+    """The maps KD can pair, each with its encoder level: "H" (the fused map) and "M1", "M2",
+    ... = the decoder stages whose input includes H, in decoding order.
+
+    Stage s sees H when its output level is at or below the collaboration level (the stages
+    above it decode only the agent's own, un-fused deeper levels).
+    """
+    maps = {"H": collab_level}
+    stages = [s for s in range(NUM_LEVELS - 1) if decoder_stage_level(s) <= collab_level]
+    for n, s in enumerate(stages, start=1):
+        maps[f"M{n}"] = decoder_stage_level(s)
+    return maps
 
 
 class Encoder(nn.Module):
@@ -52,7 +75,7 @@ class Encoder(nn.Module):
 
 
 class Decoder(nn.Module):
-    """Encoder levels (level ``collab_level`` replaced by the fused map) -> [M1, M2, M3, M4]."""
+    """Encoder levels (level ``collab_level`` replaced by the fused map) -> 4 stage outputs."""
 
     def __init__(self, config: BackboneConfig) -> None:
         super().__init__()
@@ -63,10 +86,11 @@ class Decoder(nn.Module):
         )
 
     def forward(self, levels: list[torch.Tensor]) -> list[torch.Tensor]:
+        """The four stage outputs, coarsest first (stage s at `decoder_stage_level(s)`)."""
         x = levels[-1]
         outs = []
         for d, stage in enumerate(self.stages):
-            skip = levels[NUM_LEVELS - 2 - d]
+            skip = levels[decoder_stage_level(d)]
             x = stage(torch.cat([F.interpolate(x, scale_factor=2.0, mode="nearest"), skip], 1))
             outs.append(x)
         return outs

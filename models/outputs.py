@@ -14,9 +14,11 @@ class DetectorOutput:
     - ``cls_logits``: FloatTensor[B, A, K, H, W], one logit per anchor (sigmoid).
     - ``box_deltas``: FloatTensor[B, A, K, 6, H, W], `models.anchors` box code.
     - ``features``: "F" (the agent's own encoder map at the collaboration level), "H" (the map
-      after collaboration, [B, A, Cc, h, w]) and "M1".."M4" (decoder stages at 1/8, 1/4, 1/2
-      and full resolution: 256 x 32², 128 x 64², 64 x 128², 32 x 256² in the paper setting;
-      for the default collab_level 3). For methods without collaboration H = F.
+      after collaboration, [B, A, Cc, h, w]) and "M1", "M2", ... (the decoder stages that see H,
+      `models.backbone.post_collaboration_maps`: with the default collab_level 3 M1..M4 at 1/8,
+      1/4, 1/2 and full resolution, 256 x 32², 128 x 64², 64 x 128², 32 x 256² in the paper
+      setting; with collab_level 2 M1..M3 at 1/4, 1/2, 1/1). For methods without
+      collaboration H = F.
     - ``edge_weights``: FloatTensor[B, A(i), A(j), h, w] (DiscoNet's per-cell softmax; also
       the weighted average's per-agent weights broadcast over cells), zero where i or j is
       absent; None for other methods.

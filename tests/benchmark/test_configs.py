@@ -58,3 +58,17 @@ def test_bad_overrides_name_the_bad_part(assignment: str, message: str) -> None:
         with_overrides(CPU, [assignment])
     assert message in str(info.value) and assignment in str(info.value)
     assert "\n" not in str(info.value)
+
+
+def test_kd_layers_must_name_maps_after_the_collaboration() -> None:
+    """On `cpu` the message is on 1/4: three decoder maps follow it (M1..M3), there is no M4;
+    moving the message level renames the maps, so a distilled network's fingerprint moves."""
+    with pytest.raises(ValueError, match=r"M4 is not a map after collaboration.*H, M1, M2, M3"):
+        get_config("cpu", ["train.kd_layers=H,M4"])
+    with pytest.raises(ValueError, match="F is not"):
+        get_config("paper", ["train.kd_layers=F"])  # the un-fused map: not the paper's KD
+    with pytest.raises(ValueError, match="repeated"):
+        get_config("cpu", ["train.kd_layers=H,H"])
+    assert get_config("paper", ["train.kd_layers=H,M4"]).train.kd_layers == ("H", "M4")
+    moved = get_config("cpu", ["model.collab_level=3"])
+    assert moved.fingerprint(kd=True) != CPU.fingerprint(kd=True)

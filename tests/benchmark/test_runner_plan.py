@@ -57,6 +57,7 @@ def test_table_three_is_every_strategy_without_and_with_kd(jobs):
 
 
 def test_table_two_is_disconet_on_each_layer_set(jobs):
+    """On `cpu` (message on 1/4) three decoder maps follow the fusion, M1..M3."""
     rows = plan_rows("ablation-kd", jobs)
     names = [r.job.run_name for r in rows]
     assert names == [
@@ -65,10 +66,18 @@ def test_table_two_is_disconet_on_each_layer_set(jobs):
         "disconet-kd-H+M1",
         "disconet-kd-H+M1+M2",
         "disconet",  # the config's layers: Table 1's DiscoNet
-        "disconet-kd-H+M1+M2+M3+M4",
-        "disconet-kd-M1+M2+M3+M4",
+        "disconet-kd-M1+M2+M3",
     ]
     assert rows[1].job.kd_layers == ("H",) and rows[0].job.teacher is None
+
+
+def test_table_two_has_the_papers_seven_rows_with_the_papers_message_level():
+    rows = plan_rows("ablation-kd", JobFactory(get_config("paper"), "data-fingerprint"))
+    assert [r.job.kd_layers for r in rows][-2:] == [
+        ("H", "M1", "M2", "M3", "M4"),
+        ("M1", "M2", "M3", "M4"),
+    ]
+    assert len(rows) == 7
 
 
 def test_titles_name_the_papers_table():
