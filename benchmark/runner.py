@@ -34,6 +34,8 @@ FUSION_STRATEGIES: tuple[str, ...] = (
     "cat",
     "disconet",
 )
+
+
 def kd_layer_sets(collab_level: int) -> tuple[tuple[str, ...], ...]:
     """Table 2's KD layer sets: none, H, H+M1, ..., H+M1..Mk, M1..Mk, where M1..Mk are the
     decoder maps after collaboration (k = 4 with the paper's message level, 3 on `cpu`)."""
