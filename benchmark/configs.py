@@ -189,7 +189,8 @@ CPU = BenchConfig(
         # scored AP 0.00 after 300 steps (synthetic data, docs/benchmark.md). On the 100-scene
         # dataset, chosen on the val split (docs/benchmark.md): DiscoNet AP@0.5 / AP@0.7 86.9 /
         # 55.4 at 1e2, 87.6 / 58.3 at 1e1 (weighted NMS); at 1e2 the KD term stayed larger
-        # than the detection loss to the end (0.54 against 0.47)
+        # than the detection loss to the end (0.54 against 0.47). Chosen while "M1" here was
+        # the pre-fusion 1/8 decoder stage (docs/models.md); kept for the maps after the fusion
         lambda_kd=1e1,
     ),
     # a short schedule rarely scores above the reference's 0.7: keep more of the PR curve.
