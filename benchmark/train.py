@@ -152,6 +152,13 @@ def load_checkpoint(
         raise ValueError(f"checkpoint {path} is not a v2xsim bench checkpoint; delete it")
     expected = config.fingerprint(kd=bool(job.kd_layers))
     if ckpt.get("config_fingerprint") != expected:
+        if ckpt.get("config_name") == config.name:  # the same name: a --set, or a newer v2xsim
+            raise ValueError(
+                f"checkpoint {path} was trained with other settings of config {config.name!r} "
+                f"({ckpt.get('config_fingerprint')}, now {expected}: a --set override, or a "
+                "version of the config or of the KD maps before this one); "
+                "use another --out or delete it"
+            )
         raise ValueError(
             f"checkpoint {path} was trained with config {ckpt.get('config_name')!r} "
             f"({ckpt.get('config_fingerprint')}), not {config.name!r} ({expected}); "

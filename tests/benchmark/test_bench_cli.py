@@ -193,7 +193,11 @@ def test_set_runs_a_variant_of_the_config(tiny_dataset: Path, tmp_path: Path, ca
     assert doc["config"]["train"]["epochs"] == 2 and doc["config"]["eval"]["nms_iou"] == 0.1
     # the plain smoke config does not take the variant's checkpoints
     rc, _, err = _bench(capsys, *args)
-    assert rc == 2 and "trained with config 'smoke'" in err and len(err.strip().splitlines()) == 1
+    assert (
+        rc == 2
+        and "trained with other settings of config 'smoke'" in err
+        and len(err.strip().splitlines()) == 1
+    )
 
 
 def test_missing_or_broken_dataset(tmp_path: Path, capsys, tiny_dataset: Path) -> None:

@@ -123,7 +123,7 @@ def test_kd_settings_invalidate_only_the_distilled_networks(tmp_path: Path) -> N
     assert other.fingerprint() != SMOKE.fingerprint()
     reused = train_job(JobFactory(other, "fake").teacher(), other, data, tmp_path, progress=False)
     assert reused.reused
-    with pytest.raises(ValueError, match="trained with config 'smoke'"):
+    with pytest.raises(ValueError, match="trained with other settings of config 'smoke'"):
         train_job(
             JobFactory(other, "fake").plain("disconet"), other, data, tmp_path, progress=False
         )

@@ -113,7 +113,7 @@ def test_load_network_gives_the_trained_network(script, smoke_run):
     ("spec", "message"),
     [
         # trained with lr 1e-3: named as another variant, its checkpoint is refused
-        ("lower-bound@{run}@train.lr=0.5", "was trained with config"),
+        ("lower-bound@{run}@train.lr=0.5", "trained with other settings of config"),
         # a row that borrows another job's weights (Who2com: When2com's), not trained here
         ("who2com@{run}", "not trained yet"),
         ("upper-bound@{run}", "not trained yet"),
