@@ -131,8 +131,8 @@ class BenchConfig:
         return _hash(payload)
 
 
-def check_kd_layers(layers: Sequence[str], collab_level: int) -> tuple[str, ...]:
-    """`layers` when each names a map after collaboration at this level; ValueError otherwise."""
+def check_kd_layers(layers: Sequence[str], collab_level: int) -> None:
+    """ValueError unless each of `layers` names a distinct map after collaboration at this level."""
     allowed = post_collaboration_maps(collab_level)
     bad = [name for name in layers if name not in allowed]
     if bad or len(set(layers)) != len(layers):
@@ -141,7 +141,6 @@ def check_kd_layers(layers: Sequence[str], collab_level: int) -> tuple[str, ...]
             f"train.kd_layers={shown}: {', '.join(bad) or 'a repeated name'} is not a map after "
             f"collaboration on level {collab_level}; allowed: {', '.join(allowed)} (distinct)"
         )
-    return tuple(layers)
 
 
 def _hash(payload: dict) -> str:

@@ -153,16 +153,18 @@ def load_checkpoint(
     expected = config.fingerprint(kd=bool(job.kd_layers))
     if ckpt.get("config_fingerprint") != expected:
         if ckpt.get("config_name") == config.name:  # the same name: a --set, or a newer v2xsim
-            raise ValueError(
-                f"checkpoint {path} was trained with other settings of config {config.name!r} "
-                f"({ckpt.get('config_fingerprint')}, now {expected}: a --set override, or a "
-                "version of the config or of the KD maps before this one); "
-                "use another --out or delete it"
+            trained_with = (
+                f"other settings of config {config.name!r} ({ckpt.get('config_fingerprint')}, "
+                f"now {expected}: a --set override, or a version of the config or of the KD "
+                "maps before this one)"
+            )
+        else:
+            trained_with = (
+                f"config {ckpt.get('config_name')!r} ({ckpt.get('config_fingerprint')}), "
+                f"not {config.name!r} ({expected})"
             )
         raise ValueError(
-            f"checkpoint {path} was trained with config {ckpt.get('config_name')!r} "
-            f"({ckpt.get('config_fingerprint')}), not {config.name!r} ({expected}); "
-            "use another --out or delete it"
+            f"checkpoint {path} was trained with {trained_with}; use another --out or delete it"
         )
     trained_on = (ckpt.get("job") or {}).get("data_fingerprint")
     if trained_on != job.data_fingerprint:

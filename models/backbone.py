@@ -37,18 +37,19 @@ def decoder_stage_level(stage: int) -> int:
     return NUM_LEVELS - 2 - stage
 
 
-def post_collaboration_maps(collab_level: int) -> dict[str, int]:
-    """The maps KD can pair, each with its encoder level: "H" (the fused map) and "M1", "M2",
-    ... = the decoder stages whose input includes H, in decoding order.
-
-    Stage s sees H when its output level is at or below the collaboration level (the stages
-    above it decode only the agent's own, un-fused deeper levels).
-    """
-    maps = {"H": collab_level}
+def decoded_map_stages(collab_level: int) -> dict[str, int]:
+    """{"M1": stage, "M2": stage, ...}: the decoder stages (0-based) whose input includes H,
+    in decoding order. Stage s sees H when its output level is at or below the collaboration
+    level; the stages above it decode only the agent's own, un-fused deeper levels."""
     stages = [s for s in range(NUM_LEVELS - 1) if decoder_stage_level(s) <= collab_level]
-    for n, s in enumerate(stages, start=1):
-        maps[f"M{n}"] = decoder_stage_level(s)
-    return maps
+    return {f"M{n}": s for n, s in enumerate(stages, start=1)}
+
+
+def post_collaboration_maps(collab_level: int) -> dict[str, int]:
+    """The maps KD can pair, each with its encoder level: "H" (the fused map) and the decoded
+    maps after it (`decoded_map_stages`)."""
+    decoded = decoded_map_stages(collab_level)
+    return {"H": collab_level, **{name: decoder_stage_level(s) for name, s in decoded.items()}}
 
 
 class Encoder(nn.Module):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from models.backbone import Decoder, Encoder, decoder_stage_level, post_collaboration_maps
+from models.backbone import Decoder, Encoder, decoded_map_stages
 from models.channel import MessageChannel
 from models.config import ModelConfig
 from models.head import DetectionHead
@@ -58,14 +58,8 @@ class CollaborativeDetector(nn.Module):
         self.decoder = Decoder(config.backbone)
         self.head = DetectionHead(config.backbone.widths[0], config.anchors.num_anchors)
         self.message_bytes = message_bytes
-        post = post_collaboration_maps(config.backbone.collab_level)
-        by_level = {level: name for name, level in post.items() if name != "H"}
-        #: (decoder stage, feature name) of the stages after collaboration: M1, M2, ...
-        self._decoded_names = [
-            (s, by_level[decoder_stage_level(s)])
-            for s in range(len(self.decoder.stages))
-            if decoder_stage_level(s) in by_level
-        ]
+        #: {"M1": decoder stage, ...} of the stages after collaboration
+        self._decoded_maps = decoded_map_stages(config.backbone.collab_level)
 
     def forward(
         self, bev: torch.Tensor, agent_mask: torch.Tensor, lidar_i_SE3_lidar_j: torch.Tensor
@@ -89,7 +83,7 @@ class CollaborativeDetector(nn.Module):
         decoded = self.decoder(levels)
         cls_logits, box_deltas = self.head(decoded[-1])
         features = {"F": own, "H": result.fused}
-        for stage, name in self._decoded_names:  # the stages before H enters are not KD maps
+        for name, stage in self._decoded_maps.items():  # stages before H enters are not KD maps
             features[name] = slots.scatter(decoded[stage])
         return DetectorOutput(
             cls_logits=slots.scatter(cls_logits),
