@@ -40,29 +40,29 @@ def main() -> None:
         partner = {True: [], False: []}
         entry = 0
         for p in preds:
-            frame = test.cached_frame(p.dataset_index)
-            n = len(p.boxes)
             if p.edge_weights is None:
                 raise SystemExit(
                     f"{row.key}: the network gives no edge weights (DiscoNet rows only)"
                 )
+            frame, n = test.cached_frame(p.dataset_index), len(p.boxes)
             h, w = p.edge_weights.shape[-2:]
-            cell_x = (grid.x_range_m[1] - grid.x_range_m[0]) / w
-            cell_y = (grid.y_range_m[1] - grid.y_range_m[0]) / h
             for i in range(n):
-                boxes = frame.boxes_of(i)
-                vis = seen[entry]
+                boxes, vis = frame.boxes_of(i), seen[entry]
                 entry += 1
                 if n < 2 or len(boxes) == 0:
                     continue
-                col = np.clip(((boxes[:, 0] - grid.x_range_m[0]) / cell_x).astype(int), 0, w - 1)
-                r = np.clip(((boxes[:, 1] - grid.y_range_m[0]) / cell_y).astype(int), 0, h - 1)
+                # the grid's convention (models.bev_geometry) on the h x w message map
+                cell_x = (grid.x_range_m[1] - grid.x_range_m[0]) / w
+                cell_y = (grid.y_range_m[1] - grid.y_range_m[0]) / h
+                col = np.floor((boxes[:, 0] - grid.x_range_m[0]) / cell_x)
+                r = np.floor((boxes[:, 1] - grid.y_range_m[0]) / cell_y)
+                col = np.clip(col.astype(int), 0, w - 1)
+                r = np.clip(r.astype(int), 0, h - 1)
                 wts = p.edge_weights[i][:, r, col]  # [n(j), G]
                 others = np.delete(wts, i, axis=0).max(axis=0)
                 for flag in (True, False):
-                    sel = vis == flag
-                    ego[flag].append(wts[i, sel])
-                    partner[flag].append(others[sel])
+                    ego[flag].append(wts[i, vis == flag])
+                    partner[flag].append(others[vis == flag])
         print(f"{row.label} ({run}): entries with >= 1 partner; weight at the car's centre cell")
         for flag, name in ((True, "seen by self"), (False, "others only")):
             e, o = np.concatenate(ego[flag]), np.concatenate(partner[flag])
