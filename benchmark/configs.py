@@ -61,6 +61,7 @@ class TrainConfig:
     lambda_kd: float = 1e5
     kd_layers: tuple[str, ...] = ("H", "M1", "M2", "M3")
     box_loss: str = "smooth_l1"  #: the paper's; "corner" is the reference code's
+    box_weight: float = 1.0  #: weight of the box loss against the focal loss
     steps_per_epoch: int | None = None  #: cap on optimiser steps an epoch (None: the whole set)
     autocast_bf16: bool = False  #: bfloat16 autocast on CPUs that support it
     channels_last: bool = False
@@ -77,6 +78,11 @@ class EvalConfig:
     #: weighted NMS (not the reference's): each kept box becomes the score-weighted mean of the
     #: candidates overlapping it at IoU >= this; None = plain NMS
     merge_iou: float | None = None
+
+
+#: settings added after networks were trained without them, with the value they had implicitly:
+#: left out of `BenchConfig.fingerprint` at that value, so those checkpoints stay valid
+FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {"train": {"box_weight": 1.0}}
 
 
 @dataclass(frozen=True)
@@ -104,6 +110,10 @@ class BenchConfig:
         the KD settings (`lambda_kd`, `kd_layers`), so changing those keeps it valid.
         """
         payload = {k: v for k, v in self.to_dict().items() if k not in ("description", "eval")}
+        for section, fields_added in FIELDS_ADDED_LATER.items():  # old checkpoints stay valid
+            for name, default in fields_added.items():
+                if payload[section].get(name) == default:
+                    del payload[section][name]
         if not kd:
             payload["train"] = {
                 k: v for k, v in payload["train"].items() if k not in ("lambda_kd", "kd_layers")

@@ -218,6 +218,13 @@ def input_bev(batch: FrameBatch, input_grid: str) -> torch.Tensor:
     return batch.teacher_bev if input_grid == INPUT_TEACHER else batch.bev
 
 
+def head_anchors(dataset: FrameDataset) -> torch.Tensor:
+    """FloatTensor[H, W, K, 5] the dataset's anchors indexed as `detection_loss` indexes them."""
+    k, h, w = dataset.num_anchors, dataset.grid.num_rows, dataset.grid.num_cols
+    flat = torch.as_tensor(dataset.anchors_flat, dtype=torch.float32)
+    return flat.reshape(k, h, w, 5).permute(1, 2, 0, 3)
+
+
 def dense_box_targets(batch: FrameBatch, num_anchors: int) -> torch.Tensor:
     """FloatTensor[B, A, K, 6, H, W] box codes scattered from the batch's sparse positives."""
     b, a, _, h, w = batch.bev.shape
@@ -235,12 +242,23 @@ def compute_loss(
     kd_layers: tuple[str, ...] = (),
     lambda_kd: float = 0.0,
     box_loss: str = "smooth_l1",
+    box_weight: float = 1.0,
+    anchors: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, dict[str, float]]:
-    """Detection loss (focal + box regression) + lambda_kd x KD against the teacher's features."""
+    """Detection loss (focal + box_weight x box regression) + lambda_kd x KD against the
+    teacher's features. ``anchors`` FloatTensor[H, W, K, 5]: needed by the corner loss."""
     from models.losses import detection_loss, kd_loss
 
     reg = dense_box_targets(batch, int(batch.cls_targets.shape[2]))
-    det, _ = detection_loss(output, batch.cls_targets, reg, batch.agent_mask, box_loss=box_loss)
+    det, _ = detection_loss(
+        output,
+        batch.cls_targets,
+        reg,
+        batch.agent_mask,
+        anchors=anchors,
+        box_loss=box_loss,
+        box_weight=box_weight,
+    )
     parts = {"det": float(det.detach())}
     total = det
     if teacher_output is not None and kd_layers:
@@ -357,6 +375,7 @@ def train_job(
         drop_last=False,
     )
     steps = len(loader) if tc.steps_per_epoch is None else min(len(loader), tc.steps_per_epoch)
+    anchors_hwk5 = head_anchors(train_set).to(info.device)  # the corner loss decodes boxes
     need_teacher_grid = job.input_grid == INPUT_TEACHER or teacher is not None
     train_set.with_teacher = need_teacher_grid  # skip unpacking grids nobody reads
 
@@ -398,6 +417,8 @@ def train_job(
                 job.kd_layers,
                 tc.lambda_kd,
                 tc.box_loss,
+                tc.box_weight,
+                anchors_hwk5,
             )
             optimizer.zero_grad(set_to_none=True)
             loss.backward()

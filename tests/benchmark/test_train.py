@@ -16,8 +16,11 @@ from benchmark.data import FrameDataset, collate_frames
 from benchmark.inference import predict, score
 from benchmark.runner import JobFactory
 from benchmark.train import (
+    build_network,
     checkpoint_path,
+    compute_loss,
     dense_box_targets,
+    head_anchors,
     load_checkpoint,
     load_trained,
     train_job,
@@ -161,3 +164,38 @@ def test_dense_box_targets_scatter_the_positives(tmp_path: Path) -> None:
     gathered = dense[b, a, kk, :, h, w]
     assert np.isclose(gathered.abs().sum().item(), batch.box_targets.abs().sum().item(), rtol=1e-5)
     assert not batch.cls_targets[~batch.agent_mask].any()
+
+
+def test_corner_loss_trains_and_box_weight_scales_the_box_term(tmp_path: Path) -> None:
+    """`--set train.box_loss=corner` used to stop at the first step ("needs anchors")."""
+    data = _train_set(tmp_path, SMOKE)
+    corner = dataclasses.replace(SMOKE, train=dataclasses.replace(SMOKE.train, box_loss="corner"))
+    job = JobFactory(corner, "fake").plain("lower-bound")
+    result = train_job(job, corner, data, tmp_path / "corner", progress=False)
+    assert all(np.isfinite(result.epoch_losses))
+
+    batch = collate_frames([data[0], data[1]])
+    b, a, flat = batch.positive_index.unbind(1)
+    h, w = batch.cls_targets.shape[-2:]
+    k, rest = flat // (h * w), flat % (h * w)
+    anchors = head_anchors(data)
+    # the head's anchor at (row, col, k) is the one the positive's target was encoded against
+    torch.testing.assert_close(
+        anchors[rest // w, rest % w, k],
+        torch.as_tensor(data.anchors_flat[flat], dtype=torch.float32),
+    )
+    model = build_network(job).eval()
+    with torch.no_grad():
+        out = model(batch.bev, batch.agent_mask, batch.lidar_i_SE3_lidar_j)
+    losses = {
+        (loss, weight): compute_loss(out, batch, box_loss=loss, box_weight=weight, anchors=anchors)[
+            0
+        ]
+        for loss in ("smooth_l1", "corner")
+        for weight in (0.0, 1.0, 2.0)
+    }
+    for loss in ("smooth_l1", "corner"):
+        box = losses[loss, 1.0] - losses[loss, 0.0]
+        assert box > 0
+        torch.testing.assert_close(losses[loss, 2.0] - losses[loss, 0.0], 2 * box)
+    assert not torch.isclose(losses["smooth_l1", 1.0], losses["corner", 1.0])
