@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from models.anchors import REFERENCE_ANCHORS_WLYAW, AnchorConfig
 from models.backbone import post_collaboration_maps
 from models.bev_geometry import BevGridSpec
+from models.config import HEAD_MAPS, UPSAMPLE_MODES
+from models.losses import BOX_LOSSES
 
 
 @dataclass(frozen=True)
@@ -47,6 +49,14 @@ class ModelSizes:
     #: encoder level of the message map: 3 = 1/8 of the grid (the paper's 32 x 32 at 2 m cells)
     collab_level: int = 3
     compression_ratio_disconet16: int = 16
+    upsample: str = "nearest"  #: the decoder's x2 upsampling (models.config.BackboneConfig)
+    head_maps: int = 1  #: decoder maps the head reads (models.config.BackboneConfig)
+
+    def __post_init__(self) -> None:
+        if self.upsample not in UPSAMPLE_MODES:
+            raise ValueError(f"model.upsample={self.upsample!r}; allowed: {UPSAMPLE_MODES}")
+        if self.head_maps not in HEAD_MAPS:
+            raise ValueError(f"model.head_maps={self.head_maps}; allowed: {HEAD_MAPS}")
 
 
 @dataclass(frozen=True)
@@ -67,6 +77,12 @@ class TrainConfig:
     channels_last: bool = False
     num_workers: int = 0
 
+    def __post_init__(self) -> None:
+        if self.box_loss not in BOX_LOSSES:
+            raise ValueError(f"train.box_loss={self.box_loss!r}; allowed: {BOX_LOSSES}")
+        if not self.box_weight >= 0:
+            raise ValueError(f"train.box_weight={self.box_weight}: must be >= 0")
+
 
 @dataclass(frozen=True)
 class EvalConfig:
@@ -82,7 +98,10 @@ class EvalConfig:
 
 #: settings added after networks were trained without them, with the value they had implicitly:
 #: left out of `BenchConfig.fingerprint` at that value, so those checkpoints stay valid
-FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {"train": {"box_weight": 1.0}}
+FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
+    "train": {"box_weight": 1.0},
+    "model": {"upsample": "nearest", "head_maps": 1},
+}
 
 
 @dataclass(frozen=True)
@@ -283,7 +302,9 @@ def _parse_value(current: object, raw: str) -> object:
             value = tuple(p.strip() for p in raw.split(",") if p.strip())
         value = value if isinstance(value, (tuple, list)) else (value,)
         return tuple(tuple(v) if isinstance(v, list) else v for v in value)
-    if isinstance(current, str):
+    if isinstance(current, str):  # bare or quoted: corner, 'corner', "corner"
+        if len(raw) >= 2 and raw[0] == raw[-1] and raw[0] in "'\"":
+            return raw[1:-1]
         return raw
     try:
         value = ast.literal_eval(raw)

@@ -82,6 +82,8 @@ def model_config_for(config: BenchConfig, **overrides: object) -> ModelConfig:
         grid_size=h,
         widths=tuple(config.model.widths),
         collab_level=config.model.collab_level,
+        upsample=config.model.upsample,
+        head_maps=config.model.head_maps,
     )
     return ModelConfig(backbone=backbone, grid=config.grid, anchors=config.anchors, **overrides)
 

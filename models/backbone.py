@@ -32,6 +32,25 @@ def conv_bn_relu(c_in: int, c_out: int, kernel: int = 3, stride: int = 1) -> nn.
     )
 
 
+def upsample2(x: torch.Tensor, mode: str) -> torch.Tensor:
+    """x2 upsampling. Bilinear (align_corners=False) places coarse cell o where nearest does,
+    at fine position 2o + 0.5, but varies smoothly between cells instead of in 2 x 2 steps."""
+    if mode == "nearest":
+        return F.interpolate(x, scale_factor=2.0, mode="nearest")
+    return F.interpolate(x, scale_factor=2.0, mode=mode, align_corners=False)
+
+
+def head_input(decoded: list[torch.Tensor], head_maps: int, mode: str) -> torch.Tensor:
+    """The map the detection head reads: the last decoded map, or it and the one before upsampled."""
+    if head_maps == 1:
+        return decoded[-1]
+    return torch.cat([decoded[-1], upsample2(decoded[-2], mode)], 1)
+
+
+def head_channels(widths: tuple[int, ...], head_maps: int) -> int:
+    return widths[0] + (widths[1] if head_maps == 2 else 0)
+
+
 def decoder_stage_level(stage: int) -> int:
     """Encoder level (resolution 1 / 2**level) of decoder stage `stage` (0-based) output."""
     return NUM_LEVELS - 2 - stage
@@ -81,6 +100,7 @@ class Decoder(nn.Module):
     def __init__(self, config: BackboneConfig) -> None:
         super().__init__()
         w = config.widths
+        self.upsample = config.upsample
         self.stages = nn.ModuleList(
             nn.Sequential(conv_bn_relu(w[k + 1] + w[k], w[k]), conv_bn_relu(w[k], w[k]))
             for k in range(NUM_LEVELS - 2, -1, -1)
@@ -92,6 +112,6 @@ class Decoder(nn.Module):
         outs = []
         for d, stage in enumerate(self.stages):
             skip = levels[decoder_stage_level(d)]
-            x = stage(torch.cat([F.interpolate(x, scale_factor=2.0, mode="nearest"), skip], 1))
+            x = stage(torch.cat([upsample2(x, self.upsample), skip], 1))
             outs.append(x)
         return outs

@@ -14,6 +14,8 @@ from models.bev_geometry import BevGridSpec
 COMPRESSION_RATIOS: tuple[int, ...] = (1, 2, 4, 8, 16, 32, 64)
 MESSAGE_DTYPES: tuple[str, ...] = ("float32", "float16")
 NUM_LEVELS = 5  # encoder levels: 1, 1/2, 1/4, 1/8, 1/16 of the input grid
+UPSAMPLE_MODES: tuple[str, ...] = ("nearest", "bilinear")
+HEAD_MAPS: tuple[int, ...] = (1, 2)
 
 
 @dataclass(frozen=True)
@@ -28,8 +30,16 @@ class BackboneConfig:
     grid_size: int = 256
     widths: tuple[int, ...] = (32, 64, 128, 256, 512)
     collab_level: int = 3
+    #: how the decoder upsamples its coarser map before the skip concatenation
+    upsample: str = "nearest"
+    #: decoder maps the head reads: 1 = the full-resolution one; 2 = it and the 1/2 one upsampled
+    head_maps: int = 1
 
     def __post_init__(self) -> None:
+        if self.upsample not in UPSAMPLE_MODES:
+            raise ValueError(f"upsample={self.upsample!r}; allowed: {UPSAMPLE_MODES}")
+        if self.head_maps not in HEAD_MAPS:
+            raise ValueError(f"head_maps={self.head_maps}; allowed: {HEAD_MAPS}")
         if len(self.widths) != NUM_LEVELS or any(w <= 0 for w in self.widths):
             raise ValueError(f"widths={self.widths!r}: need {NUM_LEVELS} positive channel counts")
         if not 0 <= self.collab_level < NUM_LEVELS:

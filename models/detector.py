@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from models.backbone import Decoder, Encoder, decoded_map_stages
+from models.backbone import Decoder, Encoder, decoded_map_stages, head_channels, head_input
 from models.channel import MessageChannel
 from models.config import ModelConfig
 from models.head import DetectionHead
@@ -56,7 +56,10 @@ class CollaborativeDetector(nn.Module):
         self.collaboration = collaboration
         self.channel = channel
         self.decoder = Decoder(config.backbone)
-        self.head = DetectionHead(config.backbone.widths[0], config.anchors.num_anchors)
+        bb = config.backbone
+        self.head = DetectionHead(
+            head_channels(bb.widths, bb.head_maps), config.anchors.num_anchors
+        )
         self.message_bytes = message_bytes
         #: {"M1": decoder stage, ...} of the stages after collaboration
         self._decoded_maps = decoded_map_stages(config.backbone.collab_level)
@@ -81,7 +84,8 @@ class CollaborativeDetector(nn.Module):
         result = self.collaboration(own, agent_mask, exchange)
         levels[level] = slots.gather(result.fused)
         decoded = self.decoder(levels)
-        cls_logits, box_deltas = self.head(decoded[-1])
+        bb = self.config.backbone
+        cls_logits, box_deltas = self.head(head_input(decoded, bb.head_maps, bb.upsample))
         features = {"F": own, "H": result.fused}
         for name, stage in self._decoded_maps.items():  # stages before H enters are not KD maps
             features[name] = slots.scatter(decoded[stage])

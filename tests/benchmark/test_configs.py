@@ -33,12 +33,32 @@ def test_overrides_take_the_field_types() -> None:
     ).anchors.shapes_wlyaw == ((2.0, 4.0, 0.0),)
 
 
+def test_a_string_value_may_be_quoted() -> None:
+    """`--set "train.box_loss='corner'"` kept the quotes: a value no loss has, another fingerprint."""
+    quoted = get_config("cpu", ["train.box_loss='corner'"])
+    assert quoted.train.box_loss == "corner"
+    assert get_config("cpu", ['train.box_loss="corner"']).fingerprint() == quoted.fingerprint()
+    assert get_config("cpu", ["train.box_loss=corner"]).fingerprint() == quoted.fingerprint()
+
+
 def test_an_override_changes_the_fingerprint_only_where_it_matters() -> None:
     kd = get_config("cpu", ["train.lambda_kd=1"])
     assert kd.fingerprint() != CPU.fingerprint()
     assert kd.fingerprint(kd=False) == CPU.fingerprint(kd=False)  # networks without KD are kept
     assert get_config("cpu", ["eval.merge_iou=0.3"]).fingerprint() == CPU.fingerprint()
     assert get_config("cpu", []) is CPU
+
+
+def test_settings_added_later_keep_old_fingerprints_at_their_old_value() -> None:
+    """train.box_weight, model.upsample and model.head_maps came after networks were trained:
+    at the value those networks had implicitly the fingerprint is the one they were saved with."""
+    assert CPU.fingerprint() == "8ede7259be742fc5"  # runs/full-s0's networks, session 13
+    same = ["train.box_weight=1.0", "model.upsample=nearest", "model.head_maps=1"]
+    assert get_config("cpu", same).fingerprint() == CPU.fingerprint()
+    for changed in ("train.box_weight=2.0", "model.upsample=bilinear", "model.head_maps=2"):
+        c = get_config("cpu", [changed])
+        assert c.fingerprint() != CPU.fingerprint()
+        assert c.fingerprint(kd=False) != CPU.fingerprint(kd=False)
 
 
 @pytest.mark.parametrize(
@@ -51,6 +71,10 @@ def test_an_override_changes_the_fingerprint_only_where_it_matters() -> None:
         ("train.epochs=1.5", "expected int like 12, got '1.5'"),
         ("train.lambda_kd=abc", "'abc' is not a value"),
         ("train.autocast_bf16=1", "expected True or False"),
+        ("model.upsample=cubic", "allowed: ('nearest', 'bilinear')"),
+        ("model.head_maps=3", "allowed: (1, 2)"),
+        ("train.box_loss=cornr", "allowed: ('smooth_l1', 'corner')"),
+        ("train.box_weight=-1", "must be >= 0"),
     ],
 )
 def test_bad_overrides_name_the_bad_part(assignment: str, message: str) -> None:

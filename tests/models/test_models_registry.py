@@ -1,5 +1,7 @@
 """Every registered method: shapes, masks, gradients, batching independence."""
 
+import dataclasses
+
 import pytest
 import torch
 from models_fixtures import tiny_config, two_frames
@@ -130,3 +132,32 @@ def test_bfloat16_autocast_channels_last_training_step_runs(name):
     loss.backward()
     assert torch.isfinite(loss)
     assert out.cls_logits[~mask].abs().max() == 0
+
+
+@pytest.mark.parametrize(
+    ("upsample", "head_maps"), [("bilinear", 1), ("nearest", 2), ("bilinear", 2)]
+)
+def test_decoder_upsampling_and_head_input_options(upsample, head_maps):
+    bev, mask, transforms = two_frames()
+    base = tiny_config()
+    backbone = dataclasses.replace(base.backbone, upsample=upsample, head_maps=head_maps)
+    config = dataclasses.replace(base, backbone=backbone)
+    plain = build_model("disconet", config=base).eval()
+    model = build_model("disconet", config=config).eval()
+    # head_maps=2: the head also reads the 1/2 map (widths[1] more channels); nothing else changes
+    assert model.head.cls[0][0].in_channels == 4 + (8 if head_maps == 2 else 0)
+    with torch.no_grad():
+        out, ref = model(bev, mask, transforms), plain(bev, mask, transforms)
+    assert out.cls_logits.shape == ref.cls_logits.shape
+    assert out.box_deltas.shape == ref.box_deltas.shape
+    assert {k: v.shape for k, v in out.features.items()} == {
+        k: v.shape for k, v in ref.features.items()
+    }
+    assert torch.isfinite(out.box_deltas).all() and out.box_deltas[~mask].abs().max() == 0
+
+
+def test_bad_decoder_options_name_the_allowed_ones():
+    with pytest.raises(ValueError, match=r"upsample='cubic'; allowed: \('nearest', 'bilinear'\)"):
+        BackboneConfig(upsample="cubic")
+    with pytest.raises(ValueError, match=r"head_maps=3; allowed: \(1, 2\)"):
+        BackboneConfig(head_maps=3)
