@@ -50,13 +50,15 @@ class ModelSizes:
     collab_level: int = 3
     compression_ratio_disconet16: int = 16
     upsample: str = "nearest"  #: the decoder's x2 upsampling (models.config.BackboneConfig)
-    head_maps: int = 1  #: decoder maps the head reads (models.config.BackboneConfig)
+    cls_head_maps: int = 1  #: decoder maps the head's branches read (models.config.BackboneConfig)
+    box_head_maps: int = 1
 
     def __post_init__(self) -> None:
         if self.upsample not in UPSAMPLE_MODES:
             raise ValueError(f"model.upsample={self.upsample!r}; allowed: {UPSAMPLE_MODES}")
-        if self.head_maps not in HEAD_MAPS:
-            raise ValueError(f"model.head_maps={self.head_maps}; allowed: {HEAD_MAPS}")
+        for name in ("cls_head_maps", "box_head_maps"):
+            if getattr(self, name) not in HEAD_MAPS:
+                raise ValueError(f"model.{name}={getattr(self, name)}; allowed: {HEAD_MAPS}")
 
 
 @dataclass(frozen=True)
@@ -100,7 +102,7 @@ class EvalConfig:
 #: left out of `BenchConfig.fingerprint` at that value, so those checkpoints stay valid
 FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
     "train": {"box_weight": 1.0},
-    "model": {"upsample": "nearest", "head_maps": 1},
+    "model": {"upsample": "nearest", "cls_head_maps": 1, "box_head_maps": 1},
 }
 
 
@@ -186,7 +188,8 @@ CPU = BenchConfig(
     name="cpu",
     description=(
         "two CPU cores, `bench all` in <= 90 min on a 100-scene dataset: 13x128x128 BEV at 0.5 m, "
-        "widths 8..128 (message 32 x 32 x 32 on 2 m cells, as the paper's), every 5th key frame, "
+        "widths 8..128 (message 32 x 32 x 32 on 2 m cells, as the paper's), the box branch also "
+        "reading the 1/2 map, every 5th key frame, "
         "12 epochs x 150 steps of 4 frames per network, bfloat16 autocast, 3 car anchors a cell, "
         "positives at IoU > 0.45, lambda_kd 1e1, score threshold 0.3, weighted NMS (merge IoU 0.5)"
     ),
@@ -202,7 +205,14 @@ CPU = BenchConfig(
     # 32 x 32 map of a 64 m crop). On the 1/8 map (16 x 16 cells of 4 m) bilinear warping blurred
     # a neighbour's cars over whole cells: DiscoNet closed 21 % of the lower -> upper gap at
     # AP@0.5 (docs/results/cpu-8ep); a training step costs about the same (docs/benchmark.md)
-    model=ModelSizes(widths=(8, 16, 32, 64, 128), collab_level=2),
+    # the box branch also reads the 1/2 map: the full-resolution map has 8 channels here (the
+    # paper's 32), and through them alone the box codes were a lottery: on some networks the
+    # centre codes regressed, on others (the seed-0 lower-bound, upper-bound, DiscoNet) they
+    # stayed near constant (slope 0.2 of predicted on target, `benchmarks/box_regression.py`),
+    # so AP@0.7 swung by ~10 points between draws; with it the seed-0 lower-bound went from
+    # 81.5 / 60.7 to 81.6 / 70.6 and the upper-bound from 94.2 / 78.6 to 94.6 / 86.3, for ~7 %
+    # more training time (docs/results.md, session 14)
+    model=ModelSizes(widths=(8, 16, 32, 64, 128), collab_level=2, box_head_maps=2),
     train=TrainConfig(
         # 4 epochs took 34.5 min for `bench all` on an idle machine, 8 took 47.2 min and every
         # network's loss was still falling fast (docs/results.md). 12 x 200 steps took 87 min on

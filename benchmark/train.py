@@ -83,7 +83,8 @@ def model_config_for(config: BenchConfig, **overrides: object) -> ModelConfig:
         widths=tuple(config.model.widths),
         collab_level=config.model.collab_level,
         upsample=config.model.upsample,
-        head_maps=config.model.head_maps,
+        cls_head_maps=config.model.cls_head_maps,
+        box_head_maps=config.model.box_head_maps,
     )
     return ModelConfig(backbone=backbone, grid=config.grid, anchors=config.anchors, **overrides)
 

@@ -32,14 +32,17 @@ class BackboneConfig:
     collab_level: int = 3
     #: how the decoder upsamples its coarser map before the skip concatenation
     upsample: str = "nearest"
-    #: decoder maps the head reads: 1 = the full-resolution one; 2 = it and the 1/2 one upsampled
-    head_maps: int = 1
+    #: decoder maps the classification / box branch of the head reads: 1 = the full-resolution
+    #: one; 2 = it and the 1/2 one upsampled (more than the full-resolution map's few channels)
+    cls_head_maps: int = 1
+    box_head_maps: int = 1
 
     def __post_init__(self) -> None:
         if self.upsample not in UPSAMPLE_MODES:
             raise ValueError(f"upsample={self.upsample!r}; allowed: {UPSAMPLE_MODES}")
-        if self.head_maps not in HEAD_MAPS:
-            raise ValueError(f"head_maps={self.head_maps}; allowed: {HEAD_MAPS}")
+        for name in ("cls_head_maps", "box_head_maps"):
+            if getattr(self, name) not in HEAD_MAPS:
+                raise ValueError(f"{name}={getattr(self, name)}; allowed: {HEAD_MAPS}")
         if len(self.widths) != NUM_LEVELS or any(w <= 0 for w in self.widths):
             raise ValueError(f"widths={self.widths!r}: need {NUM_LEVELS} positive channel counts")
         if not 0 <= self.collab_level < NUM_LEVELS:

@@ -58,7 +58,9 @@ class CollaborativeDetector(nn.Module):
         self.decoder = Decoder(config.backbone)
         bb = config.backbone
         self.head = DetectionHead(
-            head_channels(bb.widths, bb.head_maps), config.anchors.num_anchors
+            head_channels(bb.widths, bb.cls_head_maps),
+            head_channels(bb.widths, bb.box_head_maps),
+            config.anchors.num_anchors,
         )
         self.message_bytes = message_bytes
         #: {"M1": decoder stage, ...} of the stages after collaboration
@@ -85,7 +87,10 @@ class CollaborativeDetector(nn.Module):
         levels[level] = slots.gather(result.fused)
         decoded = self.decoder(levels)
         bb = self.config.backbone
-        cls_logits, box_deltas = self.head(head_input(decoded, bb.head_maps, bb.upsample))
+        cls_logits, box_deltas = self.head(
+            head_input(decoded, bb.cls_head_maps, bb.upsample),
+            head_input(decoded, bb.box_head_maps, bb.upsample),
+        )
         features = {"F": own, "H": result.fused}
         for name, stage in self._decoded_maps.items():  # stages before H enters are not KD maps
             features[name] = slots.scatter(decoded[stage])

@@ -50,15 +50,16 @@ def test_an_override_changes_the_fingerprint_only_where_it_matters() -> None:
 
 
 def test_settings_added_later_keep_old_fingerprints_at_their_old_value() -> None:
-    """train.box_weight, model.upsample and model.head_maps came after networks were trained:
+    """train.box_weight and the model's upsample / head maps came after networks were trained:
     at the value those networks had implicitly the fingerprint is the one they were saved with."""
-    assert CPU.fingerprint() == "8ede7259be742fc5"  # runs/full-s0's networks, session 13
-    same = ["train.box_weight=1.0", "model.upsample=nearest", "model.head_maps=1"]
-    assert get_config("cpu", same).fingerprint() == CPU.fingerprint()
-    for changed in ("train.box_weight=2.0", "model.upsample=bilinear", "model.head_maps=2"):
-        c = get_config("cpu", [changed])
-        assert c.fingerprint() != CPU.fingerprint()
-        assert c.fingerprint(kd=False) != CPU.fingerprint(kd=False)
+    session_13 = get_config("cpu", ["model.box_head_maps=1"])  # `cpu` before session 14
+    assert session_13.fingerprint() == "8ede7259be742fc5"  # runs/full-s0's networks
+    same = ["train.box_weight=1.0", "model.upsample=nearest", "model.cls_head_maps=1"]
+    assert with_overrides(session_13, same).fingerprint() == session_13.fingerprint()
+    for changed in ("train.box_weight=2.0", "model.upsample=bilinear", "model.box_head_maps=2"):
+        c = with_overrides(session_13, [changed])
+        assert c.fingerprint() != session_13.fingerprint()
+        assert c.fingerprint(kd=False) != session_13.fingerprint(kd=False)
 
 
 @pytest.mark.parametrize(
@@ -72,7 +73,7 @@ def test_settings_added_later_keep_old_fingerprints_at_their_old_value() -> None
         ("train.lambda_kd=abc", "'abc' is not a value"),
         ("train.autocast_bf16=1", "expected True or False"),
         ("model.upsample=cubic", "allowed: ('nearest', 'bilinear')"),
-        ("model.head_maps=3", "allowed: (1, 2)"),
+        ("model.cls_head_maps=3", "allowed: (1, 2)"),
         ("train.box_loss=cornr", "allowed: ('smooth_l1', 'corner')"),
         ("train.box_weight=-1", "must be >= 0"),
     ],

@@ -135,17 +135,21 @@ def test_bfloat16_autocast_channels_last_training_step_runs(name):
 
 
 @pytest.mark.parametrize(
-    ("upsample", "head_maps"), [("bilinear", 1), ("nearest", 2), ("bilinear", 2)]
+    ("upsample", "cls_maps", "box_maps"),
+    [("bilinear", 1, 1), ("nearest", 1, 2), ("bilinear", 2, 2), ("nearest", 2, 1)],
 )
-def test_decoder_upsampling_and_head_input_options(upsample, head_maps):
+def test_decoder_upsampling_and_head_input_options(upsample, cls_maps, box_maps):
     bev, mask, transforms = two_frames()
     base = tiny_config()
-    backbone = dataclasses.replace(base.backbone, upsample=upsample, head_maps=head_maps)
+    backbone = dataclasses.replace(
+        base.backbone, upsample=upsample, cls_head_maps=cls_maps, box_head_maps=box_maps
+    )
     config = dataclasses.replace(base, backbone=backbone)
     plain = build_model("disconet", config=base).eval()
     model = build_model("disconet", config=config).eval()
-    # head_maps=2: the head also reads the 1/2 map (widths[1] more channels); nothing else changes
-    assert model.head.cls[0][0].in_channels == 4 + (8 if head_maps == 2 else 0)
+    # a branch reading 2 maps also sees the 1/2 map (widths[1] = 8 more channels than widths[0])
+    assert model.head.cls[0][0].in_channels == (4 if cls_maps == 1 else 12)
+    assert model.head.reg[0][0].in_channels == (4 if box_maps == 1 else 12)
     with torch.no_grad():
         out, ref = model(bev, mask, transforms), plain(bev, mask, transforms)
     assert out.cls_logits.shape == ref.cls_logits.shape
@@ -159,5 +163,5 @@ def test_decoder_upsampling_and_head_input_options(upsample, head_maps):
 def test_bad_decoder_options_name_the_allowed_ones():
     with pytest.raises(ValueError, match=r"upsample='cubic'; allowed: \('nearest', 'bilinear'\)"):
         BackboneConfig(upsample="cubic")
-    with pytest.raises(ValueError, match=r"head_maps=3; allowed: \(1, 2\)"):
-        BackboneConfig(head_maps=3)
+    with pytest.raises(ValueError, match=r"box_head_maps=3; allowed: \(1, 2\)"):
+        BackboneConfig(box_head_maps=3)
