@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from models.anchors import REFERENCE_ANCHORS_WLYAW, AnchorConfig
 from models.backbone import post_collaboration_maps
 from models.bev_geometry import BevGridSpec
-from models.config import HEAD_MAPS, UPSAMPLE_MODES
+from models.config import check_decoder_options
 from models.losses import BOX_LOSSES
 
 
@@ -54,11 +54,7 @@ class ModelSizes:
     box_head_maps: int = 1
 
     def __post_init__(self) -> None:
-        if self.upsample not in UPSAMPLE_MODES:
-            raise ValueError(f"model.upsample={self.upsample!r}; allowed: {UPSAMPLE_MODES}")
-        for name in ("cls_head_maps", "box_head_maps"):
-            if getattr(self, name) not in HEAD_MAPS:
-                raise ValueError(f"model.{name}={getattr(self, name)}; allowed: {HEAD_MAPS}")
+        check_decoder_options(self, prefix="model.")
 
 
 @dataclass(frozen=True)

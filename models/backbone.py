@@ -48,6 +48,7 @@ def head_input(decoded: list[torch.Tensor], head_maps: int, mode: str) -> torch.
 
 
 def head_channels(widths: tuple[int, ...], head_maps: int) -> int:
+    """Channels of `head_input`'s map: widths[0], plus widths[1] when it reads two maps."""
     return widths[0] + (widths[1] if head_maps == 2 else 0)
 
 

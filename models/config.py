@@ -18,6 +18,16 @@ UPSAMPLE_MODES: tuple[str, ...] = ("nearest", "bilinear")
 HEAD_MAPS: tuple[int, ...] = (1, 2)
 
 
+def check_decoder_options(sizes: object, prefix: str = "") -> None:
+    """ValueError naming a bad `upsample` / `cls_head_maps` / `box_head_maps` of `sizes` (any
+    object with those attributes: `BackboneConfig`, the bench config's model section)."""
+    if sizes.upsample not in UPSAMPLE_MODES:
+        raise ValueError(f"{prefix}upsample={sizes.upsample!r}; allowed: {UPSAMPLE_MODES}")
+    for name in ("cls_head_maps", "box_head_maps"):
+        if getattr(sizes, name) not in HEAD_MAPS:
+            raise ValueError(f"{prefix}{name}={getattr(sizes, name)}; allowed: {HEAD_MAPS}")
+
+
 @dataclass(frozen=True)
 class BackboneConfig:
     """MotionNet-style U-Net sizes (paper appendix).
@@ -38,11 +48,7 @@ class BackboneConfig:
     box_head_maps: int = 1
 
     def __post_init__(self) -> None:
-        if self.upsample not in UPSAMPLE_MODES:
-            raise ValueError(f"upsample={self.upsample!r}; allowed: {UPSAMPLE_MODES}")
-        for name in ("cls_head_maps", "box_head_maps"):
-            if getattr(self, name) not in HEAD_MAPS:
-                raise ValueError(f"{name}={getattr(self, name)}; allowed: {HEAD_MAPS}")
+        check_decoder_options(self)
         if len(self.widths) != NUM_LEVELS or any(w <= 0 for w in self.widths):
             raise ValueError(f"widths={self.widths!r}: need {NUM_LEVELS} positive channel counts")
         if not 0 <= self.collab_level < NUM_LEVELS:
