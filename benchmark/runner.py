@@ -278,6 +278,7 @@ def run_bench(
 
     from benchmark.cache import anchors_khw5, build_cache, dataset_fingerprint
     from benchmark.data import FrameDataset
+    from benchmark.hardware import describe_precision
     from benchmark.scheduler import (
         check_jobs,
         default_jobs,
@@ -337,6 +338,7 @@ def run_bench(
     each = f"{threads} thread{'s' * (threads > 1)} each"
     how = f"{at_once} at a time, {each}" if at_once > 1 else f"in turn, {each}"
     say("networks: " + ", ".join(j.run_name for j in order) + f" ({how})")
+    say(describe_precision(config.train.autocast_bf16, info.device))
 
     def report(job, result) -> None:
         state = "reused" if result.reused else f"trained in {result.seconds:.0f} s"
@@ -395,6 +397,10 @@ def run_bench(
         "jobs": at_once,
         "threads_per_job": threads,
         "network_threads": network_threads,
+        # what each network was trained with and on (None: an older checkpoint)
+        "network_precision": {name: r.precision for name, r in trained.items()},
+        "network_machine": {name: r.machine for name, r in trained.items()},
+        "torch": torch.__version__,
         "total_seconds": time.perf_counter() - t0,
     }
     from benchmark.report import kd_gain_table, results_table, write_results

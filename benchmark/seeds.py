@@ -120,14 +120,16 @@ def _load(path: Path) -> tuple[Path, dict, dict]:
     return p, json.loads(p.read_text(encoding="utf-8")), rows
 
 
-def _draw(doc: dict) -> tuple[int, object]:
-    """What makes two runs different networks: the seed, and the thread count they were
-    trained with (a network's last digits depend on it; how many trained at once does not).
-    Results written before the thread count was recorded are told apart by `jobs` instead."""
+def _draw(doc: dict) -> tuple[int, object, object]:
+    """What makes two runs different networks: the seed, the thread count and the precision
+    they were trained with (a network's last digits depend on both; how many trained at once
+    does not). Results written before the thread count was recorded are told apart by `jobs`
+    instead; those from before the precision was recorded count as one precision."""
     meta = doc.get("meta", {})
     threads = meta.get("threads_per_job")
     how = ("threads", threads) if threads is not None else ("jobs", int(meta.get("jobs") or 1))
-    return int(meta.get("seed", 0)), how
+    precisions = tuple(sorted({str(p) for p in (meta.get("network_precision") or {}).values()}))
+    return int(meta.get("seed", 0)), how, precisions
 
 
 def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CHAIN) -> SeedSummary:

@@ -24,6 +24,7 @@ from tqdm import tqdm
 
 from benchmark.configs import BenchConfig
 from benchmark.data import FrameBatch, FrameDataset, collate_frames
+from benchmark.hardware import BFLOAT16, machine_name, training_precision
 from models.config import BackboneConfig, ModelConfig
 
 CHECKPOINT_FORMAT = 1
@@ -70,6 +71,10 @@ class TrainResult:
     #: checkpoints written before they recorded it) and its torch thread count
     recorded_seconds: float | None = None
     threads: int | None = None
+    #: `benchmark.hardware.training_precision` and the machine it trained on (None: a checkpoint
+    #: written before they were recorded)
+    precision: str | None = None
+    machine: str | None = None
 
 
 def model_config_for(config: BenchConfig, **overrides: object) -> ModelConfig:
@@ -276,18 +281,9 @@ def _seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def _autocast(config: BenchConfig, device: torch.device):
-    enabled = config.train.autocast_bf16 and (device.type == "cuda" or _cpu_has_bf16())
+def _autocast(precision: str, device: torch.device):
+    enabled = precision == BFLOAT16
     return torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=enabled)
-
-
-def _cpu_has_bf16() -> bool:
-    try:
-        with open("/proc/cpuinfo") as f:
-            flags = f.read()
-    except OSError:
-        return False
-    return "avx512_bf16" in flags or "amx_bf16" in flags
 
 
 def train_job(
@@ -325,6 +321,8 @@ def train_job(
                 reused=True,
                 recorded_seconds=ckpt.get("train_seconds"),
                 threads=ckpt.get("threads"),
+                precision=ckpt.get("precision"),
+                machine=ckpt.get("machine"),
             )
         if not resume:
             raise ValueError(
@@ -382,6 +380,10 @@ def train_job(
     need_teacher_grid = job.input_grid == INPUT_TEACHER or teacher is not None
     train_set.with_teacher = need_teacher_grid  # skip unpacking grids nobody reads
 
+    step_precision = training_precision(tc.autocast_bf16, info.device)
+    precision = step_precision
+    if ckpt is not None and ckpt.get("precision") not in (None, precision):
+        precision = f"{ckpt['precision']}, resumed in {precision}"  # a resume on another machine
     t0 = time.perf_counter()
     earlier_seconds = float((ckpt or {}).get("train_seconds") or 0.0)  # before a resume
     done_here = 0
@@ -403,7 +405,7 @@ def train_job(
             if step >= steps:
                 break
             batch = batch.to(info.device)
-            with _autocast(config, info.device):
+            with _autocast(step_precision, info.device):
                 out = net(
                     input_bev(batch, job.input_grid), batch.agent_mask, batch.lidar_i_SE3_lidar_j
                 )
@@ -450,6 +452,8 @@ def train_job(
                     "model_config": dataclasses.asdict(job.model_config),
                     "seed": seed,
                     "threads": torch.get_num_threads(),  # its last digits depend on it
+                    "precision": precision,  # and on this
+                    "machine": machine_name(info.device),
                     "train_seconds": earlier_seconds + time.perf_counter() - t0,
                     "epoch": epoch + 1,
                     "epoch_losses": epoch_losses,
@@ -471,6 +475,8 @@ def train_job(
         seconds=seconds,
         recorded_seconds=earlier_seconds + seconds,
         threads=torch.get_num_threads(),
+        precision=precision,
+        machine=machine_name(info.device),
     )
 
 

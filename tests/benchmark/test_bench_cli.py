@@ -40,6 +40,7 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
     assert rc == 0, err
     assert "config 'smoke'" in stdout and "training budget per network" in stdout
     assert "(2 at a time, 1 thread each)" in stdout  # the default on this 2-core CPU
+    assert "precision: float32 on " in stdout  # smoke does not ask for bfloat16
     doc = json.loads((out / "all" / "results.json").read_text())
     assert doc["config_name"] == "smoke" and doc["config"]["grid"]["cell_m"] == 2.0
     labels = [r["label"] for r in doc["results"]]
@@ -114,6 +115,8 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
     first, again = doc["meta"], single["meta"]
     assert again["threads_per_job"] == first["threads_per_job"] == 1
     assert again["network_threads"] == {"upper-bound": 1, "disconet": 1}
+    assert again["network_precision"] == {"upper-bound": "float32", "disconet": "float32"}
+    assert set(again["network_machine"]) == {"upper-bound", "disconet"}
     for name in ("upper-bound", "disconet"):
         assert again["train_seconds"][name] == pytest.approx(first["train_seconds"][name], rel=0.2)
         assert again["train_seconds"][name] > 0

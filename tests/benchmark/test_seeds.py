@@ -157,6 +157,12 @@ def test_same_seed_trained_another_way_is_another_draw(tmp_path: Path) -> None:
     old_one = _run(tmp_path / "d", 0, {"disconet": 0.9}, meta={"jobs": None})
     old_two = _run(tmp_path / "e", 0, {"disconet": 0.8}, meta={"jobs": 2})
     assert summarize_seeds([old_one, old_two]).seeds == (0, 0)
+    # the same seed and threads trained in float32 (a CPU without bf16) and under bf16 autocast
+    fp32 = _run(tmp_path / "f", 0, {"disconet": 0.8}, meta={"network_precision": {"a": "float32"}})
+    bf16 = _run(
+        tmp_path / "g", 0, {"disconet": 0.8}, meta={"network_precision": {"a": "bfloat16 autocast"}}
+    )
+    assert summarize_seeds([fp32, bf16]).seeds == (0, 0)
 
 
 def test_missing_and_unrelated_inputs(tmp_path: Path) -> None:

@@ -199,3 +199,41 @@ def test_corner_loss_trains_and_box_weight_scales_the_box_term(tmp_path: Path) -
         assert box > 0
         torch.testing.assert_close(losses[loss, 2.0] - losses[loss, 0.0], 2 * box)
     assert not torch.isclose(losses["smooth_l1", 1.0], losses["corner", 1.0])
+
+
+def test_bf16_asked_on_a_cpu_without_it_trains_float32_and_says_so(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """`cpu` asks for bfloat16 autocast; a CPU without native bf16 trains exactly as float32,
+    and the checkpoint records what was used (it was silent, with 'bfloat16 autocast' in the
+    config's description, while training ran in float32)."""
+    from benchmark import hardware
+
+    torch.set_num_threads(1)
+    asks = dataclasses.replace(
+        TWO_EPOCHS, train=dataclasses.replace(TWO_EPOCHS.train, epochs=1, autocast_bf16=True)
+    )
+    plain = dataclasses.replace(asks, train=dataclasses.replace(asks.train, autocast_bf16=False))
+    data = _train_set(tmp_path, asks)
+    monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: False)
+    runs = {}
+    for name, config in (("asks", asks), ("plain", plain)):
+        job = JobFactory(config, "fake").plain("lower-bound")
+        runs[name] = train_job(job, config, data, tmp_path / name, seed=1, progress=False)
+    assert runs["asks"].precision == runs["plain"].precision == "float32"
+    assert runs["asks"].epoch_losses == runs["plain"].epoch_losses
+    a, b = _weights(runs["asks"].checkpoint), _weights(runs["plain"].checkpoint)
+    for name in a:
+        torch.testing.assert_close(a[name], b[name], rtol=0, atol=0, msg=name)
+    saved = torch.load(runs["asks"].checkpoint, map_location="cpu", weights_only=False)
+    assert saved["precision"] == "float32" and saved["machine"]
+
+    # where the CPU has it, the same config trains under autocast and records that
+    monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: True)
+    job = JobFactory(asks, "fake").plain("lower-bound")
+    bf16 = train_job(job, asks, data, tmp_path / "bf16", seed=1, progress=False)
+    assert bf16.precision == "bfloat16 autocast"
+    assert bf16.epoch_losses != runs["asks"].epoch_losses
+    reused = train_job(job, asks, data, tmp_path / "bf16", seed=1, progress=False)
+    assert reused.reused and reused.precision == "bfloat16 autocast"
+    assert reused.machine == bf16.machine

@@ -1,0 +1,65 @@
+"""What this machine trains with: the precision a config gets here, and the processor's name.
+
+`train.autocast_bf16` asks for bfloat16 autocast, but a CPU runs it fast only with native
+bfloat16 instructions (avx512_bf16 or AMX); elsewhere PyTorch emulates it, about twice as slow
+as float32, so training falls back to float32. That fallback decides how long `bench` takes
+(without those instructions `cpu`'s training steps take several times as long) and, in the last
+digits, what it learns; so it is printed before training and stored with every checkpoint and
+result.
+"""
+
+from __future__ import annotations
+
+import platform
+
+import torch
+
+BFLOAT16 = "bfloat16 autocast"
+FLOAT32 = "float32"
+_BF16_CPU_FLAGS = ("avx512_bf16", "amx_bf16")
+
+
+def _cpuinfo() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            return f.read()
+    except OSError:
+        return ""
+
+
+def cpu_has_bf16(cpuinfo: str | None = None) -> bool:
+    """True where the CPU has native bfloat16 instructions (`avx512_bf16` or `amx_bf16`)."""
+    flags = set((_cpuinfo() if cpuinfo is None else cpuinfo).split())
+    return any(flag in flags for flag in _BF16_CPU_FLAGS)
+
+
+def training_precision(autocast_bf16: bool, device: torch.device) -> str:
+    """`BFLOAT16` where the config asks for it and the device runs it natively, else `FLOAT32`."""
+    if autocast_bf16 and (device.type == "cuda" or cpu_has_bf16()):
+        return BFLOAT16
+    return FLOAT32
+
+
+def machine_name(device: torch.device, cpuinfo: str | None = None) -> str:
+    """The GPU's name on CUDA, else the CPU's model name (`platform.processor()` without one)."""
+    if device.type == "cuda":
+        return torch.cuda.get_device_name(device)
+    for line in (_cpuinfo() if cpuinfo is None else cpuinfo).splitlines():
+        key, _, value = line.partition(":")
+        if key.strip() == "model name" and value.strip():
+            return value.strip()
+    return platform.processor() or platform.machine() or "unknown CPU"
+
+
+def describe_precision(autocast_bf16: bool, device: torch.device) -> str:
+    """One line for the log: the precision training uses here, and why when it is not the asked one."""
+    precision = training_precision(autocast_bf16, device)
+    line = f"precision: {precision} on {machine_name(device)}"
+    if autocast_bf16 and precision == FLOAT32:
+        line += (
+            " (train.autocast_bf16 is on, but this CPU has no "
+            + " / ".join(_BF16_CPU_FLAGS)
+            + ": training runs in float32, which took about 4x as long on our 2-core machines;"
+            " docs/benchmark.md)"
+        )
+    return line

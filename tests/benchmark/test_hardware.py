@@ -1,0 +1,61 @@
+"""The precision training gets on this machine, and the name it is recorded under."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from benchmark import hardware
+from benchmark.hardware import (
+    BFLOAT16,
+    FLOAT32,
+    cpu_has_bf16,
+    describe_precision,
+    machine_name,
+    training_precision,
+)
+
+SKYLAKE = """processor\t: 0
+vendor_id\t: GenuineIntel
+model name\t: Intel(R) Xeon(R) Processor @ 2.00GHz
+flags\t\t: fpu avx2 avx512f avx512bw avx512vl
+"""
+SAPPHIRE_RAPIDS = SKYLAKE.replace("avx512vl", "avx512vl avx512_bf16 amx_tile amx_bf16")
+CPU = torch.device("cpu")
+
+
+def test_bf16_needs_the_whole_flag() -> None:
+    assert not cpu_has_bf16(SKYLAKE)
+    assert cpu_has_bf16(SAPPHIRE_RAPIDS)
+    assert cpu_has_bf16(SKYLAKE.replace("avx2", "avx2 avx512_bf16"))
+    assert not cpu_has_bf16(SKYLAKE.replace("avx2", "avx2 avx512_bf16x"))
+    assert not cpu_has_bf16("")
+
+
+def test_machine_name_is_the_cpu_model() -> None:
+    assert machine_name(CPU, SKYLAKE) == "Intel(R) Xeon(R) Processor @ 2.00GHz"
+    assert machine_name(CPU, "flags : avx2\n")  # no model line: still some name
+
+
+@pytest.mark.parametrize(
+    ("asked", "native", "expected"),
+    [
+        (False, False, FLOAT32),
+        (False, True, FLOAT32),
+        (True, False, FLOAT32),
+        (True, True, BFLOAT16),
+    ],
+)
+def test_bf16_only_where_asked_and_native(monkeypatch, asked, native, expected) -> None:
+    monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: native)
+    assert training_precision(asked, CPU) == expected
+
+
+def test_the_log_says_when_bf16_falls_back(monkeypatch) -> None:
+    monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: False)
+    line = describe_precision(True, CPU)
+    assert line.startswith("precision: float32 on ") and "no avx512_bf16 / amx_bf16" in line
+    assert "\n" not in line
+    assert "autocast_bf16 is on" not in describe_precision(False, CPU)
+    monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: True)
+    assert describe_precision(True, CPU).startswith("precision: bfloat16 autocast on ")
