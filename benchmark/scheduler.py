@@ -56,6 +56,28 @@ def _init_worker(threads: int) -> None:
 
     torch.set_num_threads(threads)
     torch.set_num_interop_threads(1)
+    _exit_with_parent()
+
+
+def _exit_with_parent(poll_s: float = 1.0) -> None:
+    """End this worker once the process that started it is gone.
+
+    A `bench` killed by SIGTERM or SIGKILL runs no cleanup, and its workers went on training
+    unseen (and writing checkpoints into the run folder) for an hour; an orphan is handed to
+    another parent, so a changed parent pid means the run is over. Its last finished epoch is
+    on disk (checkpoints are written atomically), so `--resume` continues from there."""
+    import threading
+    import time
+
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def train_all(

@@ -112,3 +112,54 @@ def test_chains_train_in_this_process_and_bad_jobs_are_refused(tmp_path: Path) -
     for bad in (0, -1):
         with pytest.raises(ValueError, match=f"--jobs {bad}: expected a whole number >= 1"):
             scheduler.check_jobs(bad)
+
+
+PARENT = """
+import os, sys, time, multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor
+from benchmark.scheduler import _init_worker
+
+if __name__ == "__main__":
+    ctx = mp.get_context("spawn")
+    pool = ProcessPoolExecutor(1, mp_context=ctx, initializer=_init_worker, initargs=(1,))
+    print(pool.submit(os.getpid).result(), flush=True)
+    pool.submit(time.sleep, 120)  # a training that would outlive its killed parent
+    time.sleep(120)
+"""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, IndexError):
+        return False
+    return state != "Z"  # a zombie has ended; only its parent has not reaped it yet
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc (Linux)")
+def test_a_killed_bench_leaves_no_worker_training(tmp_path: Path) -> None:
+    """SIGKILL (or SIGTERM) of `bench` runs no cleanup; its workers went on training unseen."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    script = tmp_path / "parent.py"
+    script.write_text(PARENT)
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    parent = subprocess.Popen(
+        [sys.executable, str(script)], stdout=subprocess.PIPE, text=True, env=env, cwd=root
+    )
+    try:
+        worker = int(parent.stdout.readline())
+        assert _alive(worker)
+        parent.kill()
+        parent.wait(timeout=10)
+        deadline = time.monotonic() + 15
+        while _alive(worker) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not _alive(worker), f"worker {worker} still runs after its parent was killed"
+    finally:
+        parent.kill()
+        parent.stdout.close()
