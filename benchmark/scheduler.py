@@ -63,7 +63,7 @@ def _exit_with_parent(poll_s: float = 1.0) -> None:
     """End this worker once the process that started it is gone.
 
     A `bench` killed by SIGTERM or SIGKILL runs no cleanup, and its workers went on training
-    unseen (and writing checkpoints into the run folder) for an hour; an orphan is handed to
+    unseen (and writing checkpoints into the run folder) for 40 minutes; an orphan is handed to
     another parent, so a changed parent pid means the run is over. Its last finished epoch is
     on disk (checkpoints are written atomically), so `--resume` continues from there."""
     import threading

@@ -381,7 +381,7 @@ def train_job(
     train_set.with_teacher = need_teacher_grid  # skip unpacking grids nobody reads
 
     step_precision = training_precision(tc.autocast_bf16, info.device)
-    precision = step_precision
+    precision, machine = step_precision, machine_name(info.device)
     if ckpt is not None and ckpt.get("precision") not in (None, precision):
         precision = f"{ckpt['precision']}, resumed in {precision}"  # a resume on another machine
     t0 = time.perf_counter()
@@ -453,7 +453,7 @@ def train_job(
                     "seed": seed,
                     "threads": torch.get_num_threads(),  # its last digits depend on it
                     "precision": precision,  # and on this
-                    "machine": machine_name(info.device),
+                    "machine": machine,
                     "train_seconds": earlier_seconds + time.perf_counter() - t0,
                     "epoch": epoch + 1,
                     "epoch_losses": epoch_losses,
@@ -476,7 +476,7 @@ def train_job(
         recorded_seconds=earlier_seconds + seconds,
         threads=torch.get_num_threads(),
         precision=precision,
-        machine=machine_name(info.device),
+        machine=machine,
     )
 
 
