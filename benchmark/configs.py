@@ -312,6 +312,8 @@ def _parse_value(current: object, raw: str) -> object:
         if len(raw) >= 2 and raw[0] == raw[-1] and raw[0] in "'\"":
             return raw[1:-1]
         return raw
+    if isinstance(current, bool) and raw.lower() in ("true", "false"):
+        return raw.lower() == "true"  # what a shell user types: true, false, TRUE
     try:
         value = ast.literal_eval(raw)
     except (ValueError, SyntaxError):
@@ -321,7 +323,7 @@ def _parse_value(current: object, raw: str) -> object:
     if isinstance(current, bool):
         if isinstance(value, bool):
             return value
-        raise ValueError(f"expected True or False, got {raw!r}")
+        raise ValueError(f"expected True or False (any case), got {raw!r}")
     if not isinstance(value, bool):  # (a bool is an int to Python, not to a config)
         if isinstance(current, float) and isinstance(value, (int, float)):
             return float(value)

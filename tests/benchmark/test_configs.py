@@ -62,6 +62,16 @@ def test_settings_added_later_keep_old_fingerprints_at_their_old_value() -> None
         assert c.fingerprint(kd=False) != session_13.fingerprint(kd=False)
 
 
+def test_a_bool_setting_takes_true_and_false_in_any_case() -> None:
+    """A shell user types `--set train.channels_last=true`; it was refused as "not a value"."""
+    for raw, expected in (("true", True), ("TRUE", True), ("True", True), ("false", False)):
+        assert get_config("cpu", [f"train.channels_last={raw}"]).train.channels_last is expected
+    assert (
+        get_config("cpu", ["train.channels_last=true"]).fingerprint()
+        == get_config("cpu", ["train.channels_last=True"]).fingerprint()
+    )
+
+
 @pytest.mark.parametrize(
     ("assignment", "message"),
     [
@@ -72,6 +82,7 @@ def test_settings_added_later_keep_old_fingerprints_at_their_old_value() -> None
         ("train.epochs=1.5", "expected int like 12, got '1.5'"),
         ("train.lambda_kd=abc", "'abc' is not a value"),
         ("train.autocast_bf16=1", "expected True or False"),
+        ("train.autocast_bf16=yes", "'yes' is not a value"),
         ("model.upsample=cubic", "allowed: ('nearest', 'bilinear')"),
         ("model.cls_head_maps=3", "allowed: (1, 2)"),
         ("train.box_loss=cornr", "allowed: ('smooth_l1', 'corner')"),
