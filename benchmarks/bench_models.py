@@ -155,6 +155,16 @@ def main() -> int:
     if "bf16" in precisions and not _bf16_supported():
         print("bfloat16 is not supported by this CPU's oneDNN: skipping bf16 rows")
         precisions = [p for p in precisions if p != "bf16"]
+    if "bf16" in precisions:
+        import torch
+
+        from benchmark.hardware import cpu_has_bf16, machine_name
+
+        if not cpu_has_bf16():  # oneDNN runs bf16 here, but in software
+            print(
+                f"{machine_name(torch.device('cpu'))} has no avx512_bf16 / amx_bf16: its bf16 "
+                "rows are emulated (`bench` trains in float32 on such a CPU)"
+            )
     ctx = mp.get_context("spawn")
     rows = []
     header = (
