@@ -59,7 +59,7 @@ def describe_precision(autocast_bf16: bool, device: torch.device) -> str:
         line += (
             " (train.autocast_bf16 is on, but this CPU has no "
             + " / ".join(_BF16_CPU_FLAGS)
-            + ": training runs in float32, which took about 4x as long on our 2-core machines;"
+            + ": training runs in float32, which took 3-4.3x as long on our 2-core machines;"
             " docs/benchmark.md)"
         )
     return line
