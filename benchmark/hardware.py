@@ -16,7 +16,7 @@ import torch
 
 BFLOAT16 = "bfloat16 autocast"
 FLOAT32 = "float32"
-_BF16_CPU_FLAGS = ("avx512_bf16", "amx_bf16")
+BF16_CPU_FLAGS = ("avx512_bf16", "amx_bf16")  # the /proc/cpuinfo flags of native bfloat16
 
 
 def _cpuinfo() -> str:
@@ -30,7 +30,7 @@ def _cpuinfo() -> str:
 def cpu_has_bf16(cpuinfo: str | None = None) -> bool:
     """True where the CPU has native bfloat16 instructions (`avx512_bf16` or `amx_bf16`)."""
     flags = set((_cpuinfo() if cpuinfo is None else cpuinfo).split())
-    return any(flag in flags for flag in _BF16_CPU_FLAGS)
+    return any(flag in flags for flag in BF16_CPU_FLAGS)
 
 
 def training_precision(autocast_bf16: bool, device: torch.device) -> str:
@@ -58,7 +58,7 @@ def describe_precision(autocast_bf16: bool, device: torch.device) -> str:
     if autocast_bf16 and precision == FLOAT32:
         line += (
             " (train.autocast_bf16 is on, but this CPU has no "
-            + " / ".join(_BF16_CPU_FLAGS)
+            + " / ".join(BF16_CPU_FLAGS)
             + ": training runs in float32, which took 3-4.3x as long on our 2-core machines;"
             " docs/benchmark.md)"
         )

@@ -158,12 +158,12 @@ def main() -> int:
     if "bf16" in precisions:
         import torch
 
-        from benchmark.hardware import cpu_has_bf16, machine_name
+        from benchmark.hardware import BF16_CPU_FLAGS, cpu_has_bf16, machine_name
 
         if not cpu_has_bf16():  # oneDNN runs bf16 here, but in software
             print(
-                f"{machine_name(torch.device('cpu'))} has no avx512_bf16 / amx_bf16: its bf16 "
-                "rows are emulated (`bench` trains in float32 on such a CPU)"
+                f"{machine_name(torch.device('cpu'))} has no {' / '.join(BF16_CPU_FLAGS)}: its "
+                "bf16 rows are emulated (`bench` trains in float32 on such a CPU)"
             )
     ctx = mp.get_context("spawn")
     rows = []
