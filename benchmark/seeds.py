@@ -4,10 +4,10 @@ seed by seed.
 On the `cpu` benchmark one seed moves a network by about as much as neighbouring methods
 differ (docs/results.md), so "DiscoNet beats V2VNet" is a claim about several seeds, not one
 table. This module reads the `results.json` of runs that differ only in `--seed` (same
-target, config and dataset; `v2xsim bench --seeds` makes them, `v2xsim seeds` summarises any
-set on disk) and reports, per row, the mean, sample standard deviation and range over seeds,
-and, per link of the paper's chain (upper-bound >= DiscoNet >= V2VNet >= When2com* >=
-lower-bound), the difference on each seed, its mean, a 95 % t-interval of that mean over
+table, config and dataset; `v2xsim bench --seeds` makes them, `v2xsim seeds` summarises any
+set on disk, a seed trained one `bench METHOD` at a time included) and reports, per row, the
+mean, sample standard deviation and range over seeds, and, per link of the paper's chain
+(upper-bound >= DiscoNet >= V2VNet >= When2com* >= lower-bound), the difference on each seed, its mean, a 95 % t-interval of that mean over
 seeds, and on how many seeds it holds. The interval answers "is the gap there for a new seed
 too?" (the test-set bootstrap of `benchmark.significance` answers it for new test frames).
 """
@@ -25,6 +25,7 @@ from scipy import stats
 
 from benchmark.report import (
     RESULTS_JSON,
+    MethodResult,
     json_safe,
     others_only_ap,
     read_results,
@@ -111,13 +112,92 @@ class SeedSummary:
     chain: tuple[ChainLink, ...]
 
 
-def _load(path: Path) -> tuple[Path, dict, dict]:
-    """(results.json path, its document, its rows by row key); read_results' one-line errors."""
+@dataclass(frozen=True)
+class _Run:
+    """One seed's results: a `results.json`, or a folder of one `bench METHOD` run per method."""
+
+    path: Path  #: the results.json, or the seed's folder
+    doc: dict  #: its document (for a folder: the first method's, with the others' meta merged)
+    rows: dict  #: row key -> MethodResult
+    table: str  #: which table the rows are rows of (`_table`)
+
+
+def _table(target: object) -> str:
+    """Table 1's rows come from `bench all` or from one `bench METHOD` per method (the same
+    networks, trained alike); the ablation suites' rows are rows of their own tables."""
+    from benchmark.command import SUITES
+
+    return str(target) if target in SUITES else "all"
+
+
+def _read_one(path: Path) -> _Run:
+    """A results.json (or the folder holding it); read_results' one-line errors."""
     p = Path(path)
     if p.is_dir():
         p = p / RESULTS_JSON
     rows = {r.extra.get("row", r.method): r for r in read_results(p)}
-    return p, json.loads(p.read_text(encoding="utf-8")), rows
+    doc = json.loads(p.read_text(encoding="utf-8"))
+    return _Run(p, doc, rows, _table(doc.get("meta", {}).get("target")))
+
+
+def _same_ap(a: MethodResult, b: MethodResult) -> bool:
+    return all(
+        x == y or (math.isnan(x) and math.isnan(y))
+        for x, y in ((a.ap_50, b.ap_50), (a.ap_70, b.ap_70))
+    )
+
+
+def _merge_methods(folder: Path, parts: list[Path]) -> _Run:
+    """One seed trained as one `v2xsim bench METHOD --out FOLDER` per method: their rows as one
+    table. Every part must be the same draw (seed, threads, precision), config and dataset;
+    a row in two parts (e.g. `all/` beside the methods) must have the same AP in both."""
+    runs = [_read_one(p) for p in parts]
+    first = runs[0]
+    meta0 = first.doc.get("meta", {})
+    rows: dict = {}
+    where: dict = {}
+    for run in runs:
+        meta = run.doc.get("meta", {})
+        for what, value, expected in (
+            ("table", run.table, first.table),
+            ("config", run.doc.get("config"), first.doc.get("config")),
+            ("dataset", meta.get("dataset_fingerprint"), meta0.get("dataset_fingerprint")),
+            ("seed", meta.get("seed", 0), meta0.get("seed", 0)),
+            ("threads per job", meta.get("threads_per_job"), meta0.get("threads_per_job")),
+        ):
+            if value != expected:
+                raise ValueError(
+                    f"{run.path} has another {what} than {first.path}; a seed's folder must hold "
+                    "one draw of one config"
+                )
+        for key, row in run.rows.items():
+            if key in rows and not _same_ap(rows[key], row):
+                raise ValueError(
+                    f"row {key!r} differs between {where[key]} and {run.path}; pass the "
+                    "results.json you mean"
+                )
+            rows.setdefault(key, row)
+            where.setdefault(key, run.path)
+    targets = list(dict.fromkeys(str(r.doc.get("meta", {}).get("target")) for r in runs))
+    precisions: dict = {}
+    for run in runs:
+        precisions.update(run.doc.get("meta", {}).get("network_precision") or {})
+    doc = {
+        **first.doc,
+        "meta": {**meta0, "target": "+".join(targets), "network_precision": precisions},
+    }
+    return _Run(folder, doc, rows, first.table)
+
+
+def _load(path: str | Path) -> _Run:
+    """A results.json, the folder holding one, or a seed's folder whose subfolders each hold
+    one (`v2xsim bench METHOD --seed N --out FOLDER` for each method)."""
+    p = Path(path)
+    if p.is_dir() and not (p / RESULTS_JSON).is_file():
+        parts = sorted(q.parent for q in p.glob(f"*/{RESULTS_JSON}"))
+        if parts:
+            return _merge_methods(p, parts)
+    return _read_one(p)
 
 
 def _draw(doc: dict) -> tuple[int, object, object]:
@@ -138,13 +218,15 @@ def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CH
     if not paths:
         raise ValueError("no results given; pass the results.json (or its folder) of each seed")
     docs = [_load(p) for p in paths]
-    first_path, first, _ = docs[0]
+    first_run = docs[0]
+    first_path, first = first_run.path, first_run.doc
     meta0 = first.get("meta", {})
     seen: dict[tuple[int, object], Path] = {}
-    for p, doc, _ in docs:
+    for run in docs:
+        p, doc = run.path, run.doc
         meta = doc.get("meta", {})
         for what, value, expected in (
-            ("target", meta.get("target"), meta0.get("target")),
+            ("target", run.table, first_run.table),
             ("config", doc.get("config"), first.get("config")),
             ("dataset", meta.get("dataset_fingerprint"), meta0.get("dataset_fingerprint")),
         ):
@@ -159,7 +241,7 @@ def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CH
                 f"{p} is seed {draw[0]} again, trained as {seen[draw]}; give each seed once"
             )
         seen[draw] = p
-    tables = [rows for _, _, rows in docs]
+    tables = [run.rows for run in docs]
     keys = [k for k in tables[0] if all(k in t for t in tables[1:])]
     if not keys:
         raise ValueError(f"{first_path} and the others have no results row in common")
@@ -193,10 +275,12 @@ def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CH
         for a, b in zip(present, present[1:], strict=False)
     )
     return SeedSummary(
-        target=str(meta0.get("target", "?")),
+        target=", ".join(
+            dict.fromkeys(str(r.doc.get("meta", {}).get("target", "?")) for r in docs)
+        ),
         config_name=str(first.get("config_name", "?")),
-        seeds=tuple(_draw(doc)[0] for _, doc, _ in docs),
-        sources=tuple(str(p) for p, _, _ in docs),
+        seeds=tuple(_draw(run.doc)[0] for run in docs),
+        sources=tuple(str(run.path) for run in docs),
         rows=rows,
         chain=links,
     )

@@ -1,7 +1,8 @@
 """`v2xsim seeds`: one table over runs that differ only in `--seed` (`benchmark.seeds`).
 
 For results already on disk, e.g. `v2xsim bench all --seed 1 --out runs/s1` beside the seed-0
-run; `v2xsim bench --seeds 0,1,2` writes the same summary itself.
+run, or a seed trained one `bench METHOD` at a time; `v2xsim bench --seeds 0,1,2` writes the
+same summary itself.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "results",
         nargs="+",
         metavar="RESULTS",
-        help="a results.json of `v2xsim bench` (or the folder holding it), one per seed",
+        help="a results.json of `v2xsim bench` (or the folder holding it), or a seed's folder "
+        "of one `bench METHOD --out DIR` per method; one per seed",
     )
     parser.add_argument(
         "--out", default=None, help="write seeds.json and seeds.md into this folder"

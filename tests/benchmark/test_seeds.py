@@ -165,6 +165,31 @@ def test_same_seed_trained_another_way_is_another_draw(tmp_path: Path) -> None:
     assert summarize_seeds([fp32, bf16]).seeds == (0, 0)
 
 
+def test_a_seed_trained_one_method_at_a_time(tmp_path: Path) -> None:
+    """`bench METHOD --seed 1 --out F` per method leaves F/<method>/results.json: F is one run,
+    its rows together, comparable with a `bench all` table; mixed draws in F are refused."""
+    table = _run(tmp_path / "s0" / "all", 0, {"upper-bound": 0.94, "disconet": 0.91, "v2vnet": 0.9})
+    folder = tmp_path / "s1"
+    for key, ap in (("upper-bound", 0.95), ("disconet", 0.89), ("v2vnet", 0.9)):
+        _run(folder / key, 1, {key: ap}, target=key)
+    summary = summarize_seeds([table, folder])
+    assert summary.seeds == (0, 1) and summary.sources[1] == str(folder)
+    assert summary.target == "all, disconet+upper-bound+v2vnet"
+    assert [r.key for r in summary.rows] == ["upper-bound", "disconet", "v2vnet"]
+    links = {(c.upper, c.lower): c for c in summary.chain}
+    assert links[("disconet", "v2vnet")].ap_50 == pytest.approx((0.01, -0.01))
+    # `bench all` run into the same folder later: its rows repeat the methods' AP, so it fits
+    _run(folder / "all", 1, {"disconet": 0.89, "v2vnet": 0.9})
+    assert summarize_seeds([table, folder]).rows[1].ap_50 == (0.91, 0.89)
+    _run(folder / "all", 1, {"disconet": 0.5})
+    with pytest.raises(ValueError, match="row 'disconet' differs between"):
+        summarize_seeds([table, folder])
+    (folder / "all" / "results.json").unlink()
+    _run(folder / "when2com", 2, {"when2com": 0.8}, target="when2com")
+    with pytest.raises(ValueError, match="has another seed than .* one draw of one config"):
+        summarize_seeds([table, folder])
+
+
 def test_missing_and_unrelated_inputs(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="no results given"):
         summarize_seeds([])
