@@ -7,9 +7,10 @@ table. This module reads the `results.json` of runs that differ only in `--seed`
 table, config and dataset; `v2xsim bench --seeds` makes them, `v2xsim seeds` summarises any
 set on disk, a seed trained one `bench METHOD` at a time included) and reports, per row, the
 mean, sample standard deviation and range over seeds, and, per link of the paper's chain
-(upper-bound >= DiscoNet >= V2VNet >= When2com* >= lower-bound), the difference on each seed, its mean, a 95 % t-interval of that mean over
-seeds, and on how many seeds it holds. The interval answers "is the gap there for a new seed
-too?" (the test-set bootstrap of `benchmark.significance` answers it for new test frames).
+(upper-bound >= DiscoNet >= V2VNet >= When2com* >= lower-bound), the difference on each
+seed, its mean, a 95 % t-interval of that mean over seeds, and on how many seeds it holds.
+The interval answers "is the gap there for a new seed too?" (the test-set bootstrap of
+`benchmark.significance` answers it for new test frames).
 """
 
 from __future__ import annotations
