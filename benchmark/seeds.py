@@ -150,7 +150,7 @@ def _same_ap(a: MethodResult, b: MethodResult) -> bool:
 
 def _merge_methods(folder: Path, parts: list[Path]) -> _Run:
     """One seed trained as one `v2xsim bench METHOD --out FOLDER` per method: their rows as one
-    table. Every part must be the same draw (seed, threads, precision), config and dataset;
+    table. Every part must be the same seed and thread count, config and dataset;
     a row in two parts (e.g. `all/` beside the methods) must have the same AP in both."""
     runs = [_read_one(p) for p in parts]
     first = runs[0]
