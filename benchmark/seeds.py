@@ -154,23 +154,18 @@ def _merge_methods(folder: Path, parts: list[Path]) -> _Run:
     a row in two parts (e.g. `all/` beside the methods) must have the same AP in both."""
     runs = [_read_one(p) for p in parts]
     first = runs[0]
-    meta0 = first.doc.get("meta", {})
     rows: dict = {}
     where: dict = {}
     for run in runs:
-        meta = run.doc.get("meta", {})
-        for what, value, expected in (
-            ("table", run.table, first.table),
-            ("config", run.doc.get("config"), first.doc.get("config")),
-            ("dataset", meta.get("dataset_fingerprint"), meta0.get("dataset_fingerprint")),
-            ("seed", meta.get("seed", 0), meta0.get("seed", 0)),
-            ("threads per job", meta.get("threads_per_job"), meta0.get("threads_per_job")),
-        ):
-            if value != expected:
-                raise ValueError(
-                    f"{run.path} has another {what} than {first.path}; a seed's folder must hold "
-                    "one draw of one config"
-                )
+        (seed, how, _), (seed0, how0, _) = _draw(run.doc), _draw(first.doc)
+        what = _mismatch(run, first) or (
+            "seed" if seed != seed0 else "thread count" if how != how0 else None
+        )
+        if what:
+            raise ValueError(
+                f"{run.path} has another {what} than {first.path}; a seed's folder must hold "
+                "one draw of one config"
+            )
         for key, row in run.rows.items():
             if key in rows and not _same_ap(rows[key], row):
                 raise ValueError(
@@ -185,9 +180,30 @@ def _merge_methods(folder: Path, parts: list[Path]) -> _Run:
         precisions.update(run.doc.get("meta", {}).get("network_precision") or {})
     doc = {
         **first.doc,
-        "meta": {**meta0, "target": "+".join(targets), "network_precision": precisions},
+        "meta": {
+            **first.doc.get("meta", {}),
+            "target": "+".join(targets),
+            "network_precision": precisions,
+        },
     }
     return _Run(folder, doc, rows, first.table)
+
+
+def _mismatch(run: _Run, first: _Run) -> str | None:
+    """What `run` does not share with `first` among what every run of a summary must share:
+    its table ("target"), config and dataset; None when it fits."""
+    for what, value, expected in (
+        ("target", run.table, first.table),
+        ("config", run.doc.get("config"), first.doc.get("config")),
+        (
+            "dataset",
+            run.doc.get("meta", {}).get("dataset_fingerprint"),
+            first.doc.get("meta", {}).get("dataset_fingerprint"),
+        ),
+    ):
+        if value != expected:
+            return what
+    return None
 
 
 def _load(path: str | Path) -> _Run:
@@ -221,21 +237,15 @@ def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CH
     docs = [_load(p) for p in paths]
     first_run = docs[0]
     first_path, first = first_run.path, first_run.doc
-    meta0 = first.get("meta", {})
     seen: dict[tuple[int, object], Path] = {}
     for run in docs:
         p, doc = run.path, run.doc
-        meta = doc.get("meta", {})
-        for what, value, expected in (
-            ("target", run.table, first_run.table),
-            ("config", doc.get("config"), first.get("config")),
-            ("dataset", meta.get("dataset_fingerprint"), meta0.get("dataset_fingerprint")),
-        ):
-            if value != expected:
-                raise ValueError(
-                    f"{p} has another {what} than {first_path}; only runs that differ in "
-                    "their seed can be summarised together"
-                )
+        what = _mismatch(run, first_run)
+        if what:
+            raise ValueError(
+                f"{p} has another {what} than {first_path}; only runs that differ in "
+                "their seed can be summarised together"
+            )
         draw = _draw(doc)
         if draw in seen:
             raise ValueError(
