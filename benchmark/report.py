@@ -286,6 +286,12 @@ def write_results(
 
 def read_results(path: Path) -> list[MethodResult]:
     """The rows of a `results.json` (or of the one inside the folder `path`), in file order."""
+    return read_results_document(path)[1]
+
+
+def read_results_document(path: Path) -> tuple[dict, list[MethodResult]]:
+    """A `results.json` (or the one inside the folder `path`): its whole document (config,
+    meta, scoring) and its rows, parsed once; a one-line ValueError for a missing or foreign file."""
     p = Path(path)
     if p.is_dir():
         p = p / RESULTS_JSON
@@ -308,4 +314,4 @@ def read_results(path: Path) -> list[MethodResult]:
             values[key] = float("nan") if values[key] is None else float(values[key])
         values["bytes_per_frame"] = int(values["bytes_per_frame"])
         rows.append(MethodResult(**values))
-    return rows
+    return doc, rows

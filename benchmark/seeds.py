@@ -29,7 +29,7 @@ from benchmark.report import (
     MethodResult,
     json_safe,
     others_only_ap,
-    read_results,
+    read_results_document,
     write_text_atomic,
 )
 
@@ -132,12 +132,12 @@ def _table(target: object) -> str:
 
 
 def _read_one(path: Path) -> _Run:
-    """A results.json (or the folder holding it); read_results' one-line errors."""
+    """A results.json (or the folder holding it); read_results_document's one-line errors."""
     p = Path(path)
     if p.is_dir():
         p = p / RESULTS_JSON
-    rows = {r.extra.get("row", r.method): r for r in read_results(p)}
-    doc = json.loads(p.read_text(encoding="utf-8"))
+    doc, results = read_results_document(p)
+    rows = {r.extra.get("row", r.method): r for r in results}
     return _Run(p, doc, rows, _table(doc.get("meta", {}).get("target")))
 
 

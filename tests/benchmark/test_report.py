@@ -7,7 +7,14 @@ import math
 
 import pytest
 
-from benchmark.report import MethodResult, human_bytes, kd_gain_table, read_results, write_results
+from benchmark.report import (
+    MethodResult,
+    human_bytes,
+    kd_gain_table,
+    read_results,
+    read_results_document,
+    write_results,
+)
 
 ROWS = [
     MethodResult("upper-bound", "Upper-bound", True, False, False, 0.633, 0.602, 1_000_000),
@@ -32,6 +39,8 @@ def test_round_trip(tmp_path):
     assert "all-point" in doc["scoring"]["interpolation"]
     assert doc["results"][3]["ap_70"] is None  # strict JSON, no NaN literal
     assert not list((tmp_path / "out").glob("*.tmp"))
+    whole, rows = read_results_document(tmp_path / "out")
+    assert whole == doc and rows[:3] == ROWS[:3]
 
 
 def test_markdown_has_table_one_layout(tmp_path):
