@@ -154,10 +154,11 @@ def _merge_methods(folder: Path, parts: list[Path]) -> _Run:
     a row in two parts (e.g. `all/` beside the methods) must have the same AP in both."""
     runs = [_read_one(p) for p in parts]
     first = runs[0]
+    seed0, how0, _ = _draw(first.doc)
     rows: dict = {}
     where: dict = {}
     for run in runs:
-        (seed, how, _), (seed0, how0, _) = _draw(run.doc), _draw(first.doc)
+        seed, how, _ = _draw(run.doc)
         what = _mismatch(run, first) or (
             "seed" if seed != seed0 else "thread count" if how != how0 else None
         )
