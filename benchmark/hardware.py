@@ -2,7 +2,9 @@
 
 `train.autocast_bf16` asks for bfloat16 autocast, but a CPU runs it fast only with native
 bfloat16 instructions (avx512_bf16 or AMX); elsewhere PyTorch emulates it, about twice as slow
-as float32, so training falls back to float32. That fallback decides how long `bench` takes
+as float32, so training falls back to float32, in channels_last (NHWC) memory format: there
+oneDNN's float32 convolutions ran 1.2-1.3x as fast as in NCHW (docs/benchmark.md), while under
+bfloat16 autocast channels_last was the slower one. That fallback decides how long `bench` takes
 (without those instructions `cpu`'s training steps take several times as long) and, in the last
 digits, what it learns; so it is printed before training and stored with every checkpoint and
 result.
@@ -16,6 +18,7 @@ import torch
 
 BFLOAT16 = "bfloat16 autocast"
 FLOAT32 = "float32"
+FLOAT32_CHANNELS_LAST = "float32, channels_last"  #: the fallback of a CPU without bfloat16
 BF16_CPU_FLAGS = ("avx512_bf16", "amx_bf16")  # the /proc/cpuinfo flags of native bfloat16
 
 
@@ -34,10 +37,19 @@ def cpu_has_bf16(cpuinfo: str | None = None) -> bool:
 
 
 def training_precision(autocast_bf16: bool, device: torch.device) -> str:
-    """`BFLOAT16` where the config asks for it and the device runs it natively, else `FLOAT32`."""
+    """`BFLOAT16` where the config asks for it and the device runs it natively;
+    `FLOAT32_CHANNELS_LAST` where it asks on a CPU without it (the faster float32); else `FLOAT32`.
+    """
     if autocast_bf16 and (device.type == "cuda" or cpu_has_bf16()):
         return BFLOAT16
+    if autocast_bf16 and device.type == "cpu":
+        return FLOAT32_CHANNELS_LAST
     return FLOAT32
+
+
+def uses_channels_last(precision: str, channels_last_asked: bool) -> bool:
+    """Whether a network trains in channels_last: where the config asks, or as the fallback."""
+    return channels_last_asked or precision == FLOAT32_CHANNELS_LAST
 
 
 def machine_name(device: torch.device, cpuinfo: str | None = None) -> str:
@@ -55,11 +67,11 @@ def describe_precision(autocast_bf16: bool, device: torch.device) -> str:
     """One line for the log: the precision training uses here, and why when it is not the asked one."""
     precision = training_precision(autocast_bf16, device)
     line = f"precision: {precision} on {machine_name(device)}"
-    if autocast_bf16 and precision == FLOAT32:
+    if precision == FLOAT32_CHANNELS_LAST:
         line += (
             " (train.autocast_bf16 is on, but this CPU has no "
             + " / ".join(BF16_CPU_FLAGS)
-            + ": training runs in float32, which took 3-4.3x as long on our 2-core machines;"
-            " docs/benchmark.md)"
+            + ": training runs in float32, channels_last, which took about 2.5-3.5x as long on"
+            " our 2-core machines; docs/benchmark.md)"
         )
     return line

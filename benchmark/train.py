@@ -24,7 +24,7 @@ from tqdm import tqdm
 
 from benchmark.configs import BenchConfig
 from benchmark.data import FrameBatch, FrameDataset, collate_frames
-from benchmark.hardware import BFLOAT16, machine_name, training_precision
+from benchmark.hardware import BFLOAT16, machine_name, training_precision, uses_channels_last
 from models.config import BackboneConfig, ModelConfig
 
 CHECKPOINT_FORMAT = 1
@@ -332,9 +332,13 @@ def train_job(
         start_epoch = int(ckpt["epoch"])
 
     _seed_everything(seed)
-    model = build_network(job).to(info.device)
-    if tc.channels_last:
-        model = model.to(memory_format=torch.channels_last)
+    step_precision = training_precision(tc.autocast_bf16, info.device)
+    memory_format = (
+        torch.channels_last
+        if uses_channels_last(step_precision, tc.channels_last)
+        else torch.contiguous_format
+    )
+    model = build_network(job).to(info.device, memory_format=memory_format)
     optimizer = torch.optim.Adam(model.parameters(), lr=tc.lr)
     scheduler = torch.optim.lr_scheduler.MultiStepLR(
         optimizer, milestones=list(tc.milestones), gamma=tc.gamma
@@ -349,7 +353,9 @@ def train_job(
 
     teacher = None
     if job.teacher is not None:
-        teacher = load_trained(out_dir, config, job.teacher).to(info.device)
+        teacher = load_trained(out_dir, config, job.teacher).to(
+            info.device, memory_format=memory_format
+        )
         for p in teacher.parameters():
             p.requires_grad_(False)
 
@@ -380,7 +386,6 @@ def train_job(
     need_teacher_grid = job.input_grid == INPUT_TEACHER or teacher is not None
     train_set.with_teacher = need_teacher_grid  # skip unpacking grids nobody reads
 
-    step_precision = training_precision(tc.autocast_bf16, info.device)
     precision, machine = step_precision, machine_name(info.device)
     if ckpt is not None and ckpt.get("precision") not in (None, precision):
         precision = f"{ckpt['precision']}, resumed in {precision}"  # a resume on another machine

@@ -9,10 +9,12 @@ from benchmark import hardware
 from benchmark.hardware import (
     BFLOAT16,
     FLOAT32,
+    FLOAT32_CHANNELS_LAST,
     cpu_has_bf16,
     describe_precision,
     machine_name,
     training_precision,
+    uses_channels_last,
 )
 
 SKYLAKE = """processor\t: 0
@@ -42,7 +44,7 @@ def test_machine_name_is_the_cpu_model() -> None:
     [
         (False, False, FLOAT32),
         (False, True, FLOAT32),
-        (True, False, FLOAT32),
+        (True, False, FLOAT32_CHANNELS_LAST),
         (True, True, BFLOAT16),
     ],
 )
@@ -51,10 +53,18 @@ def test_bf16_only_where_asked_and_native(monkeypatch, asked, native, expected) 
     assert training_precision(asked, CPU) == expected
 
 
+def test_channels_last_where_asked_or_as_the_float32_fallback() -> None:
+    """The fallback trains NHWC (1.2-1.3x faster in float32); bf16 and plain float32 only on ask."""
+    assert uses_channels_last(FLOAT32_CHANNELS_LAST, False)
+    assert not uses_channels_last(FLOAT32, False) and not uses_channels_last(BFLOAT16, False)
+    assert uses_channels_last(FLOAT32, True) and uses_channels_last(BFLOAT16, True)
+
+
 def test_the_log_says_when_bf16_falls_back(monkeypatch) -> None:
     monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: False)
     line = describe_precision(True, CPU)
-    assert line.startswith("precision: float32 on ") and "no avx512_bf16 / amx_bf16" in line
+    assert line.startswith("precision: float32, channels_last on ")
+    assert "no avx512_bf16 / amx_bf16" in line
     assert "\n" not in line
     assert "autocast_bf16 is on" not in describe_precision(False, CPU)
     monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: True)

@@ -201,32 +201,39 @@ def test_corner_loss_trains_and_box_weight_scales_the_box_term(tmp_path: Path) -
     assert not torch.isclose(losses["smooth_l1", 1.0], losses["corner", 1.0])
 
 
-def test_bf16_asked_on_a_cpu_without_it_trains_float32_and_says_so(
+def test_bf16_asked_on_a_cpu_without_it_trains_float32_channels_last_and_says_so(
     tmp_path: Path, monkeypatch
 ) -> None:
-    """`cpu` asks for bfloat16 autocast; a CPU without native bf16 trains exactly as float32,
-    and the checkpoint records what was used (it was silent, with 'bfloat16 autocast' in the
-    config's description, while training ran in float32)."""
+    """`cpu` asks for bfloat16 autocast; a CPU without native bf16 trains exactly as float32 in
+    channels_last (1.2-1.3x faster there than NCHW; it trained NCHW before session 19), and the
+    checkpoint records what was used (it was silent, with 'bfloat16 autocast' in the config's
+    description, while training ran in float32)."""
     from benchmark import hardware
 
     torch.set_num_threads(1)
     asks = dataclasses.replace(
         TWO_EPOCHS, train=dataclasses.replace(TWO_EPOCHS.train, epochs=1, autocast_bf16=True)
     )
-    plain = dataclasses.replace(asks, train=dataclasses.replace(asks.train, autocast_bf16=False))
+    nhwc = dataclasses.replace(
+        asks, train=dataclasses.replace(asks.train, autocast_bf16=False, channels_last=True)
+    )
     data = _train_set(tmp_path, asks)
     monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: False)
     runs = {}
-    for name, config in (("asks", asks), ("plain", plain)):
+    for name, config in (("asks", asks), ("nhwc", nhwc)):
         job = JobFactory(config, "fake").plain("lower-bound")
         runs[name] = train_job(job, config, data, tmp_path / name, seed=1, progress=False)
-    assert runs["asks"].precision == runs["plain"].precision == "float32"
-    assert runs["asks"].epoch_losses == runs["plain"].epoch_losses
-    a, b = _weights(runs["asks"].checkpoint), _weights(runs["plain"].checkpoint)
+    assert runs["asks"].precision == "float32, channels_last"
+    assert runs["nhwc"].precision == "float32"  # asked for in the config, so in its fingerprint
+    assert runs["asks"].epoch_losses == runs["nhwc"].epoch_losses
+    a, b = _weights(runs["asks"].checkpoint), _weights(runs["nhwc"].checkpoint)
     for name in a:
         torch.testing.assert_close(a[name], b[name], rtol=0, atol=0, msg=name)
     saved = torch.load(runs["asks"].checkpoint, map_location="cpu", weights_only=False)
-    assert saved["precision"] == "float32" and saved["machine"]
+    assert saved["precision"] == "float32, channels_last" and saved["machine"]
+    convs = [w for w in saved["model"].values() if w.dim() == 4 and w.shape[-1] > 1]
+    assert convs and all(w.is_contiguous(memory_format=torch.channels_last) for w in convs)
+    assert not all(w.is_contiguous() for w in convs)
 
     # where the CPU has it, the same config trains under autocast and records that
     monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: True)
