@@ -71,7 +71,7 @@ def describe_precision(autocast_bf16: bool, device: torch.device) -> str:
         line += (
             " (train.autocast_bf16 is on, but this CPU has no "
             + " / ".join(BF16_CPU_FLAGS)
-            + ": training runs in float32, channels_last, which took about 2.5-3.5x as long on"
-            " our 2-core machines; docs/benchmark.md)"
+            + ": training runs in float32, channels_last; on our 2-core machines float32 took"
+            " 3-4.3x as long, channels_last 1.2-1.3x less than that; docs/benchmark.md)"
         )
     return line
