@@ -72,6 +72,9 @@ class TrainConfig:
     box_weight: float = 1.0  #: weight of the box loss against the focal loss
     steps_per_epoch: int | None = None  #: cap on optimiser steps an epoch (None: the whole set)
     autocast_bf16: bool = False  #: bfloat16 autocast on CPUs that support it
+    #: steps_per_epoch where autocast_bf16 is asked but the CPU has no bfloat16 and training
+    #: falls back to float32 (`BenchConfig.for_float32_fallback`); None: steps_per_epoch
+    float32_steps_per_epoch: int | None = None
     channels_last: bool = False
     num_workers: int = 0
 
@@ -80,6 +83,10 @@ class TrainConfig:
             raise ValueError(f"train.box_loss={self.box_loss!r}; allowed: {BOX_LOSSES}")
         if not self.box_weight >= 0:
             raise ValueError(f"train.box_weight={self.box_weight}: must be >= 0")
+        for name in ("steps_per_epoch", "float32_steps_per_epoch"):
+            value = getattr(self, name)
+            if value is not None and not value >= 1:
+                raise ValueError(f"train.{name}={value}: must be >= 1 or None")
 
 
 @dataclass(frozen=True)
@@ -127,6 +134,8 @@ class BenchConfig:
         the KD settings (`lambda_kd`, `kd_layers`), so changing those keeps it valid.
         """
         payload = {k: v for k, v in self.to_dict().items() if k not in ("description", "eval")}
+        # what a network trained with is `steps_per_epoch` after `for_float32_fallback`
+        payload["train"].pop("float32_steps_per_epoch")
         for section, fields_added in FIELDS_ADDED_LATER.items():  # old checkpoints stay valid
             for name, default in fields_added.items():
                 if payload[section].get(name) == default:
@@ -141,6 +150,18 @@ class BenchConfig:
             # the fusion; this keeps a network distilled under that naming from being reused
             payload["kd_maps"] = post_collaboration_maps(self.model.collab_level)
         return _hash(payload)
+
+    def for_float32_fallback(self) -> BenchConfig:
+        """This config as it trains where `train.autocast_bf16` is asked but the CPU has no
+        bfloat16 (`benchmark.hardware.training_precision`): float32 takes ~2.5x as long a step
+        there, so `train.float32_steps_per_epoch` (where set) replaces `steps_per_epoch` to keep
+        the config's wall-clock budget; its fingerprint is that of the schedule it trains."""
+        tc = self.train
+        if tc.float32_steps_per_epoch is None:
+            return self
+        return dataclasses.replace(
+            self, train=dataclasses.replace(tc, steps_per_epoch=tc.float32_steps_per_epoch)
+        )
 
     def settings_fingerprint(self) -> str:
         """Hash of every setting, post-processing included: names a `--set` variant's results."""
@@ -186,7 +207,8 @@ CPU = BenchConfig(
         "two CPU cores, `bench all` in <= 90 min on a 100-scene dataset: 13x128x128 BEV at 0.5 m, "
         "widths 8..128 (message 32 x 32 x 32 on 2 m cells, as the paper's), the box branch also "
         "reading the 1/2 map, every 5th key frame, "
-        "12 epochs x 150 steps of 4 frames per network, bfloat16 autocast, 3 car anchors a cell, "
+        "12 epochs x 150 steps of 4 frames per network with bfloat16 autocast (x 60 steps where "
+        "the CPU has no bfloat16 and trains in float32), 3 car anchors a cell, "
         "positives at IoU > 0.45, lambda_kd 1e1, score threshold 0.3, weighted NMS (merge IoU 0.5)"
     ),
     grid=BevGridSpec(cell_m=0.5),
@@ -219,6 +241,10 @@ CPU = BenchConfig(
         milestones=(9,),
         steps_per_epoch=150,
         autocast_bf16=True,
+        # without native bfloat16 (most laptops; the 2.00 GHz Xeon of sessions 15-20) a step
+        # in float32 takes ~2.5x as long: 150 steps took ~3 h for `bench all`, 60 took
+        # FIXME min with the same ordering (docs/benchmark.md, session 20)
+        float32_steps_per_epoch=60,
         # 1e5 (the paper's) swamps the detection loss for the whole short schedule: DiscoNet
         # scored AP 0.00 after 300 steps (synthetic data, docs/benchmark.md). On the 100-scene
         # dataset, chosen on the val split (docs/benchmark.md): DiscoNet AP@0.5 / AP@0.7 86.9 /
@@ -266,6 +292,7 @@ def with_overrides(config: BenchConfig, assignments: Sequence[str]) -> BenchConf
     (its fingerprint differs, so it needs its own `--out`). The value is a Python literal,
     or a comma list for a tuple field; ValueError naming the bad part otherwise."""
     changed: list[str] = []
+    set_here: set[str] = set()
     for text in assignments:
         key, sep, raw = text.partition("=")
         section, dot, name = key.strip().partition(".")
@@ -290,8 +317,14 @@ def with_overrides(config: BenchConfig, assignments: Sequence[str]) -> BenchConf
             raise ValueError(f"--set {text!r}: {exc}") from None
         config = dataclasses.replace(config, **{section: part})
         changed.append(f"{section}.{name}={value!r}")
+        set_here.add(f"{section}.{name}")
     if not changed:
         return config
+    if "train.steps_per_epoch" in set_here and "train.float32_steps_per_epoch" not in set_here:
+        # a schedule asked for by name is the one that trains, in any precision
+        config = dataclasses.replace(
+            config, train=dataclasses.replace(config.train, float32_steps_per_epoch=None)
+        )
     # the overrides first: the description they change ("12 epochs x 150 steps") follows as
     # what holds otherwise, so a printout never reads as the plain config's
     return dataclasses.replace(

@@ -231,8 +231,10 @@ def _describe_budget(config: BenchConfig, train_frames: int, test_frames: int) -
 
 def default_out_dir(config_name: str, overrides: Sequence[str] = ()) -> Path:
     """`data/bench/<config>`; a variant that trains differently: `data/bench/<config>-<fp>`."""
-    config = get_config(config_name, overrides)
-    if config.fingerprint() != get_config(config_name).fingerprint():
+    config, plain = get_config(config_name, overrides), get_config(config_name)
+    if config.fingerprint() != plain.fingerprint() or (
+        config.for_float32_fallback().fingerprint() != plain.for_float32_fallback().fingerprint()
+    ):
         return DEFAULT_OUT_ROOT / f"{config.name}-{config.fingerprint()[:8]}"
     return DEFAULT_OUT_ROOT / config.name
 
@@ -278,7 +280,7 @@ def run_bench(
 
     from benchmark.cache import anchors_khw5, build_cache, dataset_fingerprint
     from benchmark.data import FrameDataset
-    from benchmark.hardware import describe_precision
+    from benchmark.hardware import FLOAT32_CHANNELS_LAST, describe_precision, training_precision
     from benchmark.scheduler import (
         check_jobs,
         default_jobs,
@@ -298,7 +300,17 @@ def run_bench(
     if at_once > 1 and info.world_size > 1:
         raise ValueError(f"--jobs {at_once}: under torchrun every process trains the same network")
     say = log if info.is_main else (lambda s: None)
+    asked_steps = config.train.steps_per_epoch
+    if training_precision(config.train.autocast_bf16, info.device) == FLOAT32_CHANNELS_LAST:
+        config = config.for_float32_fallback()  # the same budget in float32: fewer steps
     say(f"bench {target}: config {config.name!r} ({config.description})")
+    if config.train.steps_per_epoch != asked_steps:
+        say(
+            f"float32 schedule: this CPU has no bfloat16, so {config.name} trains "
+            f"{config.train.steps_per_epoch} steps an epoch instead of {asked_steps} "
+            f"(train.float32_steps_per_epoch: the same time budget; --set "
+            f"train.steps_per_epoch={asked_steps} trains the bfloat16 schedule in float32)"
+        )
     say(f"config {config.name} = {config.to_dict()}")
     ds = open_dataset(dataroot, version)
     fingerprint = dataset_fingerprint(dataroot, version)

@@ -103,6 +103,12 @@ def load_network(row: Row, run: Path, trained_with: BenchConfig):
     try:
         return load_row_network(row, trained_with, run)
     except ValueError as exc:
+        fallback = trained_with.for_float32_fallback()  # trained where the CPU had no bf16?
+        if fallback.fingerprint() != trained_with.fingerprint():
+            try:
+                return load_row_network(row, fallback, run)
+            except ValueError:
+                pass
         raise SystemExit(f"{row.key}@{run}: {exc}") from None
 
 

@@ -296,3 +296,27 @@ def test_ablation_fusion_smoke_writes_table_three(
     assert (out / "ablation-fusion" / "kd_gain.png").stat().st_size > 1000
     doc = json.loads((out / "ablation-fusion" / "results.json").read_text())
     assert len(doc["results"]) == 14
+
+
+@pytest.mark.slow
+def test_a_cpu_without_bf16_trains_the_float32_schedule_and_says_so(
+    tiny_dataset: Path, tmp_path: Path, capsys, monkeypatch
+) -> None:
+    """`train.float32_steps_per_epoch` replaces steps_per_epoch where bfloat16 autocast is asked
+    on a CPU without it; such networks are not reused as the bfloat16 schedule's."""
+    from benchmark import hardware
+
+    out = tmp_path / "fp32"
+    args = ["lower-bound", "--config", "smoke", "--data", str(tiny_dataset), "--out", str(out)]
+    args += ["--set", "train.autocast_bf16=true", "--set", "train.float32_steps_per_epoch=2"]
+    monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: False)
+    rc, stdout, err = _bench(capsys, *args)
+    assert rc == 0, err
+    assert "float32 schedule: this CPU has no bfloat16, so smoke trains 2 steps an epoch" in stdout
+    assert "1 epochs x 2 steps x 2 frames" in stdout
+    (results,) = out.glob("lower-bound-*/results.json")
+    assert json.loads(results.read_text())["config"]["train"]["steps_per_epoch"] == 2
+    monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: True)
+    rc, stdout, err = _bench(capsys, *args)
+    assert rc == 2 and "trained with other settings of config 'smoke'" in err
+    assert "float32 schedule" not in stdout

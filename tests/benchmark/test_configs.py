@@ -108,3 +108,23 @@ def test_kd_layers_must_name_maps_after_the_collaboration() -> None:
     assert get_config("paper", ["train.kd_layers=H,M4"]).train.kd_layers == ("H", "M4")
     moved = get_config("cpu", ["model.collab_level=3"])
     assert moved.fingerprint(kd=True) != CPU.fingerprint(kd=True)
+
+
+def test_the_float32_fallback_trains_its_own_steps_under_that_schedule_s_fingerprint() -> None:
+    """`cpu` keeps the fingerprint its networks were saved with (session 14's), and its float32
+    fallback is the same config as `--set train.steps_per_epoch=60`."""
+    assert CPU.fingerprint() == "da6df61d6eb3858f"
+    assert CPU.fingerprint(kd=False) == "4e6573784ba9c3c3"
+    fallback = CPU.for_float32_fallback()
+    assert fallback.train.steps_per_epoch == CPU.train.float32_steps_per_epoch == 60
+    assert fallback.fingerprint() == get_config("cpu", ["train.steps_per_epoch=60"]).fingerprint()
+    assert fallback.fingerprint() != CPU.fingerprint()
+    # a schedule asked for by name trains in any precision
+    asked = get_config("cpu", ["train.steps_per_epoch=150"])
+    assert asked.for_float32_fallback().fingerprint() == asked.fingerprint() == CPU.fingerprint()
+    assert get_config("smoke").for_float32_fallback() == get_config("smoke")
+
+
+def test_a_step_count_below_one_is_refused_by_name() -> None:
+    with pytest.raises(ValueError, match=r"train.float32_steps_per_epoch=0: must be >= 1 or None"):
+        get_config("cpu", ["train.float32_steps_per_epoch=0"])

@@ -144,6 +144,26 @@ def test_runs_that_do_not_fit_together(tmp_path: Path, second: dict, message: st
         summarize_seeds([first, other])
 
 
+def test_results_from_before_the_float32_schedule_field_fit_with_those_after(
+    tmp_path: Path,
+) -> None:
+    """`train.float32_steps_per_epoch` (session 20) is not what a run trained with: its
+    `steps_per_epoch` is; a run stored without the field (and as a `--set` variant, with its
+    own description) fits with one stored with it."""
+    old_config = {"name": "cpu", "description": "overrides: x=1; otherwise ...", "train": {"x": 1}}
+    old = _run(tmp_path / "a", 0, {"disconet": 0.9}, config=old_config)
+    new_config = {
+        "name": "cpu",
+        "description": "cpu",
+        "train": {"x": 1, "float32_steps_per_epoch": 60},
+    }
+    new = _run(tmp_path / "b", 1, {"disconet": 0.8}, config=new_config)
+    assert [r.key for r in summarize_seeds([old, new]).rows] == ["disconet"]
+    other = {"name": "cpu", "train": {"x": 2, "float32_steps_per_epoch": 60}}
+    with pytest.raises(ValueError, match="has another config than"):
+        summarize_seeds([old, _run(tmp_path / "c", 2, {"disconet": 0.8}, config=other)])
+
+
 def test_same_seed_trained_another_way_is_another_draw(tmp_path: Path) -> None:
     # one at a time with all threads vs two at a time with one thread: other last digits
     first = _run(tmp_path / "a", 0, {"disconet": 0.9})

@@ -12,7 +12,7 @@ import torch
 from bench_fixtures import FakeReader
 
 from benchmark.cache import anchors_khw5, build_cache
-from benchmark.configs import SMOKE, get_config
+from benchmark.configs import SMOKE, get_config, with_overrides
 from benchmark.data import FrameDataset
 from benchmark.train import train_job
 
@@ -125,3 +125,16 @@ def test_load_network_refuses_with_one_line(script, smoke_run, spec, message):
         script.load_network(row, run, trained_with)
     text = str(err.value)
     assert message in text and "\n" not in text and row.key in text
+
+
+def test_load_network_takes_a_network_trained_on_the_float32_schedule(script, tmp_path):
+    """A network trained where the CPU had no bfloat16 (`BenchConfig.for_float32_fallback`) is
+    the named config's network too; one trained on another schedule is still refused."""
+    config = with_overrides(SMOKE, ["train.float32_steps_per_epoch=2"])
+    cache = build_cache(FakeReader(frames=2), "fake", config, tmp_path / "cache", progress=False)
+    data = FrameDataset(cache, "train", config.grid, anchors_khw5(config), max_frames=4)
+    row, run, trained_with = script.parse_network(f"lower-bound@{tmp_path}", config, "fake")
+    train_job(row.job, config.for_float32_fallback(), data, tmp_path, seed=0, progress=False)
+    assert not script.load_network(row, run, trained_with).training
+    with pytest.raises(SystemExit, match="trained with other settings of config"):
+        script.load_network(row, run, SMOKE)  # 4 steps an epoch in any precision
