@@ -5,9 +5,9 @@ bfloat16 instructions (avx512_bf16 or AMX); elsewhere PyTorch emulates it, about
 as float32, so training falls back to float32, in channels_last (NHWC) memory format: there
 oneDNN's float32 convolutions ran 1.2-1.3x as fast as in NCHW (docs/benchmark.md), while under
 bfloat16 autocast channels_last was the slower one. That fallback decides how long `bench` takes
-(without those instructions `cpu`'s training steps take several times as long) and, in the last
-digits, what it learns; so it is printed before training and stored with every checkpoint and
-result.
+(without those instructions `cpu`'s training steps take several times as long, so `cpu` trains
+fewer of them there: `BenchConfig.for_float32_fallback`) and, in the last digits, what it
+learns; so it is printed before training and stored with every checkpoint and result.
 """
 
 from __future__ import annotations
