@@ -243,7 +243,8 @@ CPU = BenchConfig(
         autocast_bf16=True,
         # without native bfloat16 (most laptops; the 2.00 GHz Xeon of sessions 15-20) a step
         # in float32 takes ~2.5x as long: 150 steps made `bench all` a ~3 h job there, 60 took
-        # 75.5 min, and the paper's whole chain held on that draw (docs/results.md, session 20)
+        # 75.5 min with the paper's whole chain on seed 0, but on seed 1 DiscoNet's KD had not
+        # converged and it fell 3.8 points behind V2VNet (docs/results.md, session 20)
         float32_steps_per_epoch=60,
         # 1e5 (the paper's) swamps the detection loss for the whole short schedule: DiscoNet
         # scored AP 0.00 after 300 steps (synthetic data, docs/benchmark.md). On the 100-scene
