@@ -133,9 +133,7 @@ class BenchConfig:
         `kd=False`: of a network trained without distillation, whose weights do not depend on
         the KD settings (`lambda_kd`, `kd_layers`), so changing those keeps it valid.
         """
-        payload = {k: v for k, v in self.to_dict().items() if k not in ("description", "eval")}
-        # what a network trained with is `steps_per_epoch` after `for_float32_fallback`
-        payload["train"].pop("float32_steps_per_epoch")
+        payload = {k: v for k, v in settings_as_trained(self.to_dict()).items() if k != "eval"}
         for section, fields_added in FIELDS_ADDED_LATER.items():  # old checkpoints stay valid
             for name, default in fields_added.items():
                 if payload[section].get(name) == default:
@@ -177,6 +175,17 @@ class BenchConfig:
             "max_agents": self.data.max_agents,
         }
         return _hash(payload)
+
+
+def settings_as_trained(config: dict) -> dict:
+    """A config dict (`BenchConfig.to_dict`, or as a results.json stores it) as far as it decides
+    what trained: without the description and without `train.float32_steps_per_epoch` (what
+    trained is `steps_per_epoch`, in place after `for_float32_fallback`; results from before
+    that field lack it). Anything that is not such a dict is returned as it is."""
+    if not isinstance(config, dict) or not isinstance(config.get("train"), dict):
+        return config
+    train = {k: v for k, v in config["train"].items() if k != "float32_steps_per_epoch"}
+    return {**{k: v for k, v in config.items() if k != "description"}, "train": train}
 
 
 def check_kd_layers(layers: Sequence[str], collab_level: int) -> None:

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from benchmark.configs import settings_as_trained
 from benchmark.report import (
     RESULTS_JSON,
     MethodResult,
@@ -195,7 +196,11 @@ def _mismatch(run: _Run, first: _Run) -> str | None:
     its table ("target"), config and dataset; None when it fits."""
     for what, value, expected in (
         ("target", run.table, first.table),
-        ("config", _as_trained(run.doc.get("config")), _as_trained(first.doc.get("config"))),
+        (
+            "config",
+            settings_as_trained(run.doc.get("config")),
+            settings_as_trained(first.doc.get("config")),
+        ),
         (
             "dataset",
             run.doc.get("meta", {}).get("dataset_fingerprint"),
@@ -205,17 +210,6 @@ def _mismatch(run: _Run, first: _Run) -> str | None:
         if value != expected:
             return what
     return None
-
-
-def _as_trained(config: dict | None) -> dict | None:
-    """A stored config as far as it decides what trained: its settings without the
-    description (the plain config's and a `--set` variant's read differently for the same
-    settings) and without `train.float32_steps_per_epoch` (what trained is `steps_per_epoch`,
-    stored after the float32 fallback applied it; results from before the field lack it)."""
-    if not isinstance(config, dict) or not isinstance(config.get("train"), dict):
-        return config
-    train = {k: v for k, v in config["train"].items() if k != "float32_steps_per_epoch"}
-    return {**{k: v for k, v in config.items() if k != "description"}, "train": train}
 
 
 def _load(path: str | Path) -> _Run:
