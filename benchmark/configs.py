@@ -75,6 +75,8 @@ class TrainConfig:
     #: steps_per_epoch where autocast_bf16 is asked but the CPU has no bfloat16 and training
     #: falls back to float32 (`BenchConfig.for_float32_fallback`); None: steps_per_epoch
     float32_steps_per_epoch: int | None = None
+    #: lambda_kd of that float32 schedule (its fewer steps may want another); None: lambda_kd
+    float32_lambda_kd: float | None = None
     channels_last: bool = False
     num_workers: int = 0
 
@@ -87,6 +89,12 @@ class TrainConfig:
             value = getattr(self, name)
             if value is not None and not value >= 1:
                 raise ValueError(f"train.{name}={value}: must be >= 1 or None")
+        if not self.lambda_kd >= 0:
+            raise ValueError(f"train.lambda_kd={self.lambda_kd}: must be >= 0")
+        if self.float32_lambda_kd is not None and not self.float32_lambda_kd >= 0:
+            raise ValueError(
+                f"train.float32_lambda_kd={self.float32_lambda_kd}: must be >= 0 or None"
+            )
 
 
 @dataclass(frozen=True)
@@ -153,13 +161,17 @@ class BenchConfig:
         """This config as it trains where `train.autocast_bf16` is asked but the CPU has no
         bfloat16 (`benchmark.hardware.training_precision`): float32 takes ~2.5x as long a step
         there, so `train.float32_steps_per_epoch` (where set) replaces `steps_per_epoch` to keep
-        the config's wall-clock budget; its fingerprint is that of the schedule it trains."""
+        the config's wall-clock budget, and `train.float32_lambda_kd` (where set) the lambda_kd
+        chosen for that shorter schedule; its fingerprint is that of the schedule it trains."""
         tc = self.train
-        if tc.float32_steps_per_epoch is None:
+        changes = {
+            name: getattr(tc, alternative)
+            for name, alternative in FLOAT32_ALTERNATIVES.items()
+            if getattr(tc, alternative) is not None
+        }
+        if not changes:
             return self
-        return dataclasses.replace(
-            self, train=dataclasses.replace(tc, steps_per_epoch=tc.float32_steps_per_epoch)
-        )
+        return dataclasses.replace(self, train=dataclasses.replace(tc, **changes))
 
     def settings_fingerprint(self) -> str:
         """Hash of every setting, post-processing included: names a `--set` variant's results."""
@@ -177,14 +189,21 @@ class BenchConfig:
         return _hash(payload)
 
 
+#: train fields and the `float32_*` field that replaces each one in the float32 schedule
+FLOAT32_ALTERNATIVES: dict[str, str] = {
+    "steps_per_epoch": "float32_steps_per_epoch",
+    "lambda_kd": "float32_lambda_kd",
+}
+
+
 def settings_as_trained(config: dict) -> dict:
     """A config dict (`BenchConfig.to_dict`, or as a results.json stores it) as far as it decides
-    what trained: without the description and without `train.float32_steps_per_epoch` (what
-    trained is `steps_per_epoch`, in place after `for_float32_fallback`; results from before
-    that field lack it). Anything that is not such a dict is returned as it is."""
+    what trained: without the description and without the `train.float32_*` alternatives (what
+    trained is `steps_per_epoch` and `lambda_kd`, in place after `for_float32_fallback`; results
+    from before those fields lack them). Anything that is not such a dict is returned as it is."""
     if not isinstance(config, dict) or not isinstance(config.get("train"), dict):
         return config
-    train = {k: v for k, v in config["train"].items() if k != "float32_steps_per_epoch"}
+    train = {k: v for k, v in config["train"].items() if k not in FLOAT32_ALTERNATIVES.values()}
     return {**{k: v for k, v in config.items() if k != "description"}, "train": train}
 
 
@@ -217,8 +236,8 @@ CPU = BenchConfig(
         "widths 8..128 (message 32 x 32 x 32 on 2 m cells, as the paper's), the box branch also "
         "reading the 1/2 map, every 5th key frame, "
         "12 epochs x 150 steps of 4 frames per network with bfloat16 autocast (x 60 steps where "
-        "the CPU has no bfloat16 and trains in float32), 3 car anchors a cell, "
-        "positives at IoU > 0.45, lambda_kd 1e1, score threshold 0.3, weighted NMS (merge IoU 0.5)"
+        "the CPU has no bfloat16 and trains in float32), 3 car anchors a cell, positives at IoU > "
+        "0.45, lambda_kd 1e1 (3 in float32), score threshold 0.3, weighted NMS (merge IoU 0.5)"
     ),
     grid=BevGridSpec(cell_m=0.5),
     # the three car-sized reference anchors (2 x 4 m at 0, 90, -45 deg): our cars are 2.2-6.3 m
@@ -253,8 +272,14 @@ CPU = BenchConfig(
         # without native bfloat16 (most laptops; the 2.00 GHz Xeon of sessions 15-20) a step
         # in float32 takes ~2.5x as long: 150 steps made `bench all` a ~3 h job there, 60 took
         # 75.5 min with the paper's whole chain on seed 0, but on seed 1 DiscoNet's KD had not
-        # converged and it fell 3.8 points behind V2VNet (docs/results.md, session 20)
+        # converged and it fell 3.8 points behind V2VNet (docs/results.md, session 20), so that
+        # schedule has its own lambda_kd (float32_lambda_kd below)
         float32_steps_per_epoch=60,
+        # 60 steps and lambda_kd 1e1 left seed 1's student far from its teacher (KD term 0.19
+        # at the end) and 3.8 / 7.4 points behind V2VNet. Chosen on the val split over seeds 0
+        # and 1 (docs/benchmark.md, session 21): AP@0.5 / AP@0.7 78.9 / 55.6 at 1e1, 82.2 /
+        # 56.0 at 3, 82.0 / 55.5 at 1 (V2VNet 83.0 / 56.2)
+        float32_lambda_kd=3.0,
         # 1e5 (the paper's) swamps the detection loss for the whole short schedule: DiscoNet
         # scored AP 0.00 after 300 steps (synthetic data, docs/benchmark.md). On the 100-scene
         # dataset, chosen on the val split (docs/benchmark.md): DiscoNet AP@0.5 / AP@0.7 86.9 /
@@ -330,11 +355,14 @@ def with_overrides(config: BenchConfig, assignments: Sequence[str]) -> BenchConf
         set_here.add(f"{section}.{name}")
     if not changed:
         return config
-    if "train.steps_per_epoch" in set_here and "train.float32_steps_per_epoch" not in set_here:
-        # a schedule asked for by name is the one that trains, in any precision
-        config = dataclasses.replace(
-            config, train=dataclasses.replace(config.train, float32_steps_per_epoch=None)
-        )
+    # a setting asked for by name is the one that trains, in any precision
+    cleared = {
+        alternative: None
+        for name, alternative in FLOAT32_ALTERNATIVES.items()
+        if f"train.{name}" in set_here and f"train.{alternative}" not in set_here
+    }
+    if cleared:
+        config = dataclasses.replace(config, train=dataclasses.replace(config.train, **cleared))
     # the overrides first: the description they change ("12 epochs x 150 steps") follows as
     # what holds otherwise, so a printout never reads as the plain config's
     return dataclasses.replace(

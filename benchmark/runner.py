@@ -229,6 +229,23 @@ def _describe_budget(config: BenchConfig, train_frames: int, test_frames: int) -
     )
 
 
+def float32_schedule_line(asked: BenchConfig, trains: BenchConfig) -> str:
+    """What the float32 schedule changes against the asked config, and how to undo it."""
+    a, t = asked.train, trains.train
+    changes, undo = [], []
+    if t.steps_per_epoch != a.steps_per_epoch:
+        changes.append(f"{t.steps_per_epoch} steps an epoch instead of {a.steps_per_epoch}")
+        undo.append(f"--set train.steps_per_epoch={a.steps_per_epoch}")
+    if t.lambda_kd != a.lambda_kd:
+        changes.append(f"lambda_kd {t.lambda_kd:g} instead of {a.lambda_kd:g}")
+        undo.append(f"--set train.lambda_kd={a.lambda_kd:g}")
+    return (
+        f"float32 schedule: this CPU has no bfloat16, so {trains.name} trains "
+        f"{' and '.join(changes)} (train.float32_*: the same time budget, docs/benchmark.md; "
+        f"{' '.join(undo)} trains the bfloat16 schedule in float32)"
+    )
+
+
 def default_out_dir(config_name: str, overrides: Sequence[str] = ()) -> Path:
     """`data/bench/<config>`; a variant that trains differently: `data/bench/<config>-<fp>`."""
     config, plain = get_config(config_name, overrides), get_config(config_name)
@@ -300,17 +317,12 @@ def run_bench(
     if at_once > 1 and info.world_size > 1:
         raise ValueError(f"--jobs {at_once}: under torchrun every process trains the same network")
     say = log if info.is_main else (lambda s: None)
-    asked_steps = config.train.steps_per_epoch
+    asked = config
     if training_precision(config.train.autocast_bf16, info.device) == FLOAT32_CHANNELS_LAST:
         config = config.for_float32_fallback()  # the same budget in float32: fewer steps
     say(f"bench {target}: config {config.name!r} ({config.description})")
-    if config.train.steps_per_epoch != asked_steps:
-        say(
-            f"float32 schedule: this CPU has no bfloat16, so {config.name} trains "
-            f"{config.train.steps_per_epoch} steps an epoch instead of {asked_steps} "
-            f"(train.float32_steps_per_epoch: the same time budget; --set "
-            f"train.steps_per_epoch={asked_steps} trains the bfloat16 schedule in float32)"
-        )
+    if config != asked:
+        say(float32_schedule_line(asked, config))
     say(f"config {config.name} = {config.to_dict()}")
     ds = open_dataset(dataroot, version)
     fingerprint = dataset_fingerprint(dataroot, version)

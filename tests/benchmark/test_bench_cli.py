@@ -309,13 +309,18 @@ def test_a_cpu_without_bf16_trains_the_float32_schedule_and_says_so(
     out = tmp_path / "fp32"
     args = ["lower-bound", "--config", "smoke", "--data", str(tiny_dataset), "--out", str(out)]
     args += ["--set", "train.autocast_bf16=true", "--set", "train.float32_steps_per_epoch=2"]
+    args += ["--set", "train.float32_lambda_kd=2"]
     monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: False)
     rc, stdout, err = _bench(capsys, *args)
     assert rc == 0, err
-    assert "float32 schedule: this CPU has no bfloat16, so smoke trains 2 steps an epoch" in stdout
-    assert "1 epochs x 2 steps x 2 frames" in stdout
+    line = "float32 schedule: this CPU has no bfloat16, so smoke trains 2 steps an epoch instead "
+    line += "of 4 and lambda_kd 2 instead of 100000 "
+    assert line in stdout
+    assert "--set train.steps_per_epoch=4 --set train.lambda_kd=100000 trains the" in stdout
+    assert "1 epochs x 2 steps x 2 frames" in stdout and "lambda_kd 2;" in stdout
     (results,) = out.glob("lower-bound-*/results.json")
-    assert json.loads(results.read_text())["config"]["train"]["steps_per_epoch"] == 2
+    stored = json.loads(results.read_text())["config"]["train"]
+    assert (stored["steps_per_epoch"], stored["lambda_kd"]) == (2, 2.0)
     monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: True)
     rc, stdout, err = _bench(capsys, *args)
     assert rc == 2 and "trained with other settings of config 'smoke'" in err

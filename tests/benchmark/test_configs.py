@@ -112,19 +112,31 @@ def test_kd_layers_must_name_maps_after_the_collaboration() -> None:
 
 def test_the_float32_fallback_trains_its_own_steps_under_that_schedule_s_fingerprint() -> None:
     """`cpu` keeps the fingerprint its networks were saved with (session 14's), and its float32
-    fallback is the same config as `--set train.steps_per_epoch=60`."""
+    fallback is the same config as `--set train.steps_per_epoch=60 --set train.lambda_kd=L`."""
     assert CPU.fingerprint() == "da6df61d6eb3858f"
     assert CPU.fingerprint(kd=False) == "4e6573784ba9c3c3"
     fallback = CPU.for_float32_fallback()
     assert fallback.train.steps_per_epoch == CPU.train.float32_steps_per_epoch == 60
-    assert fallback.fingerprint() == get_config("cpu", ["train.steps_per_epoch=60"]).fingerprint()
-    assert fallback.fingerprint() != CPU.fingerprint()
-    # a schedule asked for by name trains in any precision
-    asked = get_config("cpu", ["train.steps_per_epoch=150"])
+    kd = CPU.train.float32_lambda_kd
+    assert fallback.train.lambda_kd == kd != CPU.train.lambda_kd
+    by_hand = get_config("cpu", ["train.steps_per_epoch=60", f"train.lambda_kd={kd}"])
+    assert fallback.fingerprint() == by_hand.fingerprint() != CPU.fingerprint()
+    # a network without KD does not depend on lambda_kd: session 20's 60-step ones stay valid
+    steps_only = get_config("cpu", ["train.steps_per_epoch=60"])
+    assert fallback.fingerprint(kd=False) == steps_only.fingerprint(kd=False)
+    assert fallback.fingerprint() != steps_only.fingerprint()
+    # a setting asked for by name trains in any precision, the other one still falls back
+    asked = get_config("cpu", ["train.steps_per_epoch=150", "train.lambda_kd=10"])
     assert asked.for_float32_fallback().fingerprint() == asked.fingerprint() == CPU.fingerprint()
+    kd_only = get_config("cpu", ["train.lambda_kd=1"]).for_float32_fallback().train
+    assert (kd_only.steps_per_epoch, kd_only.lambda_kd) == (60, 1.0)
     assert get_config("smoke").for_float32_fallback() == get_config("smoke")
 
 
 def test_a_step_count_below_one_is_refused_by_name() -> None:
     with pytest.raises(ValueError, match=r"train.float32_steps_per_epoch=0: must be >= 1 or None"):
         get_config("cpu", ["train.float32_steps_per_epoch=0"])
+    with pytest.raises(ValueError, match=r"train.float32_lambda_kd=-1.0: must be >= 0 or None"):
+        get_config("cpu", ["train.float32_lambda_kd=-1"])
+    with pytest.raises(ValueError, match=r"train.lambda_kd=-3.0: must be >= 0"):
+        get_config("cpu", ["train.lambda_kd=-3"])

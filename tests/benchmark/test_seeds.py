@@ -147,15 +147,15 @@ def test_runs_that_do_not_fit_together(tmp_path: Path, second: dict, message: st
 def test_results_from_before_the_float32_schedule_field_fit_with_those_after(
     tmp_path: Path,
 ) -> None:
-    """`train.float32_steps_per_epoch` (session 20) is not what a run trained with: its
-    `steps_per_epoch` is; a run stored without the field (and as a `--set` variant, with its
+    """`train.float32_steps_per_epoch` and `float32_lambda_kd` (sessions 20, 21) are not what a
+    run trained with: its `steps_per_epoch` and `lambda_kd` are; a run stored without the field (and as a `--set` variant, with its
     own description) fits with one stored with it."""
     old_config = {"name": "cpu", "description": "overrides: x=1; otherwise ...", "train": {"x": 1}}
     old = _run(tmp_path / "a", 0, {"disconet": 0.9}, config=old_config)
     new_config = {
         "name": "cpu",
         "description": "cpu",
-        "train": {"x": 1, "float32_steps_per_epoch": 60},
+        "train": {"x": 1, "float32_steps_per_epoch": 60, "float32_lambda_kd": 3.0},
     }
     new = _run(tmp_path / "b", 1, {"disconet": 0.8}, config=new_config)
     assert [r.key for r in summarize_seeds([old, new]).rows] == ["disconet"]
