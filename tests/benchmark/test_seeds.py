@@ -148,8 +148,8 @@ def test_results_from_before_the_float32_schedule_field_fit_with_those_after(
     tmp_path: Path,
 ) -> None:
     """`train.float32_steps_per_epoch` and `float32_lambda_kd` (sessions 20, 21) are not what a
-    run trained with: its `steps_per_epoch` and `lambda_kd` are; a run stored without the field (and as a `--set` variant, with its
-    own description) fits with one stored with it."""
+    run trained with: its `steps_per_epoch` and `lambda_kd` are; a run stored without those fields
+    (and as a `--set` variant, with its own description) fits with one stored with them."""
     old_config = {"name": "cpu", "description": "overrides: x=1; otherwise ...", "train": {"x": 1}}
     old = _run(tmp_path / "a", 0, {"disconet": 0.9}, config=old_config)
     new_config = {
