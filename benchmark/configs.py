@@ -68,6 +68,9 @@ class TrainConfig:
     gamma: float = 0.5
     lambda_kd: float = 1e5
     kd_layers: tuple[str, ...] = ("H", "M1", "M2", "M3")
+    #: epochs over which lambda_kd ramps linearly from ~0 to its value, step by step (0: none),
+    #: so that a short schedule's student learns to detect before it is held to the teacher
+    kd_warmup_epochs: int = 0
     box_loss: str = "smooth_l1"  #: the paper's; "corner" is the reference code's
     box_weight: float = 1.0  #: weight of the box loss against the focal loss
     steps_per_epoch: int | None = None  #: cap on optimiser steps an epoch (None: the whole set)
@@ -91,6 +94,8 @@ class TrainConfig:
                 raise ValueError(f"train.{name}={value}: must be >= 1 or None")
         if not self.lambda_kd >= 0:
             raise ValueError(f"train.lambda_kd={self.lambda_kd}: must be >= 0")
+        if not self.kd_warmup_epochs >= 0:
+            raise ValueError(f"train.kd_warmup_epochs={self.kd_warmup_epochs}: must be >= 0")
         if self.float32_lambda_kd is not None and not self.float32_lambda_kd >= 0:
             raise ValueError(
                 f"train.float32_lambda_kd={self.float32_lambda_kd}: must be >= 0 or None"
@@ -109,10 +114,13 @@ class EvalConfig:
     merge_iou: float | None = None
 
 
+#: the `TrainConfig` fields that only distillation reads
+KD_SETTINGS = ("lambda_kd", "kd_layers", "kd_warmup_epochs")
+
 #: settings added after networks were trained without them, with the value they had implicitly:
 #: left out of `BenchConfig.fingerprint` at that value, so those checkpoints stay valid
 FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
-    "train": {"box_weight": 1.0},
+    "train": {"box_weight": 1.0, "kd_warmup_epochs": 0},
     "model": {"upsample": "nearest", "cls_head_maps": 1, "box_head_maps": 1},
 }
 
@@ -139,7 +147,7 @@ class BenchConfig:
         """Hash of everything that changes a trained model (16 hex digits).
 
         `kd=False`: of a network trained without distillation, whose weights do not depend on
-        the KD settings (`lambda_kd`, `kd_layers`), so changing those keeps it valid.
+        the KD settings (`KD_SETTINGS`), so changing those keeps it valid.
         """
         payload = {k: v for k, v in settings_as_trained(self.to_dict()).items() if k != "eval"}
         for section, fields_added in FIELDS_ADDED_LATER.items():  # old checkpoints stay valid
@@ -147,9 +155,7 @@ class BenchConfig:
                 if payload[section].get(name) == default:
                     del payload[section][name]
         if not kd:
-            payload["train"] = {
-                k: v for k, v in payload["train"].items() if k not in ("lambda_kd", "kd_layers")
-            }
+            payload["train"] = {k: v for k, v in payload["train"].items() if k not in KD_SETTINGS}
         else:
             # what the KD layer names mean (name -> encoder level): until session 12 "M1" was
             # decoder stage 1 whatever the collaboration level, on `cpu` a map computed before

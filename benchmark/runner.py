@@ -221,10 +221,12 @@ def _describe_budget(config: BenchConfig, train_frames: int, test_frames: int) -
     tc = config.train
     steps_full = int(np.ceil(train_frames / tc.batch_frames))
     steps = steps_full if tc.steps_per_epoch is None else min(steps_full, tc.steps_per_epoch)
+    warmup = f" (ramped over {tc.kd_warmup_epochs} epochs)" if tc.kd_warmup_epochs else ""
     return (
         f"training budget per network: {tc.epochs} epochs x {steps} steps x {tc.batch_frames} frames "
         f"= {tc.epochs * steps * tc.batch_frames} frame passes (of {train_frames} training frames); "
-        f"Adam lr {tc.lr}, MultiStepLR {list(tc.milestones)} x {tc.gamma}, lambda_kd {tc.lambda_kd:g}; "
+        f"Adam lr {tc.lr}, MultiStepLR {list(tc.milestones)} x {tc.gamma}, "
+        f"lambda_kd {tc.lambda_kd:g}{warmup}; "
         f"scoring on {test_frames} test frames"
     )
 

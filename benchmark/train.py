@@ -276,6 +276,16 @@ def compute_loss(
     return total, parts
 
 
+def kd_weight(lambda_kd: float, warmup_epochs: int, epoch: int, step: int, steps: int) -> float:
+    """lambda_kd at optimiser step `step` (0-based) of epoch `epoch` (0-based) of `steps`: it
+    ramps linearly over the first `warmup_epochs` epochs (reaching lambda_kd at the last step of
+    the ramp), then stays; `warmup_epochs` 0 keeps it constant, the paper's recipe."""
+    if warmup_epochs <= 0:
+        return lambda_kd
+    done = epoch * steps + step + 1
+    return lambda_kd * min(1.0, done / (warmup_epochs * steps))
+
+
 # --------------------------------------------------------------------------- the loop
 def _seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
@@ -425,7 +435,7 @@ def train_job(
                 batch,
                 _float_output(t_out),
                 job.kd_layers,
-                tc.lambda_kd,
+                kd_weight(tc.lambda_kd, tc.kd_warmup_epochs, epoch, step, steps),
                 tc.box_loss,
                 tc.box_weight,
                 anchors_hwk5,

@@ -140,3 +140,5 @@ def test_a_step_count_below_one_is_refused_by_name() -> None:
         get_config("cpu", ["train.float32_lambda_kd=-1"])
     with pytest.raises(ValueError, match=r"train.lambda_kd=-3.0: must be >= 0"):
         get_config("cpu", ["train.lambda_kd=-3"])
+    with pytest.raises(ValueError, match=r"train.kd_warmup_epochs=-2: must be >= 0"):
+        get_config("cpu", ["train.kd_warmup_epochs=-2"])

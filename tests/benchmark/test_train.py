@@ -21,6 +21,7 @@ from benchmark.train import (
     compute_loss,
     dense_box_targets,
     head_anchors,
+    kd_weight,
     load_checkpoint,
     load_trained,
     train_job,
@@ -151,6 +152,34 @@ def test_distillation_trains_student_from_the_frozen_teacher(tmp_path: Path) -> 
     after = _weights(teacher.checkpoint)
     for name in before:
         torch.testing.assert_close(before[name], after[name], rtol=0, atol=0)
+
+
+def test_kd_weight_ramps_linearly_over_the_warmup_then_stays() -> None:
+    assert kd_weight(10.0, 0, epoch=0, step=0, steps=60) == 10.0
+    ramp = [kd_weight(10.0, 3, epoch=e, step=s, steps=60) for e in range(12) for s in range(60)]
+    assert ramp[0] == pytest.approx(10.0 / 180) and ramp[89] == pytest.approx(5.0)
+    assert ramp[179] == 10.0 and set(ramp[179:]) == {10.0}
+    assert all(a < b for a, b in zip(ramp[:179], ramp[1:180], strict=True))
+
+
+def test_kd_warmup_lowers_the_first_epochs_kd_and_enters_only_distilled_fingerprints(
+    tmp_path: Path,
+) -> None:
+    """`train.kd_warmup_epochs` reaches the loss (the smoke config's lambda_kd 1e5 dominates its
+    first epoch without it) and, like lambda_kd, leaves the networks without KD valid."""
+    data = _train_set(tmp_path, SMOKE)
+    warm = dataclasses.replace(SMOKE, train=dataclasses.replace(SMOKE.train, kd_warmup_epochs=1000))
+    assert warm.fingerprint(kd=False) == SMOKE.fingerprint(kd=False)
+    assert warm.fingerprint() != SMOKE.fingerprint()
+    jobs = JobFactory(SMOKE, "fake")
+    teacher = train_job(jobs.teacher(), SMOKE, data, tmp_path / "plain", progress=False)
+    plain = train_job(jobs.plain("disconet"), SMOKE, data, tmp_path / "plain", progress=False)
+    (tmp_path / "warm" / "checkpoints").mkdir(parents=True)
+    checkpoint_path(tmp_path / "warm", "upper-bound").write_bytes(teacher.checkpoint.read_bytes())
+    warm_jobs = JobFactory(warm, "fake")
+    assert train_job(warm_jobs.teacher(), warm, data, tmp_path / "warm", progress=False).reused
+    ramped = train_job(warm_jobs.plain("disconet"), warm, data, tmp_path / "warm", progress=False)
+    assert ramped.epoch_losses[0] < plain.epoch_losses[0] / 10
 
 
 def test_dense_box_targets_scatter_the_positives(tmp_path: Path) -> None:
