@@ -284,7 +284,9 @@ CPU = BenchConfig(
         # 60 steps and lambda_kd 1e1 left seed 1's student far from its teacher (KD term 0.19
         # at the end) and 3.8 / 7.4 points behind V2VNet. Chosen on the val split over seeds 0
         # and 1 (docs/benchmark.md, session 21): AP@0.5 / AP@0.7 78.9 / 55.6 at 1e1, 82.2 /
-        # 56.0 at 3, 82.0 / 55.5 at 1 (V2VNet 83.0 / 56.2)
+        # 56.0 at 3, 82.0 / 55.5 at 1 (V2VNet 83.0 / 56.2). Over seeds 0-2 (session 22): 81.2 /
+        # 54.4 at 3, 81.4 / 53.3 at 1e1 ramped over 3 epochs (train.kd_warmup_epochs), 82.0 /
+        # 53.7 without KD: at 60 steps the distillation is worth nothing measurable
         float32_lambda_kd=3.0,
         # 1e5 (the paper's) swamps the detection loss for the whole short schedule: DiscoNet
         # scored AP 0.00 after 300 steps (synthetic data, docs/benchmark.md). On the 100-scene
