@@ -232,15 +232,18 @@ def _describe_budget(config: BenchConfig, train_frames: int, test_frames: int) -
 
 
 def float32_schedule_line(asked: BenchConfig, trains: BenchConfig) -> str:
-    """What the float32 schedule changes against the asked config, and how to undo it."""
+    """What the float32 schedule changes against the asked config, and how to undo it ("" where
+    nothing that trains changes: lambda_kd is not named when no layer is distilled)."""
     a, t = asked.train, trains.train
     changes, undo = [], []
     if t.steps_per_epoch != a.steps_per_epoch:
         changes.append(f"{t.steps_per_epoch} steps an epoch instead of {a.steps_per_epoch}")
         undo.append(f"--set train.steps_per_epoch={a.steps_per_epoch}")
-    if t.lambda_kd != a.lambda_kd:
+    if t.lambda_kd != a.lambda_kd and t.kd_layers:
         changes.append(f"lambda_kd {t.lambda_kd:g} instead of {a.lambda_kd:g}")
         undo.append(f"--set train.lambda_kd={a.lambda_kd:g}")
+    if not changes:
+        return ""
     return (
         f"float32 schedule: this CPU has no bfloat16, so {trains.name} trains "
         f"{' and '.join(changes)} (train.float32_*: the same time budget, docs/benchmark.md; "
@@ -323,8 +326,8 @@ def run_bench(
     if training_precision(config.train.autocast_bf16, info.device) == FLOAT32_CHANNELS_LAST:
         config = config.for_float32_fallback()  # the same budget in float32: fewer steps
     say(f"bench {target}: config {config.name!r} ({config.description})")
-    if config != asked:
-        say(float32_schedule_line(asked, config))
+    if config != asked and (line := float32_schedule_line(asked, config)):
+        say(line)
     say(f"config {config.name} = {config.to_dict()}")
     ds = open_dataset(dataroot, version)
     fingerprint = dataset_fingerprint(dataroot, version)

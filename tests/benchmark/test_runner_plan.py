@@ -5,7 +5,14 @@ from __future__ import annotations
 import pytest
 
 from benchmark.configs import get_config
-from benchmark.runner import FUSION_STRATEGIES, JobFactory, plan_rows, results_title, training_order
+from benchmark.runner import (
+    FUSION_STRATEGIES,
+    JobFactory,
+    float32_schedule_line,
+    plan_rows,
+    results_title,
+    training_order,
+)
 
 
 @pytest.fixture(scope="module")
@@ -90,3 +97,15 @@ def test_titles_name_the_papers_table():
 def test_unknown_target(jobs):
     with pytest.raises(ValueError, match="unknown method 'nope'; allowed: lower-bound"):
         plan_rows("nope", jobs)
+
+
+def test_the_float32_line_names_lambda_kd_only_where_a_layer_is_distilled() -> None:
+    """`--set train.kd_layers=` trains no KD: the line said "lambda_kd 3 instead of 10" anyway."""
+    line = float32_schedule_line(get_config("cpu"), get_config("cpu").for_float32_fallback())
+    assert "60 steps an epoch instead of 150 and lambda_kd 3 instead of 10" in line
+    no_kd = get_config("cpu", ["train.kd_layers="])
+    line = float32_schedule_line(no_kd, no_kd.for_float32_fallback())
+    assert "60 steps an epoch instead of 150 (" in line and "lambda_kd" not in line.split("(")[0]
+    assert "--set train.lambda_kd" not in line
+    asked = get_config("cpu", ["train.kd_layers=", "train.steps_per_epoch=150"])
+    assert float32_schedule_line(asked, asked.for_float32_fallback()) == ""
