@@ -326,7 +326,7 @@ def run_bench(
     if training_precision(config.train.autocast_bf16, info.device) == FLOAT32_CHANNELS_LAST:
         config = config.for_float32_fallback()  # the same budget in float32: fewer steps
     say(f"bench {target}: config {config.name!r} ({config.description})")
-    if config != asked and (line := float32_schedule_line(asked, config)):
+    if line := float32_schedule_line(asked, config):
         say(line)
     say(f"config {config.name} = {config.to_dict()}")
     ds = open_dataset(dataroot, version)
