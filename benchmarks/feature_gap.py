@@ -1,0 +1,139 @@
+"""How teacher-like are each network's maps after the collaboration? The KD loss and linear CKA on VAL.
+
+    .venv/bin/python benchmarks/feature_gap.py upper-bound@runs/float32-s3 \
+        disconet@runs/float32-s3 disconet@runs/f32-nokd-s3@train.kd_layers= \
+        v2vnet@runs/float32-s3 lower-bound@runs/float32-s3
+
+The first network is the teacher (the upper-bound, fed every agent's points); every other one is
+fed its own scans, as in `v2xsim bench`. Arguments as in bootstrap_ap.py
+(ROW@RUN_DIR[@SECTION.FIELD=VALUE...]). Per network and per map KD can pair (H, M1, ...: the
+fused map and the decoder stages after it, `models.backbone.post_collaboration_maps`) it prints,
+over every cell of every present agent of the val frames:
+
+- KL: the distillation term itself, the mean over cells x channels of KL(softmax_c(teacher) ||
+  softmax_c(network)) (`models.losses.kd_loss`), which DiscoNet minimises;
+- CKA: linear centred kernel alignment of the two maps' per-cell vectors (1: one map is a
+  rotation and scaling of the other, 0: nothing linear in common).
+
+Why both: the KL compares channel k with channel k, so it is large for any network never told
+the teacher's channel order, however much it knows; CKA is blind to the order (and to any
+rotation of the channels). If distillation lowers the KL but leaves CKA where a network without
+it has it, what KD taught is the teacher's coordinates, not more of what the teacher sees.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+
+import torch
+import trained_networks
+from torch.utils.data import DataLoader
+
+from benchmark.cache import anchors_khw5, build_cache
+from benchmark.data import FrameDataset, collate_frames
+from benchmark.train import input_bev
+from models.backbone import post_collaboration_maps
+from models.losses import kd_loss
+
+
+@dataclass
+class CrossMoments:
+    """Running first and second moments of paired rows (x [n, c], y [n, d]) for linear CKA,
+    so a split's cells never need to sit in memory at once (float64)."""
+
+    n: int = 0
+    sx: torch.Tensor | None = None
+    sy: torch.Tensor | None = None
+    sxx: torch.Tensor | None = None
+    syy: torch.Tensor | None = None
+    syx: torch.Tensor | None = None
+
+    def update(self, x: torch.Tensor, y: torch.Tensor) -> None:
+        x, y = x.double(), y.double()
+        parts = {
+            "sx": x.sum(0),
+            "sy": y.sum(0),
+            "sxx": x.T @ x,
+            "syy": y.T @ y,
+            "syx": y.T @ x,
+        }
+        for name, value in parts.items():
+            old = getattr(self, name)
+            setattr(self, name, value if old is None else old + value)
+        self.n += int(x.shape[0])
+
+    def cka(self) -> float:
+        """Linear CKA = ||Cyx||_F^2 / (||Cxx||_F ||Cyy||_F) with the centred (co)variances."""
+        if self.n == 0:
+            raise ValueError("no rows were added")
+        mx, my = self.sx / self.n, self.sy / self.n
+        cxx = self.sxx - self.n * torch.outer(mx, mx)
+        cyy = self.syy - self.n * torch.outer(my, my)
+        cyx = self.syx - self.n * torch.outer(my, mx)
+        denominator = torch.linalg.norm(cxx) * torch.linalg.norm(cyy)
+        return float((torch.linalg.norm(cyx) ** 2 / denominator.clamp_min(1e-300)).item())
+
+
+def cells(maps: torch.Tensor, agent_mask: torch.Tensor) -> torch.Tensor:
+    """[B, A, C, h, w] -> [cells of present agents, C]."""
+    m = maps[agent_mask.to(torch.bool)]
+    return m.permute(0, 2, 3, 1).reshape(-1, m.shape[1])
+
+
+@torch.no_grad()
+def feature_gap(
+    model, input_grid: str, teacher, dataset, layers: tuple[str, ...], batch_frames: int = 4
+) -> dict[str, tuple[float, float]]:
+    """{layer: (KD term, linear CKA)} of `model`'s maps against `teacher`'s on `dataset`; the
+    KD term is averaged over elements as `kd_loss` does within a batch, CKA over all cells."""
+    dataset.with_teacher = True
+    kl_sum = {name: 0.0 for name in layers}
+    elements = {name: 0 for name in layers}
+    moments = {name: CrossMoments() for name in layers}
+    loader = DataLoader(dataset, batch_size=batch_frames, shuffle=False, collate_fn=collate_frames)
+    for batch in loader:
+        args = (batch.agent_mask, batch.lidar_i_SE3_lidar_j)
+        t_out = teacher(batch.teacher_bev, *args)
+        s_out = model(input_bev(batch, input_grid), *args)
+        for name in layers:
+            s, t = s_out.features[name], t_out.features[name]
+            count = int(batch.agent_mask.sum()) * s[0, 0].numel()  # kd_loss's mean is over these
+            mean = float(kd_loss(s_out.features, t_out.features, (name,), batch.agent_mask))
+            kl_sum[name] += mean * count
+            elements[name] += count
+            moments[name].update(cells(t, batch.agent_mask), cells(s, batch.agent_mask))
+    return {name: (kl_sum[name] / elements[name], moments[name].cka()) for name in layers}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    trained_networks.add_arguments(parser)
+    nets = trained_networks.resolve(parser.parse_args())
+    config = nets.config
+    first_run = nets.rows[0][1]
+    cache = build_cache(
+        nets.dataset,
+        nets.fingerprint,
+        config,
+        first_run / "val-cache",
+        splits=("val",),
+        progress=True,
+    )
+    val = FrameDataset(cache, "val", config.grid, anchors_khw5(config), config.data.max_agents)
+    layers = tuple(post_collaboration_maps(config.model.collab_level))
+    (t_row, t_run, t_config), *others = nets.networks()
+    teacher = trained_networks.load_network(t_row, t_run, t_config)
+    print(f"val: {len(val)} frames; teacher {t_row.label} @ {t_run}; KL / CKA per map")
+    width = max(len(row.label) for row, _, _ in others)
+    for row, run, trained_with in others:
+        model = trained_networks.load_network(row, run, trained_with)
+        gap = feature_gap(
+            model, row.job.input_grid, teacher, val, layers, config.train.batch_frames
+        )
+        cells_text = "  ".join(f"{n} {kl:.4f} / {cka:.3f}" for n, (kl, cka) in gap.items())
+        print(f"{row.label:{width}s} @ {run}: {cells_text}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,69 @@
+"""benchmarks/feature_gap.py: linear CKA, and the KD term / CKA of real networks' maps."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from bench_fixtures import FakeReader
+
+from benchmark.cache import anchors_khw5, build_cache
+from benchmark.configs import SMOKE
+from benchmark.data import FrameDataset
+from benchmark.runner import JobFactory
+from benchmark.train import INPUT_TEACHER, build_network
+from models.backbone import post_collaboration_maps
+
+SCRIPTS = Path(__file__).resolve().parents[2] / "benchmarks"
+
+
+@pytest.fixture(scope="module")
+def feature_gap():
+    sys.path.insert(0, str(SCRIPTS))  # feature_gap imports its sibling trained_networks
+    try:
+        spec = importlib.util.spec_from_file_location("feature_gap", SCRIPTS / "feature_gap.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["feature_gap"] = module  # its dataclass resolves annotations through it
+        spec.loader.exec_module(module)
+        yield module
+    finally:
+        sys.path.remove(str(SCRIPTS))
+        sys.modules.pop("trained_networks", None)
+        sys.modules.pop("feature_gap", None)
+
+
+def test_cka_is_one_for_a_rotated_scaled_copy_and_near_zero_for_unrelated_maps(feature_gap):
+    g = torch.Generator().manual_seed(0)
+    x = torch.randn(4000, 6, generator=g) + 2.0
+    q, _ = torch.linalg.qr(torch.randn(6, 6, generator=g))
+    same, chunked, unrelated = (feature_gap.CrossMoments() for _ in range(3))
+    same.update(x, 3.0 * x @ q + 1.0)  # a rotation, a scale and a shift of the same map
+    for part in x.split(1000):  # the moments add up over batches
+        chunked.update(part, 3.0 * part @ q + 1.0)
+    unrelated.update(x, torch.randn(4000, 4, generator=g))
+    assert same.cka() == pytest.approx(1.0, abs=1e-9)
+    assert chunked.cka() == pytest.approx(same.cka(), abs=1e-9)
+    assert unrelated.cka() < 0.02
+    with pytest.raises(ValueError, match="no rows"):
+        feature_gap.CrossMoments().cka()
+
+
+def test_the_teacher_against_itself_has_no_gap_and_another_network_has_one(feature_gap, tmp_path):
+    cache = build_cache(FakeReader(frames=2), "fake", SMOKE, tmp_path / "cache", progress=False)
+    val = FrameDataset(cache, "train", SMOKE.grid, anchors_khw5(SMOKE), max_frames=4)
+    jobs = JobFactory(SMOKE, "fake")
+    torch.manual_seed(0)
+    teacher = build_network(jobs.teacher()).eval()
+    student = build_network(jobs.plain("v2vnet")).eval()
+    layers = tuple(post_collaboration_maps(SMOKE.model.collab_level))
+    itself = feature_gap.feature_gap(teacher, INPUT_TEACHER, teacher, val, layers)
+    other = feature_gap.feature_gap(student, "own", teacher, val, layers)
+    assert set(itself) == set(layers) == set(other)
+    for name in layers:
+        kl, cka = itself[name]
+        assert kl == pytest.approx(0.0, abs=1e-9) and cka == pytest.approx(1.0, abs=1e-6)
+        kl, cka = other[name]
+        assert kl > 0.0 and cka < 0.99  # untrained maps are small: their softmaxes near flat
