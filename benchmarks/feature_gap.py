@@ -13,7 +13,10 @@ over every cell of every present agent of the val frames:
 - KL: the distillation term itself, the mean over cells x channels of KL(softmax_c(teacher) ||
   softmax_c(network)) (`models.losses.kd_loss`), which DiscoNet minimises;
 - CKA: linear centred kernel alignment of the two maps' per-cell vectors (1: one map is a
-  rotation and scaling of the other, 0: nothing linear in common).
+  rotation and scaling of the other, 0: nothing linear in common);
+
+both over all cells, then over the car cells alone (those covering a positive anchor): most
+cells are empty, and both measures, like the paper's KD loss, pool over cells.
 
 Why both: the KL compares channel k with channel k, so it is large for any network never told
 the teacher's channel order, however much it knows; CKA is blind to the order (and to any
@@ -27,6 +30,7 @@ import argparse
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 import trained_networks
 from torch.utils.data import DataLoader
 
@@ -34,7 +38,6 @@ from benchmark.cache import anchors_khw5, build_cache
 from benchmark.data import FrameDataset, collate_frames
 from benchmark.train import input_bev
 from models.backbone import post_collaboration_maps
-from models.losses import kd_loss
 
 
 @dataclass
@@ -75,35 +78,69 @@ class CrossMoments:
         return float((torch.linalg.norm(cyx) ** 2 / denominator.clamp_min(1e-300)).item())
 
 
+SUBSETS = ("all cells", "car cells")
+
+
 def cells(maps: torch.Tensor, agent_mask: torch.Tensor) -> torch.Tensor:
     """[B, A, C, h, w] -> [cells of present agents, C]."""
     m = maps[agent_mask.to(torch.bool)]
     return m.permute(0, 2, 3, 1).reshape(-1, m.shape[1])
 
 
+def car_cells(cls_targets: torch.Tensor, agent_mask: torch.Tensor, size: tuple[int, int]):
+    """BoolTensor[cells of present agents] of a map of `size` (h, w): True where the cell covers
+    a positive anchor (one the target rule pairs with a car), in the order of `cells`."""
+    positive = cls_targets.amax(dim=2)[agent_mask.to(torch.bool)]  # [N, H, W]
+    return F.adaptive_max_pool2d(positive[:, None], size)[:, 0].reshape(-1) > 0
+
+
+def cell_kl(s: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+    """KL(softmax(t) || softmax(s)) of every row (a cell's channel vector) of [n, C] maps, summed
+    over the channels: `models.losses.kd_loss` is their sum over cells / (cells x channels)."""
+    log_s, log_t = F.log_softmax(s.double(), dim=1), F.log_softmax(t.double(), dim=1)
+    return (log_t.exp() * (log_t - log_s)).sum(dim=1)
+
+
 @torch.no_grad()
 def feature_gap(
     model, input_grid: str, teacher, dataset, layers: tuple[str, ...], batch_frames: int = 4
-) -> dict[str, tuple[float, float]]:
-    """{layer: (KD term, linear CKA)} of `model`'s maps against `teacher`'s on `dataset`; the
-    KD term is averaged over elements as `kd_loss` does within a batch, CKA over all cells."""
+) -> dict[str, dict[str, tuple[float, float]]]:
+    """{subset: {layer: (KD term, linear CKA)}} of `model`'s maps against `teacher`'s on
+    `dataset`, over SUBSETS: every cell of every present agent, and the cells on cars alone
+    (most cells are empty road and buildings, and both measures pool over cells). The KD term
+    is the mean over cells x channels, as `kd_loss`; NaN where a subset has no cell."""
     dataset.with_teacher = True
-    kl_sum = {name: 0.0 for name in layers}
-    elements = {name: 0 for name in layers}
-    moments = {name: CrossMoments() for name in layers}
+    kl_sum = {(u, n): 0.0 for u in SUBSETS for n in layers}
+    elements = {(u, n): 0 for u in SUBSETS for n in layers}
+    moments = {(u, n): CrossMoments() for u in SUBSETS for n in layers}
     loader = DataLoader(dataset, batch_size=batch_frames, shuffle=False, collate_fn=collate_frames)
     for batch in loader:
         args = (batch.agent_mask, batch.lidar_i_SE3_lidar_j)
         t_out = teacher(batch.teacher_bev, *args)
         s_out = model(input_bev(batch, input_grid), *args)
         for name in layers:
-            s, t = s_out.features[name], t_out.features[name]
-            count = int(batch.agent_mask.sum()) * s[0, 0].numel()  # kd_loss's mean is over these
-            mean = float(kd_loss(s_out.features, t_out.features, (name,), batch.agent_mask))
-            kl_sum[name] += mean * count
-            elements[name] += count
-            moments[name].update(cells(t, batch.agent_mask), cells(s, batch.agent_mask))
-    return {name: (kl_sum[name] / elements[name], moments[name].cka()) for name in layers}
+            s = cells(s_out.features[name], batch.agent_mask)
+            t = cells(t_out.features[name], batch.agent_mask)
+            size = tuple(s_out.features[name].shape[-2:])
+            kl = cell_kl(s, t)
+            for subset, keep in (
+                ("all cells", slice(None)),
+                ("car cells", car_cells(batch.cls_targets, batch.agent_mask, size)),
+            ):
+                kl_sum[subset, name] += float(kl[keep].sum())
+                elements[subset, name] += int(kl[keep].numel()) * s.shape[1]
+                if int(kl[keep].numel()):
+                    moments[subset, name].update(t[keep], s[keep])
+    return {
+        u: {
+            n: (
+                kl_sum[u, n] / elements[u, n] if elements[u, n] else float("nan"),
+                moments[u, n].cka() if moments[u, n].n else float("nan"),
+            )
+            for n in layers
+        }
+        for u in SUBSETS
+    }
 
 
 def main() -> None:
@@ -131,8 +168,9 @@ def main() -> None:
         gap = feature_gap(
             model, row.job.input_grid, teacher, val, layers, config.train.batch_frames
         )
-        cells_text = "  ".join(f"{n} {kl:.4f} / {cka:.3f}" for n, (kl, cka) in gap.items())
-        print(f"{row.label:{width}s} @ {run}: {cells_text}", flush=True)
+        for subset, per_layer in gap.items():
+            text = "  ".join(f"{n} {kl:.4f} / {cka:.3f}" for n, (kl, cka) in per_layer.items())
+            print(f"{row.label:{width}s} @ {run}, {subset}: {text}", flush=True)
 
 
 if __name__ == "__main__":

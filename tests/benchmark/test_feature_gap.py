@@ -12,10 +12,11 @@ from bench_fixtures import FakeReader
 
 from benchmark.cache import anchors_khw5, build_cache
 from benchmark.configs import SMOKE
-from benchmark.data import FrameDataset
+from benchmark.data import FrameDataset, collate_frames
 from benchmark.runner import JobFactory
 from benchmark.train import INPUT_TEACHER, build_network
 from models.backbone import post_collaboration_maps
+from models.losses import kd_loss
 
 SCRIPTS = Path(__file__).resolve().parents[2] / "benchmarks"
 
@@ -61,9 +62,33 @@ def test_the_teacher_against_itself_has_no_gap_and_another_network_has_one(featu
     layers = tuple(post_collaboration_maps(SMOKE.model.collab_level))
     itself = feature_gap.feature_gap(teacher, INPUT_TEACHER, teacher, val, layers)
     other = feature_gap.feature_gap(student, "own", teacher, val, layers)
-    assert set(itself) == set(layers) == set(other)
-    for name in layers:
-        kl, cka = itself[name]
-        assert kl == pytest.approx(0.0, abs=1e-9) and cka == pytest.approx(1.0, abs=1e-6)
-        kl, cka = other[name]
-        assert kl > 0.0 and cka < 0.99  # untrained maps are small: their softmaxes near flat
+    assert set(itself) == set(feature_gap.SUBSETS) == set(other)
+    for subset in feature_gap.SUBSETS:
+        assert set(itself[subset]) == set(layers) == set(other[subset])
+        for name in layers:
+            kl, cka = itself[subset][name]
+            assert kl == pytest.approx(0.0, abs=1e-9) and cka == pytest.approx(1.0, abs=1e-6)
+            kl, cka = other[subset][name]
+            assert kl > 0.0 and cka < 0.99  # untrained maps are small: their softmaxes near flat
+
+
+def test_all_cells_kl_is_the_kd_loss_and_car_cells_are_where_positives_are(feature_gap, tmp_path):
+    cache = build_cache(FakeReader(frames=2), "fake", SMOKE, tmp_path / "cache", progress=False)
+    val = FrameDataset(cache, "train", SMOKE.grid, anchors_khw5(SMOKE), max_frames=2)
+    batch = collate_frames([val[0], val[1]])
+    g = torch.Generator().manual_seed(1)
+    b, a = batch.agent_mask.shape
+    maps = {who: {"M1": 3 * torch.randn(b, a, 6, 8, 8, generator=g)} for who in ("s", "t")}
+    s, t = (feature_gap.cells(maps[who]["M1"], batch.agent_mask) for who in ("s", "t"))
+    expected = kd_loss(maps["s"], maps["t"], ("M1",), batch.agent_mask)
+    assert float(feature_gap.cell_kl(s, t).sum()) / s.numel() == pytest.approx(
+        float(expected), rel=1e-5
+    )
+    # a car cell of the full-resolution map is exactly a cell with a positive anchor
+    h, w = batch.cls_targets.shape[-2:]
+    cars = feature_gap.car_cells(batch.cls_targets, batch.agent_mask, (h, w))
+    positive = batch.cls_targets.amax(dim=2)[batch.agent_mask].reshape(-1) > 0
+    assert cars.any() and torch.equal(cars, positive)
+    # on a coarser map a cell is a car cell when any finer cell under it is
+    coarse = feature_gap.car_cells(batch.cls_targets, batch.agent_mask, (h // 4, w // 4))
+    assert coarse.numel() * 16 == cars.numel() and 0 < int(coarse.sum()) <= int(cars.sum())
