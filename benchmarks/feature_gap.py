@@ -101,6 +101,20 @@ def cell_kl(s: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
     return (log_t.exp() * (log_t - log_s)).sum(dim=1)
 
 
+def car_cell_share(dataset, sizes: dict[str, tuple[int, int]], batch_frames: int = 4):
+    """{map name: the share of its cells (of present agents) that are car cells} on `dataset`."""
+    dataset.with_teacher = False
+    cars = dict.fromkeys(sizes, 0)
+    total = dict.fromkeys(sizes, 0)
+    loader = DataLoader(dataset, batch_size=batch_frames, shuffle=False, collate_fn=collate_frames)
+    for batch in loader:
+        for name, size in sizes.items():
+            keep = car_cells(batch.cls_targets, batch.agent_mask, size)
+            cars[name] += int(keep.sum())
+            total[name] += int(keep.numel())
+    return {name: cars[name] / max(1, total[name]) for name in sizes}
+
+
 @torch.no_grad()
 def feature_gap(
     model, input_grid: str, teacher, dataset, layers: tuple[str, ...], batch_frames: int = 4
@@ -147,6 +161,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     trained_networks.add_arguments(parser)
     nets = trained_networks.resolve(parser.parse_args())
+    if len(nets.rows) < 2:
+        raise SystemExit(
+            "give the teacher first (e.g. upper-bound@RUN), then the networks to compare"
+        )
     config = nets.config
     first_run = nets.rows[0][1]
     cache = build_cache(
@@ -158,10 +176,15 @@ def main() -> None:
         progress=True,
     )
     val = FrameDataset(cache, "val", config.grid, anchors_khw5(config), config.data.max_agents)
-    layers = tuple(post_collaboration_maps(config.model.collab_level))
+    maps = post_collaboration_maps(config.model.collab_level)  # {name: encoder level}
+    layers = tuple(maps)
     (t_row, t_run, t_config), *others = nets.networks()
     teacher = trained_networks.load_network(t_row, t_run, t_config)
     print(f"val: {len(val)} frames; teacher {t_row.label} @ {t_run}; KL / CKA per map")
+    grid = config.grid.shape[1:]
+    sizes = {n: (grid[0] >> level, grid[1] >> level) for n, level in maps.items()}
+    share = car_cell_share(val, sizes, config.train.batch_frames)
+    print("car cells: " + ", ".join(f"{n} {100 * v:.2f} %" for n, v in share.items()))
     width = max(len(row.label) for row, _, _ in others)
     for row, run, trained_with in others:
         model = trained_networks.load_network(row, run, trained_with)

@@ -92,3 +92,14 @@ def test_all_cells_kl_is_the_kd_loss_and_car_cells_are_where_positives_are(featu
     # on a coarser map a cell is a car cell when any finer cell under it is
     coarse = feature_gap.car_cells(batch.cls_targets, batch.agent_mask, (h // 4, w // 4))
     assert coarse.numel() * 16 == cars.numel() and 0 < int(coarse.sum()) <= int(cars.sum())
+
+
+def test_car_cell_share_is_the_mean_of_the_car_cells(feature_gap, tmp_path):
+    cache = build_cache(FakeReader(frames=2), "fake", SMOKE, tmp_path / "cache", progress=False)
+    val = FrameDataset(cache, "train", SMOKE.grid, anchors_khw5(SMOKE), max_frames=2)
+    h, w = SMOKE.grid.shape[1:]
+    share = feature_gap.car_cell_share(val, {"full": (h, w), "quarter": (h // 4, w // 4)})
+    batch = collate_frames([val[0], val[1]])
+    cars = feature_gap.car_cells(batch.cls_targets, batch.agent_mask, (h, w))
+    assert share["full"] == pytest.approx(float(cars.double().mean()))
+    assert 0 < share["full"] <= share["quarter"] < 1
