@@ -149,11 +149,8 @@ class BenchConfig:
         `kd=False`: of a network trained without distillation, whose weights do not depend on
         the KD settings (`KD_SETTINGS`), so changing those keeps it valid.
         """
+        # without the FIELDS_ADDED_LATER at their old values: old checkpoints stay valid
         payload = {k: v for k, v in settings_as_trained(self.to_dict()).items() if k != "eval"}
-        for section, fields_added in FIELDS_ADDED_LATER.items():  # old checkpoints stay valid
-            for name, default in fields_added.items():
-                if payload[section].get(name) == default:
-                    del payload[section][name]
         if not kd:
             payload["train"] = {k: v for k, v in payload["train"].items() if k not in KD_SETTINGS}
         else:
@@ -204,13 +201,22 @@ FLOAT32_ALTERNATIVES: dict[str, str] = {
 
 def settings_as_trained(config: dict) -> dict:
     """A config dict (`BenchConfig.to_dict`, or as a results.json stores it) as far as it decides
-    what trained: without the description and without the `train.float32_*` alternatives (what
+    what trained: without the description, without the `train.float32_*` alternatives (what
     trained is `steps_per_epoch` and `lambda_kd`, in place after `for_float32_fallback`; results
-    from before those fields lack them). Anything that is not such a dict is returned as it is."""
+    from before those fields lack them), and without the `FIELDS_ADDED_LATER` that hold the value
+    they had before they existed. Anything that is not such a dict is returned as it is."""
     if not isinstance(config, dict) or not isinstance(config.get("train"), dict):
         return config
     train = {k: v for k, v in config["train"].items() if k not in FLOAT32_ALTERNATIVES.values()}
-    return {**{k: v for k, v in config.items() if k != "description"}, "train": train}
+    out = {**{k: v for k, v in config.items() if k != "description"}, "train": train}
+    for section, fields_added in FIELDS_ADDED_LATER.items():
+        if isinstance(out.get(section), dict):
+            out[section] = {
+                k: v
+                for k, v in out[section].items()
+                if not (k in fields_added and v == fields_added[k])
+            }
+    return out
 
 
 def check_kd_layers(layers: Sequence[str], collab_level: int) -> None:

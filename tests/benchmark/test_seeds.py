@@ -164,6 +164,20 @@ def test_results_from_before_the_float32_schedule_field_fit_with_those_after(
         summarize_seeds([old, _run(tmp_path / "c", 2, {"disconet": 0.8}, config=other)])
 
 
+def test_results_from_before_a_field_added_later_fit_with_those_that_hold_its_old_value(
+    tmp_path: Path,
+) -> None:
+    """`train.kd_warmup_epochs` (session 22) at 0 is how every earlier run trained: a results.json
+    written before it existed fits with one that stores it at 0, not with one at 3."""
+    old = _run(tmp_path / "a", 0, {"disconet": 0.9}, config={"name": "cpu", "train": {"x": 1}})
+    at_zero = {"name": "cpu", "train": {"x": 1, "kd_warmup_epochs": 0}}
+    new = _run(tmp_path / "b", 1, {"disconet": 0.8}, config=at_zero)
+    assert [r.key for r in summarize_seeds([old, new]).rows] == ["disconet"]
+    ramped = {"name": "cpu", "train": {"x": 1, "kd_warmup_epochs": 3}}
+    with pytest.raises(ValueError, match="has another config than"):
+        summarize_seeds([old, _run(tmp_path / "c", 2, {"disconet": 0.8}, config=ramped)])
+
+
 def test_same_seed_trained_another_way_is_another_draw(tmp_path: Path) -> None:
     # one at a time with all threads vs two at a time with one thread: other last digits
     first = _run(tmp_path / "a", 0, {"disconet": 0.9})
