@@ -283,7 +283,8 @@ CPU = BenchConfig(
         autocast_bf16=True,
         # without native bfloat16 (most laptops; the 2.00 GHz Xeon of sessions 15-20) a step
         # in float32 takes ~2.5x as long: 150 steps made `bench all` a ~3 h job there, 60 took
-        # 75.5 min with the paper's whole chain on seed 0, but on seed 1 DiscoNet's KD had not
+        # 75.5 min (37.5 on a 2-core AMD EPYC, session 23) with the paper's whole chain on
+        # seed 0, but on seed 1 DiscoNet's KD had not
         # converged and it fell 3.8 points behind V2VNet (docs/results.md, session 20), so that
         # schedule has its own lambda_kd (float32_lambda_kd below)
         float32_steps_per_epoch=60,
