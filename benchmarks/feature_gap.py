@@ -34,8 +34,7 @@ import torch.nn.functional as F
 import trained_networks
 from torch.utils.data import DataLoader
 
-from benchmark.cache import anchors_khw5, build_cache
-from benchmark.data import FrameDataset, collate_frames
+from benchmark.data import collate_frames
 from benchmark.train import input_bev
 from models.backbone import post_collaboration_maps
 
@@ -166,16 +165,7 @@ def main() -> None:
             "give the teacher first (e.g. upper-bound@RUN), then the networks to compare"
         )
     config = nets.config
-    first_run = nets.rows[0][1]
-    cache = build_cache(
-        nets.dataset,
-        nets.fingerprint,
-        config,
-        first_run / "val-cache",
-        splits=("val",),
-        progress=True,
-    )
-    val = FrameDataset(cache, "val", config.grid, anchors_khw5(config), config.data.max_agents)
+    val = nets.val_set()
     maps = post_collaboration_maps(config.model.collab_level)  # {name: encoder level}
     layers = tuple(maps)
     (t_row, t_run, t_config), *others = nets.networks()

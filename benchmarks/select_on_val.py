@@ -19,8 +19,6 @@ import dataclasses
 
 import trained_networks
 
-from benchmark.cache import anchors_khw5, build_cache
-from benchmark.data import FrameDataset
 from benchmark.inference import score
 from benchmark.runner import predict_row
 
@@ -33,16 +31,7 @@ def main() -> None:
     nets = trained_networks.resolve(args)
     config = nets.config
     merges = [None if m == "none" else float(m) for m in args.merge.split(",")]
-    first_run = nets.rows[0][1]
-    cache = build_cache(
-        nets.dataset,
-        nets.fingerprint,
-        config,
-        first_run / "val-cache",
-        splits=("val",),
-        progress=True,
-    )
-    val = FrameDataset(cache, "val", config.grid, anchors_khw5(config), config.data.max_agents)
+    val = nets.val_set()
     print(f"val: {len(val)} frames (every {config.data.frame_stride}th key frame)")
     for row, run, trained_with in nets.networks():
         model = trained_networks.load_network(row, run, trained_with)

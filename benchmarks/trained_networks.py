@@ -40,6 +40,23 @@ class Networks:
         """(row, run folder, the config it was trained with) of every network, in order."""
         return [(row, run, c) for (row, run), c in zip(self.rows, self.configs, strict=True)]
 
+    def val_set(self):
+        """The VAL frames (never scored by `v2xsim bench`), cached under the first run's
+        `val-cache` (built if missing, with a progress bar)."""
+        from benchmark.cache import anchors_khw5, build_cache
+        from benchmark.data import FrameDataset
+
+        c = self.config
+        cache = build_cache(
+            self.dataset,
+            self.fingerprint,
+            c,
+            self.rows[0][1] / "val-cache",
+            splits=("val",),
+            progress=True,
+        )
+        return FrameDataset(cache, "val", c.grid, anchors_khw5(c), c.data.max_agents)
+
     def test_set(self):
         """The TEST frames `v2xsim bench` scores, from the first run's cache (built if missing)."""
         from benchmark.cache import anchors_khw5, build_cache

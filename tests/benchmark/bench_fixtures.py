@@ -9,7 +9,13 @@ folder on sys.path; it is not a conftest so that it cannot clash with other test
 
 from __future__ import annotations
 
+import importlib.util
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 
@@ -137,3 +143,24 @@ def random_cars(rng: np.random.Generator, n: int) -> np.ndarray:
             rng.uniform(-3, 3, n),
         ]
     )
+
+
+SCRIPTS = Path(__file__).resolve().parents[2] / "benchmarks"
+
+
+@contextmanager
+def benchmark_script(name: str) -> Iterator[ModuleType]:
+    """benchmarks/NAME.py imported as module NAME: the scripts are not a package and import
+    their sibling `trained_networks`, so their folder joins sys.path while the module is used,
+    and the module sits in sys.modules (dataclasses look their module up there)."""
+    sys.path.insert(0, str(SCRIPTS))
+    try:
+        spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        yield module
+    finally:
+        sys.path.remove(str(SCRIPTS))
+        sys.modules.pop(name, None)
+        sys.modules.pop("trained_networks", None)

@@ -2,29 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
+from bench_fixtures import benchmark_script
 
 from benchmark.evaluate import FrameDetections
-
-SCRIPTS = Path(__file__).resolve().parents[2] / "benchmarks"
 
 
 @pytest.fixture(scope="module")
 def best_fits():
-    sys.path.insert(0, str(SCRIPTS))  # box_fit imports its sibling trained_networks
-    try:
-        spec = importlib.util.spec_from_file_location("box_fit", SCRIPTS / "box_fit.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
+    with benchmark_script("box_fit") as module:
         yield module.best_fits
-    finally:
-        sys.path.remove(str(SCRIPTS))
-        sys.modules.pop("trained_networks", None)
 
 
 def test_best_box_whatever_its_score_and_its_errors(best_fits):

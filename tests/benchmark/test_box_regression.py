@@ -2,13 +2,9 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
-from bench_fixtures import FakeReader
+from bench_fixtures import FakeReader, benchmark_script
 
 from benchmark.cache import anchors_khw5, build_cache
 from benchmark.configs import SMOKE
@@ -17,22 +13,11 @@ from benchmark.runner import JobFactory
 from benchmark.train import build_network
 from models.anchors import decode_boxes
 
-SCRIPTS = Path(__file__).resolve().parents[2] / "benchmarks"
-
 
 @pytest.fixture(scope="module")
 def box_regression():
-    sys.path.insert(0, str(SCRIPTS))  # box_regression imports its sibling trained_networks
-    try:
-        spec = importlib.util.spec_from_file_location(
-            "box_regression", SCRIPTS / "box_regression.py"
-        )
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
+    with benchmark_script("box_regression") as module:
         yield module
-    finally:
-        sys.path.remove(str(SCRIPTS))
-        sys.modules.pop("trained_networks", None)
 
 
 def test_slope_is_one_for_a_regressed_code_and_zero_for_a_constant(box_regression):

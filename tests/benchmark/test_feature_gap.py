@@ -2,13 +2,9 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
 import torch
-from bench_fixtures import FakeReader
+from bench_fixtures import FakeReader, benchmark_script
 
 from benchmark.cache import anchors_khw5, build_cache
 from benchmark.configs import SMOKE
@@ -18,22 +14,11 @@ from benchmark.train import INPUT_TEACHER, build_network
 from models.backbone import post_collaboration_maps
 from models.losses import kd_loss
 
-SCRIPTS = Path(__file__).resolve().parents[2] / "benchmarks"
-
 
 @pytest.fixture(scope="module")
 def feature_gap():
-    sys.path.insert(0, str(SCRIPTS))  # feature_gap imports its sibling trained_networks
-    try:
-        spec = importlib.util.spec_from_file_location("feature_gap", SCRIPTS / "feature_gap.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules["feature_gap"] = module  # its dataclass resolves annotations through it
-        spec.loader.exec_module(module)
+    with benchmark_script("feature_gap") as module:
         yield module
-    finally:
-        sys.path.remove(str(SCRIPTS))
-        sys.modules.pop("trained_networks", None)
-        sys.modules.pop("feature_gap", None)
 
 
 def test_cka_is_one_for_a_rotated_scaled_copy_and_near_zero_for_unrelated_maps(feature_gap):

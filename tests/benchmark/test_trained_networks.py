@@ -3,32 +3,22 @@ a bad name with one line)."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
 import torch
-from bench_fixtures import FakeReader
+from bench_fixtures import FakeReader, benchmark_script
 
 from benchmark.cache import anchors_khw5, build_cache
 from benchmark.configs import SMOKE, get_config, with_overrides
 from benchmark.data import FrameDataset
 from benchmark.train import train_job
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "trained_networks.py"
-
 
 @pytest.fixture(scope="module")
 def script():
-    spec = importlib.util.spec_from_file_location("trained_networks", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["trained_networks"] = module  # its dataclasses look their module up there
-    try:
-        spec.loader.exec_module(module)
+    with benchmark_script("trained_networks") as module:
         yield module
-    finally:
-        sys.modules.pop("trained_networks", None)
 
 
 @pytest.fixture(scope="module")
