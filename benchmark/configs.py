@@ -71,6 +71,9 @@ class TrainConfig:
     #: epochs over which lambda_kd ramps linearly from ~0 to its value, step by step (0: none),
     #: so that a short schedule's student learns to detect before it is held to the teacher
     kd_warmup_epochs: int = 0
+    #: weight of the car cells (those covering a positive anchor) in the KD mean against 1 for
+    #: the others; 1: every cell alike, the paper's loss (not the paper's otherwise: docs/benchmark.md)
+    kd_car_weight: float = 1.0
     box_loss: str = "smooth_l1"  #: the paper's; "corner" is the reference code's
     box_weight: float = 1.0  #: weight of the box loss against the focal loss
     steps_per_epoch: int | None = None  #: cap on optimiser steps an epoch (None: the whole set)
@@ -94,6 +97,8 @@ class TrainConfig:
                 raise ValueError(f"train.{name}={value}: must be >= 1 or None")
         if not self.lambda_kd >= 0:
             raise ValueError(f"train.lambda_kd={self.lambda_kd}: must be >= 0")
+        if not self.kd_car_weight >= 0:
+            raise ValueError(f"train.kd_car_weight={self.kd_car_weight}: must be >= 0")
         if not self.kd_warmup_epochs >= 0:
             raise ValueError(f"train.kd_warmup_epochs={self.kd_warmup_epochs}: must be >= 0")
         if self.float32_lambda_kd is not None and not self.float32_lambda_kd >= 0:
@@ -115,12 +120,12 @@ class EvalConfig:
 
 
 #: the `TrainConfig` fields that only distillation reads
-KD_SETTINGS = ("lambda_kd", "kd_layers", "kd_warmup_epochs")
+KD_SETTINGS = ("lambda_kd", "kd_layers", "kd_warmup_epochs", "kd_car_weight")
 
 #: settings added after networks were trained without them, with the value they had implicitly:
 #: left out of `BenchConfig.fingerprint` at that value, so those checkpoints stay valid
 FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
-    "train": {"box_weight": 1.0, "kd_warmup_epochs": 0},
+    "train": {"box_weight": 1.0, "kd_warmup_epochs": 0, "kd_car_weight": 1.0},
     "model": {"upsample": "nearest", "cls_head_maps": 1, "box_head_maps": 1},
 }
 

@@ -222,6 +222,8 @@ def _describe_budget(config: BenchConfig, train_frames: int, test_frames: int) -
     steps_full = int(np.ceil(train_frames / tc.batch_frames))
     steps = steps_full if tc.steps_per_epoch is None else min(steps_full, tc.steps_per_epoch)
     warmup = f" (ramped over {tc.kd_warmup_epochs} epochs)" if tc.kd_warmup_epochs else ""
+    if tc.kd_car_weight != 1.0:
+        warmup += f", car cells weighing {tc.kd_car_weight:g}x"
     return (
         f"training budget per network: {tc.epochs} epochs x {steps} steps x {tc.batch_frames} frames "
         f"= {tc.epochs * steps * tc.batch_frames} frame passes (of {train_frames} training frames); "

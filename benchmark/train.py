@@ -252,6 +252,7 @@ def compute_loss(
     box_loss: str = "smooth_l1",
     box_weight: float = 1.0,
     anchors: torch.Tensor | None = None,
+    kd_car_weight: float = 1.0,
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """Detection loss (focal + box_weight x box regression) + lambda_kd x KD against the
     teacher's features. ``anchors`` FloatTensor[H, W, K, 5]: needed by the corner loss."""
@@ -270,7 +271,15 @@ def compute_loss(
     parts = {"det": float(det.detach())}
     total = det
     if teacher_output is not None and kd_layers:
-        kd = kd_loss(output.features, teacher_output.features, tuple(kd_layers), batch.agent_mask)
+        cars = batch.cls_targets.amax(dim=2) > 0 if kd_car_weight != 1.0 else None  # [B, A, H, W]
+        kd = kd_loss(
+            output.features,
+            teacher_output.features,
+            tuple(kd_layers),
+            batch.agent_mask,
+            car_cells=cars,
+            car_weight=kd_car_weight,
+        )
         parts["kd"] = float(kd.detach()) * lambda_kd
         total = total + lambda_kd * kd
     return total, parts
@@ -439,6 +448,7 @@ def train_job(
                 tc.box_loss,
                 tc.box_weight,
                 anchors_hwk5,
+                kd_car_weight=tc.kd_car_weight,
             )
             optimizer.zero_grad(set_to_none=True)
             loss.backward()

@@ -105,6 +105,8 @@ def kd_loss(
     teacher_feats: dict[str, torch.Tensor],
     layers: tuple[str, ...] = DEFAULT_KD_LAYERS,
     agent_mask: torch.Tensor | None = None,
+    car_cells: torch.Tensor | None = None,
+    car_weight: float = 1.0,
 ) -> torch.Tensor:
     """Σ over ``layers`` of the per-cell KL divergence between channel softmaxes.
 
@@ -112,22 +114,37 @@ def kd_loss(
     as ``torch.nn.KLDivLoss(reduction="mean")(log σ(S), σ(T))`` in the reference code: the mean
     over every element (cells x channels) of all present agents, so the paper's λ_kd = 1e5 is
     the right scale. The teacher is detached. Multiply by λ_kd yourself.
+
+    ``car_cells`` BoolTensor[B, A, H, W] (at the finest map's resolution or finer) with
+    ``car_weight`` != 1: a weighted mean instead, car cells (any covered fine cell, max-pooled to
+    each map) weighing ``car_weight`` and the others 1 (not the paper's loss).
     """
     total = None
     for name in layers:
         if name not in student_feats or name not in teacher_feats:
             raise ValueError(f"KD layer {name!r} missing; available: {sorted(student_feats)}")
         s, t = student_feats[name], teacher_feats[name].detach()
+        weighted = car_cells is not None and car_weight != 1.0
+        if weighted:
+            cars = F.adaptive_max_pool2d(car_cells.float().flatten(0, 1)[:, None], s.shape[-2:])
+            cars = cars.reshape(*s.shape[:2], *s.shape[-2:])
         if agent_mask is not None:
             m = agent_mask.to(torch.bool)
             s, t = s[m], t[m]
+            cars = cars[m] if weighted else None
         else:
             s, t = s.flatten(0, 1), t.flatten(0, 1)
+            cars = cars.flatten(0, 1) if weighted else None
         c = s.shape[1]
         s = s.permute(0, 2, 3, 1).reshape(-1, c).float()
         t = t.permute(0, 2, 3, 1).reshape(-1, c).float()
         log_s, log_t = F.log_softmax(s, dim=1), F.log_softmax(t, dim=1)
-        term = (log_t.exp() * (log_t - log_s)).sum() / max(1, log_s.numel())
+        per_cell = (log_t.exp() * (log_t - log_s)).sum(dim=1)
+        if weighted:
+            w = 1.0 + (car_weight - 1.0) * cars.reshape(-1)
+            term = (w * per_cell).sum() / (w.sum() * c).clamp_min(1.0)
+        else:
+            term = per_cell.sum() / max(1, log_s.numel())
         total = term if total is None else total + term
     if total is None:
         raise ValueError("kd_loss needs at least one layer")

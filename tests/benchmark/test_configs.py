@@ -87,6 +87,7 @@ def test_a_bool_setting_takes_true_and_false_in_any_case() -> None:
         ("model.cls_head_maps=3", "allowed: (1, 2)"),
         ("train.box_loss=cornr", "allowed: ('smooth_l1', 'corner')"),
         ("train.box_weight=-1", "must be >= 0"),
+        ("train.kd_car_weight=-2", "train.kd_car_weight=-2.0: must be >= 0"),
     ],
 )
 def test_bad_overrides_name_the_bad_part(assignment: str, message: str) -> None:

@@ -26,6 +26,7 @@ from benchmark.train import (
     load_trained,
     train_job,
 )
+from models.losses import kd_loss
 
 TWO_EPOCHS = dataclasses.replace(
     SMOKE, train=dataclasses.replace(SMOKE.train, epochs=2, steps_per_epoch=2, milestones=(1,))
@@ -273,3 +274,29 @@ def test_bf16_asked_on_a_cpu_without_it_trains_float32_channels_last_and_says_so
     reused = train_job(job, asks, data, tmp_path / "bf16", seed=1, progress=False)
     assert reused.reused and reused.precision == "bfloat16 autocast"
     assert reused.machine == bf16.machine
+
+
+def test_kd_car_weight_moves_the_kd_term_onto_the_cells_of_the_positive_anchors(
+    tmp_path: Path,
+) -> None:
+    cache = build_cache(FakeReader(frames=2), "fake", SMOKE, tmp_path / "cache", progress=False)
+    data = FrameDataset(cache, "train", SMOKE.grid, anchors_khw5(SMOKE), max_frames=2)
+    batch = collate_frames([data[0], data[1]])
+    jobs = JobFactory(SMOKE, "fake")
+    torch.manual_seed(0)
+    student, teacher = build_network(jobs.plain("disconet")), build_network(jobs.teacher())
+    args = (batch.agent_mask, batch.lidar_i_SE3_lidar_j)
+    with torch.no_grad():
+        out, t_out = student(batch.bev, *args), teacher(batch.teacher_bev, *args)
+    parts = {
+        w: compute_loss(out, batch, t_out, ("H", "M1"), 1.0, kd_car_weight=w)[1]["kd"]
+        for w in (1.0, 20.0)
+    }
+    cars = batch.cls_targets.amax(dim=2) > 0
+    assert cars.any()
+    expected = kd_loss(out.features, t_out.features, ("H", "M1"), batch.agent_mask, cars, 20.0)
+    assert parts[20.0] == pytest.approx(float(expected), rel=1e-6)
+    assert parts[1.0] == pytest.approx(
+        float(kd_loss(out.features, t_out.features, ("H", "M1"), batch.agent_mask)), rel=1e-6
+    )
+    assert parts[20.0] != pytest.approx(parts[1.0], rel=1e-3)

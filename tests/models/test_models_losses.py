@@ -93,3 +93,28 @@ def test_kd_loss_zero_when_equal_grows_with_difference_and_skips_absent():
     assert kd_loss(small, teacher, ("H",), mask).item() == pytest.approx(ref.item(), rel=1e-5)
     with pytest.raises(ValueError, match="M4"):
         kd_loss(small, teacher, ("M4",), mask)
+
+
+def test_kd_car_weight_one_is_the_papers_mean_and_a_large_one_is_the_car_cells_mean():
+    g = torch.Generator().manual_seed(2)
+    teacher = {"H": torch.randn(1, 2, 6, 4, 4, generator=g)}
+    student = {"H": torch.randn(1, 2, 6, 4, 4, generator=g)}
+    mask = torch.tensor([[True, False]])
+    cars = torch.zeros(1, 2, 8, 8, dtype=torch.bool)  # finer than H: max-pooled onto it
+    cars[0, 0, 2, 5] = True  # H cell (1, 2) of the present agent
+    cars[0, 1] = True  # the absent agent's cells count for nothing
+    plain = kd_loss(student, teacher, ("H",), mask)
+    assert kd_loss(student, teacher, ("H",), mask, cars, 1.0) == plain
+    assert kd_loss(student, teacher, ("H",), mask, torch.zeros_like(cars), 20.0) == pytest.approx(
+        float(plain), rel=1e-6
+    )
+    s, t = student["H"][0, 0, :, 1, 2], teacher["H"][0, 0, :, 1, 2]
+    one_cell = (torch.softmax(t, 0) * (torch.log_softmax(t, 0) - torch.log_softmax(s, 0))).sum()
+    heavy = kd_loss(student, teacher, ("H",), mask, cars, 1e6)
+    assert float(heavy) == pytest.approx(float(one_cell) / 6, rel=1e-4)
+    # in between: the weighted mean of the car cell's and the other 15 cells' KL
+    rest = (float(plain) * 16 * 6 - float(one_cell)) / 6
+    expected = (20 * float(one_cell) / 6 + rest) / (20 + 15)
+    assert float(kd_loss(student, teacher, ("H",), mask, cars, 20.0)) == pytest.approx(
+        expected, rel=1e-5
+    )
