@@ -37,6 +37,7 @@ from torch.utils.data import DataLoader
 from benchmark.data import collate_frames
 from benchmark.train import input_bev
 from models.backbone import post_collaboration_maps
+from models.losses import cell_kl
 
 
 @dataclass
@@ -93,13 +94,6 @@ def car_cells(cls_targets: torch.Tensor, agent_mask: torch.Tensor, size: tuple[i
     return F.adaptive_max_pool2d(positive[:, None], size)[:, 0].reshape(-1) > 0
 
 
-def cell_kl(s: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-    """KL(softmax(t) || softmax(s)) of every row (a cell's channel vector) of [n, C] maps, summed
-    over the channels: `models.losses.kd_loss` is their sum over cells / (cells x channels)."""
-    log_s, log_t = F.log_softmax(s.double(), dim=1), F.log_softmax(t.double(), dim=1)
-    return (log_t.exp() * (log_t - log_s)).sum(dim=1)
-
-
 def car_cell_share(dataset, sizes: dict[str, tuple[int, int]], batch_frames: int = 4):
     """{map name: the share of its cells (of present agents) that are car cells} on `dataset`."""
     dataset.with_teacher = False
@@ -135,7 +129,7 @@ def feature_gap(
             s = cells(s_out.features[name], batch.agent_mask)
             t = cells(t_out.features[name], batch.agent_mask)
             size = tuple(s_out.features[name].shape[-2:])
-            kl = cell_kl(s, t)
+            kl = cell_kl(s.double(), t.double())
             for subset, keep in (
                 ("all cells", slice(None)),
                 ("car cells", car_cells(batch.cls_targets, batch.agent_mask, size)),

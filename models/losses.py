@@ -100,6 +100,13 @@ def detection_loss(
     return total, {"cls": cls.detach(), "box": box.detach(), "num_positives": num_pos}
 
 
+def cell_kl(student: torch.Tensor, teacher: torch.Tensor) -> torch.Tensor:
+    """KL(σ(teacher) || σ(student)) of every row ([n, C]: a cell's channel vector), summed over
+    the channels: FloatTensor[n]. `kd_loss` is their mean over cells x channels."""
+    log_s, log_t = F.log_softmax(student, dim=1), F.log_softmax(teacher, dim=1)
+    return (log_t.exp() * (log_t - log_s)).sum(dim=1)
+
+
 def kd_loss(
     student_feats: dict[str, torch.Tensor],
     teacher_feats: dict[str, torch.Tensor],
@@ -138,13 +145,12 @@ def kd_loss(
         c = s.shape[1]
         s = s.permute(0, 2, 3, 1).reshape(-1, c).float()
         t = t.permute(0, 2, 3, 1).reshape(-1, c).float()
-        log_s, log_t = F.log_softmax(s, dim=1), F.log_softmax(t, dim=1)
-        per_cell = (log_t.exp() * (log_t - log_s)).sum(dim=1)
+        per_cell = cell_kl(s, t)
         if weighted:
             w = 1.0 + (car_weight - 1.0) * cars.reshape(-1)
             term = (w * per_cell).sum() / (w.sum() * c).clamp_min(1.0)
         else:
-            term = per_cell.sum() / max(1, log_s.numel())
+            term = per_cell.sum() / max(1, s.numel())
         total = term if total is None else total + term
     if total is None:
         raise ValueError("kd_loss needs at least one layer")
