@@ -91,6 +91,12 @@ class TrainConfig:
             raise ValueError(f"train.box_loss={self.box_loss!r}; allowed: {BOX_LOSSES}")
         if not self.box_weight >= 0:
             raise ValueError(f"train.box_weight={self.box_weight}: must be >= 0")
+        for name in ("epochs", "batch_frames"):
+            if not getattr(self, name) >= 1:
+                raise ValueError(f"train.{name}={getattr(self, name)}: must be >= 1")
+        for name in ("lr", "gamma"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"train.{name}={getattr(self, name)}: must be > 0")
         for name in ("steps_per_epoch", "float32_steps_per_epoch"):
             value = getattr(self, name)
             if value is not None and not value >= 1:

@@ -143,3 +143,19 @@ def test_a_step_count_below_one_is_refused_by_name() -> None:
         get_config("cpu", ["train.lambda_kd=-3"])
     with pytest.raises(ValueError, match=r"train.kd_warmup_epochs=-2: must be >= 0"):
         get_config("cpu", ["train.kd_warmup_epochs=-2"])
+
+
+@pytest.mark.parametrize(
+    "assignment, message",
+    [
+        ("train.batch_frames=0", "train.batch_frames=0: must be >= 1"),
+        ("train.epochs=0", "train.epochs=0: must be >= 1"),
+        ("train.lr=-0.001", "train.lr=-0.001: must be > 0"),
+        ("train.gamma=0", "train.gamma=0.0: must be > 0"),
+    ],
+)
+def test_a_schedule_that_cannot_train_is_refused_by_name(assignment: str, message: str) -> None:
+    """These were accepted: the first two fail only later, inside torch's DataLoader and Adam,
+    and 0 epochs trains nothing (no checkpoint is written)."""
+    with pytest.raises(ValueError, match=message):
+        get_config("cpu", [assignment])
