@@ -155,7 +155,8 @@ def test_a_step_count_below_one_is_refused_by_name() -> None:
     ],
 )
 def test_a_schedule_that_cannot_train_is_refused_by_name(assignment: str, message: str) -> None:
-    """These were accepted: the first two fail only later, inside torch's DataLoader and Adam,
-    and 0 epochs trains nothing (no checkpoint is written)."""
+    """These were accepted: a batch of 0 frames and a negative lr fail only later, inside torch's
+    DataLoader and Adam; 0 epochs trains nothing (no checkpoint is written) and gamma 0 sets the
+    learning rate to 0 at the first milestone."""
     with pytest.raises(ValueError, match=message):
         get_config("cpu", [assignment])
