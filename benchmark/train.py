@@ -256,7 +256,7 @@ def compute_loss(
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """Detection loss (focal + box_weight x box regression) + lambda_kd x KD against the
     teacher's features. ``anchors`` FloatTensor[H, W, K, 5]: needed by the corner loss."""
-    from models.losses import detection_loss, kd_loss
+    from models.losses import car_cells, detection_loss, kd_loss
 
     reg = dense_box_targets(batch, int(batch.cls_targets.shape[2]))
     det, _ = detection_loss(
@@ -271,7 +271,7 @@ def compute_loss(
     parts = {"det": float(det.detach())}
     total = det
     if teacher_output is not None and kd_layers:
-        cars = batch.cls_targets.amax(dim=2) > 0 if kd_car_weight != 1.0 else None  # [B, A, H, W]
+        cars = car_cells(batch.cls_targets) if kd_car_weight != 1.0 else None
         kd = kd_loss(
             output.features,
             teacher_output.features,

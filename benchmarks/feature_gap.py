@@ -30,14 +30,14 @@ import argparse
 from dataclasses import dataclass
 
 import torch
-import torch.nn.functional as F
 import trained_networks
 from torch.utils.data import DataLoader
 
 from benchmark.data import collate_frames
 from benchmark.train import input_bev
 from models.backbone import post_collaboration_maps
-from models.losses import cell_kl
+from models.losses import car_cells as positive_cells
+from models.losses import cell_kl, cells_on_map
 
 
 @dataclass
@@ -90,8 +90,7 @@ def cells(maps: torch.Tensor, agent_mask: torch.Tensor) -> torch.Tensor:
 def car_cells(cls_targets: torch.Tensor, agent_mask: torch.Tensor, size: tuple[int, int]):
     """BoolTensor[cells of present agents] of a map of `size` (h, w): True where the cell covers
     a positive anchor (one the target rule pairs with a car), in the order of `cells`."""
-    positive = cls_targets.amax(dim=2)[agent_mask.to(torch.bool)]  # [N, H, W]
-    return F.adaptive_max_pool2d(positive[:, None], size)[:, 0].reshape(-1) > 0
+    return cells_on_map(positive_cells(cls_targets), size)[agent_mask.to(torch.bool)].reshape(-1)
 
 
 def car_cell_share(dataset, sizes: dict[str, tuple[int, int]], batch_frames: int = 4):

@@ -43,32 +43,20 @@ class Networks:
     def val_set(self):
         """The VAL frames (never scored by `v2xsim bench`), cached under the first run's
         `val-cache` (built if missing, with a progress bar)."""
-        from benchmark.cache import anchors_khw5, build_cache
-        from benchmark.data import FrameDataset
-
-        c = self.config
-        cache = build_cache(
-            self.dataset,
-            self.fingerprint,
-            c,
-            self.rows[0][1] / "val-cache",
-            splits=("val",),
-            progress=True,
-        )
-        return FrameDataset(cache, "val", c.grid, anchors_khw5(c), c.data.max_agents)
+        return self._frames("val", "val-cache", splits=("val",), progress=True)
 
     def test_set(self):
         """The TEST frames `v2xsim bench` scores, from the first run's cache (built if missing)."""
+        return self._frames("test", "cache", self.config.data.max_test_frames, progress=False)
+
+    def _frames(self, split: str, folder: str, max_frames: int | None = None, **cache_options):
         from benchmark.cache import anchors_khw5, build_cache
         from benchmark.data import FrameDataset
 
         c = self.config
-        cache = build_cache(
-            self.dataset, self.fingerprint, c, self.rows[0][1] / "cache", progress=False
-        )
-        return FrameDataset(
-            cache, "test", c.grid, anchors_khw5(c), c.data.max_agents, c.data.max_test_frames
-        )
+        cache_dir = self.rows[0][1] / folder
+        cache = build_cache(self.dataset, self.fingerprint, c, cache_dir, **cache_options)
+        return FrameDataset(cache, split, c.grid, anchors_khw5(c), c.data.max_agents, max_frames)
 
 
 def _rows_by_key(config: BenchConfig, fingerprint: str) -> dict[str, Row]:

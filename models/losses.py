@@ -107,6 +107,18 @@ def cell_kl(student: torch.Tensor, teacher: torch.Tensor) -> torch.Tensor:
     return (log_t.exp() * (log_t - log_s)).sum(dim=1)
 
 
+def car_cells(cls_targets: torch.Tensor) -> torch.Tensor:
+    """BoolTensor[B, A, H, W]: the cells holding a positive anchor (a car) of ``cls_targets``."""
+    return cls_targets.amax(dim=2) > 0
+
+
+def cells_on_map(cells: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """BoolTensor[B, A, H, W] pooled to a coarser map: a cell of ``size`` (h, w) is True where
+    any fine cell it covers is."""
+    pooled = F.adaptive_max_pool2d(cells.float().flatten(0, 1)[:, None], size)
+    return pooled.reshape(*cells.shape[:2], *size) > 0
+
+
 def kd_loss(
     student_feats: dict[str, torch.Tensor],
     teacher_feats: dict[str, torch.Tensor],
@@ -133,8 +145,7 @@ def kd_loss(
         s, t = student_feats[name], teacher_feats[name].detach()
         weighted = car_cells is not None and car_weight != 1.0
         if weighted:
-            cars = F.adaptive_max_pool2d(car_cells.float().flatten(0, 1)[:, None], s.shape[-2:])
-            cars = cars.reshape(*s.shape[:2], *s.shape[-2:])
+            cars = cells_on_map(car_cells, tuple(s.shape[-2:])).float()
         if agent_mask is not None:
             m = agent_mask.to(torch.bool)
             s, t = s[m], t[m]
