@@ -296,6 +296,7 @@ def run_bench(
     from models.registry import METHODS
 
     log = log or (lambda s: None)
+    check_seed(seed)
     config = get_config(config_name, overrides)
     if target not in METHODS and target not in SUITES:
         raise ValueError(f"unknown method {target!r}; allowed: {', '.join([*METHODS, *SUITES])}")
@@ -504,6 +505,13 @@ def run_bench_seeds(
     log(summary_markdown(summary))
     log(f"wrote {json_path} and {md_path}")
     return 0
+
+
+def check_seed(seed: int) -> int:
+    """A seed >= 0, as `--seeds` takes them (torch would wrap -1 to 2**64 - 1); ValueError else."""
+    if not seed >= 0:
+        raise ValueError(f"--seed {seed}: expected a whole number >= 0, e.g. 0")
+    return seed
 
 
 def check_seeds(seeds: Sequence[int]) -> tuple[int, ...]:

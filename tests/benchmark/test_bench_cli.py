@@ -264,6 +264,8 @@ def test_seeds_trains_each_seed_and_summarises(tiny_dataset: Path, tmp_path: Pat
     [
         (["--seeds", "0,0"], "--seeds 0,0: expected distinct whole numbers >= 0"),
         (["--seeds", "0,1", "--seed", "1"], "--seed and --seeds: give one of them"),
+        # --seeds refused negatives while --seed -1 trained (torch wraps it to 2**64 - 1)
+        (["--seed", "-1"], "--seed -1: expected a whole number >= 0"),
     ],
 )
 def test_bad_seeds(extra: list[str], message: str, tiny_dataset: Path, capsys) -> None:
