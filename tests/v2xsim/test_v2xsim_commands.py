@@ -52,6 +52,15 @@ def test_render(dataset_dir, tmp_path):
         _run(render_cmd, str(dataset_dir), "--sample", "f" * 32, "--out", str(out))
 
 
+@pytest.mark.parametrize("range_m", ["0", "-5"])
+def test_render_refuses_a_picture_of_no_width(dataset_dir, tmp_path, range_m):
+    """--range-m 0 or below drew an empty (or mirrored) picture and exited 0."""
+    out = tmp_path / "bev.png"
+    with pytest.raises(UserError, match=f"--range-m {float(range_m)}: must be > 0"):
+        _run(render_cmd, str(dataset_dir), "--range-m", range_m, "--out", str(out))
+    assert not out.exists()
+
+
 def test_corrupt_table_is_one_clear_error(dataset_copy):
     (dataset_copy / "v1.0-trainval" / "scene.json").write_text("[{]")
     with pytest.raises(UserError, match=r"corrupt JSON in .*scene\.json"):

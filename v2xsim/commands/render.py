@@ -23,6 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if not args.range_m > 0:
+        raise UserError(f"--range-m {args.range_m}: must be > 0 (metres from the agent to an edge)")
     ds = V2XSim(version=args.version, dataroot=args.dataroot)
     token = args.sample or ds.sample[0]["token"]
     if not ds.has_token("sample", token):
