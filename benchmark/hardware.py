@@ -20,6 +20,7 @@ BFLOAT16 = "bfloat16 autocast"
 FLOAT32 = "float32"
 FLOAT32_CHANNELS_LAST = "float32, channels_last"  #: the fallback of a CPU without bfloat16
 BF16_CPU_FLAGS = ("avx512_bf16", "amx_bf16")  # the /proc/cpuinfo flags of native bfloat16
+AMX_BF16_FLAG = "amx_bf16"  # the matrix units that made bfloat16 fast where `cpu` was timed
 
 
 def _cpuinfo() -> str:
@@ -34,6 +35,11 @@ def cpu_has_bf16(cpuinfo: str | None = None) -> bool:
     """True where the CPU has native bfloat16 instructions (`avx512_bf16` or `amx_bf16`)."""
     flags = set((_cpuinfo() if cpuinfo is None else cpuinfo).split())
     return any(flag in flags for flag in BF16_CPU_FLAGS)
+
+
+def cpu_has_amx(cpuinfo: str | None = None) -> bool:
+    """True where the CPU has AMX's bfloat16 tiles (`amx_bf16`), not only `avx512_bf16`."""
+    return AMX_BF16_FLAG in set((_cpuinfo() if cpuinfo is None else cpuinfo).split())
 
 
 def training_precision(autocast_bf16: bool, device: torch.device) -> str:
@@ -73,5 +79,11 @@ def describe_precision(autocast_bf16: bool, device: torch.device) -> str:
             + " / ".join(BF16_CPU_FLAGS)
             + ": training runs in float32, channels_last; on our 2-core machines float32 took"
             " 3-4.3x as long, channels_last 1.2-1.3x less than that; docs/benchmark.md)"
+        )
+    elif precision == BFLOAT16 and device.type == "cpu" and not cpu_has_amx():
+        line += (
+            " (avx512_bf16 without AMX's amx_bf16: on our 2-core Zen 4 EPYC `cpu` trained"
+            " about 1.8x as slowly as on the AMX Xeon its 90-minute budget was measured on;"
+            " docs/benchmark.md)"
         )
     return line

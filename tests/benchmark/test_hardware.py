@@ -10,6 +10,7 @@ from benchmark.hardware import (
     BFLOAT16,
     FLOAT32,
     FLOAT32_CHANNELS_LAST,
+    cpu_has_amx,
     cpu_has_bf16,
     describe_precision,
     machine_name,
@@ -23,6 +24,9 @@ model name\t: Intel(R) Xeon(R) Processor @ 2.00GHz
 flags\t\t: fpu avx2 avx512f avx512bw avx512vl
 """
 SAPPHIRE_RAPIDS = SKYLAKE.replace("avx512vl", "avx512vl avx512_bf16 amx_tile amx_bf16")
+ZEN4 = SKYLAKE.replace("avx512vl", "avx512vl avx512_bf16").replace(
+    "Intel(R) Xeon(R) Processor @ 2.00GHz", "AMD EPYC"
+)
 CPU = torch.device("cpu")
 
 
@@ -69,3 +73,21 @@ def test_the_log_says_when_bf16_falls_back(monkeypatch) -> None:
     assert "autocast_bf16 is on" not in describe_precision(False, CPU)
     monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: True)
     assert describe_precision(True, CPU).startswith("precision: bfloat16 autocast on ")
+
+
+def test_amx_is_told_apart_from_avx512_bf16() -> None:
+    assert cpu_has_amx(SAPPHIRE_RAPIDS)
+    assert cpu_has_bf16(ZEN4) and not cpu_has_amx(ZEN4)
+    assert not cpu_has_amx(SKYLAKE) and not cpu_has_amx("")
+
+
+def test_the_log_warns_where_bf16_has_no_amx(monkeypatch) -> None:
+    """bfloat16 without AMX trained `cpu` about twice as slowly: the budget line must say so."""
+    monkeypatch.setattr(hardware, "_cpuinfo", lambda: ZEN4)
+    line = describe_precision(True, CPU)
+    assert line.startswith("precision: bfloat16 autocast on AMD EPYC (avx512_bf16 without AMX")
+    assert "\n" not in line
+    monkeypatch.setattr(hardware, "_cpuinfo", lambda: SAPPHIRE_RAPIDS)
+    assert describe_precision(True, CPU) == (
+        "precision: bfloat16 autocast on Intel(R) Xeon(R) Processor @ 2.00GHz"
+    )
