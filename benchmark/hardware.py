@@ -8,6 +8,10 @@ bfloat16 autocast channels_last was the slower one. That fallback decides how lo
 (without those instructions `cpu`'s training steps take several times as long, so `cpu` trains
 fewer of them there: `BenchConfig.for_float32_fallback`) and, in the last digits, what it
 learns; so it is printed before training and stored with every checkpoint and result.
+
+Where the CPU has `avx512_bf16` but not AMX's `amx_bf16` (AMD's Zen 4) bfloat16 autocast also
+trains in channels_last: there it ran 1.1-1.3x as fast as NCHW (docs/benchmark.md, session 26),
+the reverse of the AMX Xeon where `cpu` was timed.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import platform
 import torch
 
 BFLOAT16 = "bfloat16 autocast"
+BFLOAT16_CHANNELS_LAST = "bfloat16 autocast, channels_last"  #: on a CPU with bfloat16, no AMX
 FLOAT32 = "float32"
 FLOAT32_CHANNELS_LAST = "float32, channels_last"  #: the fallback of a CPU without bfloat16
 BF16_CPU_FLAGS = ("avx512_bf16", "amx_bf16")  # the /proc/cpuinfo flags of native bfloat16
@@ -43,19 +48,28 @@ def cpu_has_amx(cpuinfo: str | None = None) -> bool:
 
 
 def training_precision(autocast_bf16: bool, device: torch.device) -> str:
-    """`BFLOAT16` where the config asks for it and the device runs it natively;
+    """`BFLOAT16` where the config asks for it and the device runs it natively
+    (`BFLOAT16_CHANNELS_LAST` on a CPU without AMX, where NHWC is the faster layout);
     `FLOAT32_CHANNELS_LAST` where it asks on a CPU without it (the faster float32); else `FLOAT32`.
     """
-    if autocast_bf16 and (device.type == "cuda" or cpu_has_bf16()):
+    if autocast_bf16 and device.type == "cuda":
         return BFLOAT16
+    if autocast_bf16 and device.type == "cpu" and cpu_has_bf16():
+        return BFLOAT16 if cpu_has_amx() else BFLOAT16_CHANNELS_LAST
     if autocast_bf16 and device.type == "cpu":
         return FLOAT32_CHANNELS_LAST
     return FLOAT32
 
 
 def uses_channels_last(precision: str, channels_last_asked: bool) -> bool:
-    """Whether a network trains in channels_last: where the config asks, or as the fallback."""
-    return channels_last_asked or precision == FLOAT32_CHANNELS_LAST
+    """Whether a network trains in channels_last: where the config asks, or as the machine's
+    faster layout (`FLOAT32_CHANNELS_LAST`, `BFLOAT16_CHANNELS_LAST`)."""
+    return channels_last_asked or precision in (FLOAT32_CHANNELS_LAST, BFLOAT16_CHANNELS_LAST)
+
+
+def uses_autocast(precision: str) -> bool:
+    """Whether a step of this precision runs under bfloat16 autocast."""
+    return precision in (BFLOAT16, BFLOAT16_CHANNELS_LAST)
 
 
 def machine_name(device: torch.device, cpuinfo: str | None = None) -> str:
@@ -80,10 +94,10 @@ def describe_precision(autocast_bf16: bool, device: torch.device) -> str:
             + ": training runs in float32, channels_last; on our 2-core machines float32 took"
             " 3-4.3x as long, channels_last 1.2-1.3x less than that; docs/benchmark.md)"
         )
-    elif precision == BFLOAT16 and device.type == "cpu" and not cpu_has_amx():
+    elif precision == BFLOAT16_CHANNELS_LAST:
         line += (
-            " (avx512_bf16 without AMX's amx_bf16: on our 2-core Zen 4 EPYC `cpu` trained"
-            " about 1.8x as slowly as on the AMX Xeon its 90-minute budget was measured on;"
-            " docs/benchmark.md)"
+            " (avx512_bf16 without AMX's amx_bf16: channels_last, 1.1-1.3x as fast as NCHW on our"
+            " 2-core Zen 4 EPYC, where `cpu` in NCHW trained 1.6-1.8x as slowly a plain network"
+            " as on the AMX Xeon its 90-minute budget was timed on; docs/benchmark.md)"
         )
     return line

@@ -24,7 +24,12 @@ from tqdm import tqdm
 
 from benchmark.configs import BenchConfig
 from benchmark.data import FrameBatch, FrameDataset, collate_frames
-from benchmark.hardware import BFLOAT16, machine_name, training_precision, uses_channels_last
+from benchmark.hardware import (
+    machine_name,
+    training_precision,
+    uses_autocast,
+    uses_channels_last,
+)
 from models.config import BackboneConfig, ModelConfig
 
 CHECKPOINT_FORMAT = 1
@@ -301,7 +306,7 @@ def _seed_everything(seed: int) -> None:
 
 
 def _autocast(precision: str, device: torch.device):
-    enabled = precision == BFLOAT16
+    enabled = uses_autocast(precision)
     return torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=enabled)
 
 

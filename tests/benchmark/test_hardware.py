@@ -8,6 +8,7 @@ import torch
 from benchmark import hardware
 from benchmark.hardware import (
     BFLOAT16,
+    BFLOAT16_CHANNELS_LAST,
     FLOAT32,
     FLOAT32_CHANNELS_LAST,
     cpu_has_amx,
@@ -15,6 +16,7 @@ from benchmark.hardware import (
     describe_precision,
     machine_name,
     training_precision,
+    uses_autocast,
     uses_channels_last,
 )
 
@@ -44,34 +46,44 @@ def test_machine_name_is_the_cpu_model() -> None:
 
 
 @pytest.mark.parametrize(
-    ("asked", "native", "expected"),
+    ("asked", "cpu", "expected"),
     [
-        (False, False, FLOAT32),
-        (False, True, FLOAT32),
-        (True, False, FLOAT32_CHANNELS_LAST),
-        (True, True, BFLOAT16),
+        (False, "skylake", FLOAT32),
+        (False, "sapphire_rapids", FLOAT32),
+        (False, "zen4", FLOAT32),
+        (True, "skylake", FLOAT32_CHANNELS_LAST),
+        (True, "sapphire_rapids", BFLOAT16),
+        (True, "zen4", BFLOAT16_CHANNELS_LAST),
     ],
 )
-def test_bf16_only_where_asked_and_native(monkeypatch, asked, native, expected) -> None:
-    monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: native)
+def test_bf16_only_where_asked_and_native(monkeypatch, asked, cpu, expected) -> None:
+    cpuinfo = {"skylake": SKYLAKE, "sapphire_rapids": SAPPHIRE_RAPIDS, "zen4": ZEN4}[cpu]
+    monkeypatch.setattr(hardware, "_cpuinfo", lambda: cpuinfo)
     assert training_precision(asked, CPU) == expected
 
 
-def test_channels_last_where_asked_or_as_the_float32_fallback() -> None:
-    """The fallback trains NHWC (1.2-1.3x faster in float32); bf16 and plain float32 only on ask."""
+def test_channels_last_where_asked_or_as_the_faster_layout() -> None:
+    """NHWC where asked, for the float32 fallback (1.2-1.3x faster) and for bfloat16 without AMX
+    (1.1-1.3x); bfloat16 with AMX and plain float32 only on ask."""
     assert uses_channels_last(FLOAT32_CHANNELS_LAST, False)
+    assert uses_channels_last(BFLOAT16_CHANNELS_LAST, False)
     assert not uses_channels_last(FLOAT32, False) and not uses_channels_last(BFLOAT16, False)
     assert uses_channels_last(FLOAT32, True) and uses_channels_last(BFLOAT16, True)
 
 
+def test_autocast_only_for_the_bfloat16_precisions() -> None:
+    assert uses_autocast(BFLOAT16) and uses_autocast(BFLOAT16_CHANNELS_LAST)
+    assert not uses_autocast(FLOAT32) and not uses_autocast(FLOAT32_CHANNELS_LAST)
+
+
 def test_the_log_says_when_bf16_falls_back(monkeypatch) -> None:
-    monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: False)
+    monkeypatch.setattr(hardware, "_cpuinfo", lambda: SKYLAKE)
     line = describe_precision(True, CPU)
     assert line.startswith("precision: float32, channels_last on ")
     assert "no avx512_bf16 / amx_bf16" in line
     assert "\n" not in line
     assert "autocast_bf16 is on" not in describe_precision(False, CPU)
-    monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: True)
+    monkeypatch.setattr(hardware, "_cpuinfo", lambda: SAPPHIRE_RAPIDS)
     assert describe_precision(True, CPU).startswith("precision: bfloat16 autocast on ")
 
 
@@ -81,11 +93,13 @@ def test_amx_is_told_apart_from_avx512_bf16() -> None:
     assert not cpu_has_amx(SKYLAKE) and not cpu_has_amx("")
 
 
-def test_the_log_warns_where_bf16_has_no_amx(monkeypatch) -> None:
-    """bfloat16 without AMX trained `cpu` about twice as slowly: the budget line must say so."""
+def test_the_log_says_why_bf16_without_amx_trains_channels_last(monkeypatch) -> None:
+    """bfloat16 without AMX trained `cpu` 1.6-1.8x as slowly: the line before training says so."""
     monkeypatch.setattr(hardware, "_cpuinfo", lambda: ZEN4)
     line = describe_precision(True, CPU)
-    assert line.startswith("precision: bfloat16 autocast on AMD EPYC (avx512_bf16 without AMX")
+    assert line.startswith(
+        "precision: bfloat16 autocast, channels_last on AMD EPYC (avx512_bf16 without AMX"
+    )
     assert "\n" not in line
     monkeypatch.setattr(hardware, "_cpuinfo", lambda: SAPPHIRE_RAPIDS)
     assert describe_precision(True, CPU) == (

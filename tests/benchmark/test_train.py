@@ -267,6 +267,7 @@ def test_bf16_asked_on_a_cpu_without_it_trains_float32_channels_last_and_says_so
 
     # where the CPU has it, the same config trains under autocast and records that
     monkeypatch.setattr(hardware, "cpu_has_bf16", lambda cpuinfo=None: True)
+    monkeypatch.setattr(hardware, "cpu_has_amx", lambda cpuinfo=None: True)
     job = JobFactory(asks, "fake").plain("lower-bound")
     bf16 = train_job(job, asks, data, tmp_path / "bf16", seed=1, progress=False)
     assert bf16.precision == "bfloat16 autocast"
@@ -274,6 +275,15 @@ def test_bf16_asked_on_a_cpu_without_it_trains_float32_channels_last_and_says_so
     reused = train_job(job, asks, data, tmp_path / "bf16", seed=1, progress=False)
     assert reused.reused and reused.precision == "bfloat16 autocast"
     assert reused.machine == bf16.machine
+
+    # bfloat16 without AMX (Zen 4): still under autocast, in channels_last, and recorded so
+    monkeypatch.setattr(hardware, "cpu_has_amx", lambda cpuinfo=None: False)
+    zen4 = train_job(job, asks, data, tmp_path / "zen4", seed=1, progress=False)
+    assert zen4.precision == "bfloat16 autocast, channels_last"
+    assert zen4.epoch_losses != runs["asks"].epoch_losses  # bfloat16, not the float32 fallback
+    saved = torch.load(zen4.checkpoint, map_location="cpu", weights_only=False)
+    convs = [w for w in saved["model"].values() if w.dim() == 4 and w.shape[-1] > 1]
+    assert all(w.is_contiguous(memory_format=torch.channels_last) for w in convs)
 
 
 def test_kd_car_weight_moves_the_kd_term_onto_the_cells_of_the_positive_anchors(
