@@ -9,9 +9,10 @@ bfloat16 autocast channels_last was the slower one. That fallback decides how lo
 fewer of them there: `BenchConfig.for_float32_fallback`) and, in the last digits, what it
 learns; so it is printed before training and stored with every checkpoint and result.
 
-Where the CPU has `avx512_bf16` but not AMX's `amx_bf16` (AMD's Zen 4) bfloat16 autocast also
-trains in channels_last: there it ran 1.1-1.3x as fast as NCHW (docs/benchmark.md, session 26),
-the reverse of the AMX Xeon where `cpu` was timed.
+Where the CPU has `avx512_bf16` but not AMX's `amx_bf16` (AMD's Zen 4 and Zen 5) bfloat16
+autocast also trains in channels_last: on a Zen 4 it ran 1.1-1.3x as fast as NCHW (session 26),
+the reverse of the AMX Xeon where `cpu` was first timed; on a Zen 5 `bench all --config cpu` took
+60.3 minutes so (session 27; docs/benchmark.md).
 """
 
 from __future__ import annotations
@@ -73,14 +74,19 @@ def uses_autocast(precision: str) -> bool:
 
 
 def machine_name(device: torch.device, cpuinfo: str | None = None) -> str:
-    """The GPU's name on CUDA, else the CPU's model name (`platform.processor()` without one)."""
+    """The GPU's name on CUDA, else the CPU's model name (`platform.processor()` without one),
+    with its family and model numbers where /proc/cpuinfo gives them: "AMD EPYC" alone was the
+    name of a Zen 4 and of a Zen 5, which train `cpu` at different speeds."""
     if device.type == "cuda":
         return torch.cuda.get_device_name(device)
+    fields: dict[str, str] = {}
     for line in (_cpuinfo() if cpuinfo is None else cpuinfo).splitlines():
         key, _, value = line.partition(":")
-        if key.strip() == "model name" and value.strip():
-            return value.strip()
-    return platform.processor() or platform.machine() or "unknown CPU"
+        fields.setdefault(key.strip(), value.strip())
+    name = fields.get("model name") or platform.processor() or platform.machine() or "unknown CPU"
+    if fields.get("cpu family") and fields.get("model"):
+        name += f" (family {fields['cpu family']} model {fields['model']})"
+    return name
 
 
 def describe_precision(autocast_bf16: bool, device: torch.device) -> str:
@@ -97,7 +103,7 @@ def describe_precision(autocast_bf16: bool, device: torch.device) -> str:
     elif precision == BFLOAT16_CHANNELS_LAST:
         line += (
             " (avx512_bf16 without AMX's amx_bf16: channels_last, 1.1-1.3x as fast as NCHW on our"
-            " 2-core Zen 4 EPYC, where `cpu` in NCHW trained 1.6-1.8x as slowly a plain network"
-            " as on the AMX Xeon its 90-minute budget was timed on; docs/benchmark.md)"
+            " 2-core Zen 4 EPYC; `bench all --config cpu` took 60.3 min on a 2-core Zen 5 EPYC,"
+            " 65.9 on the AMX Xeon its 90-minute budget was first timed on; docs/benchmark.md)"
         )
     return line

@@ -45,6 +45,15 @@ def test_machine_name_is_the_cpu_model() -> None:
     assert machine_name(CPU, "flags : avx2\n")  # no model line: still some name
 
 
+def test_machine_name_tells_cpus_of_one_model_name_apart() -> None:
+    zen5 = "processor\t: 0\ncpu family\t: 26\nmodel\t\t: 2\nmodel name\t: AMD EPYC\n"
+    zen5 += zen5.replace("processor\t: 0", "processor\t: 1")  # the first core's fields count
+    assert machine_name(CPU, zen5) == "AMD EPYC (family 26 model 2)"
+    assert machine_name(CPU, zen5.replace(": 26", ": 25").replace(": 2\n", ": 17\n")) == (
+        "AMD EPYC (family 25 model 17)"
+    )
+
+
 @pytest.mark.parametrize(
     ("asked", "cpu", "expected"),
     [
@@ -94,7 +103,7 @@ def test_amx_is_told_apart_from_avx512_bf16() -> None:
 
 
 def test_the_log_says_why_bf16_without_amx_trains_channels_last(monkeypatch) -> None:
-    """bfloat16 without AMX trained `cpu` 1.6-1.8x as slowly: the line before training says so."""
+    """bfloat16 without AMX trains in channels_last: the line before training says so, and why."""
     monkeypatch.setattr(hardware, "_cpuinfo", lambda: ZEN4)
     line = describe_precision(True, CPU)
     assert line.startswith(
