@@ -12,7 +12,7 @@ learns; so it is printed before training and stored with every checkpoint and re
 Where the CPU has `avx512_bf16` but not AMX's `amx_bf16` (AMD's Zen 4 and Zen 5) bfloat16
 autocast also trains in channels_last: on a Zen 4 it ran 1.1-1.3x as fast as NCHW (session 26),
 the reverse of the AMX Xeon where `cpu` was first timed; on a Zen 5 `bench all --config cpu` took
-60.3 minutes so (session 27; docs/benchmark.md).
+60.3 minutes that way (session 27; docs/benchmark.md).
 """
 
 from __future__ import annotations
@@ -82,7 +82,8 @@ def machine_name(device: torch.device, cpuinfo: str | None = None) -> str:
     fields: dict[str, str] = {}
     for line in (_cpuinfo() if cpuinfo is None else cpuinfo).splitlines():
         key, _, value = line.partition(":")
-        fields.setdefault(key.strip(), value.strip())
+        if value.strip():  # the first core's non-empty fields, as before
+            fields.setdefault(key.strip(), value.strip())
     name = fields.get("model name") or platform.processor() or platform.machine() or "unknown CPU"
     if fields.get("cpu family") and fields.get("model"):
         name += f" (family {fields['cpu family']} model {fields['model']})"
