@@ -178,6 +178,23 @@ def kd_pairs(results: Sequence[MethodResult]) -> list[tuple[MethodResult, Method
     return pairs
 
 
+def _both(a: float, b: float, fmt) -> str:
+    return f"{fmt(a)}/{fmt(b)}"
+
+
+def _gain(new: float, old: float) -> float:
+    """The difference of two APs (fractions) in points."""
+    return 100.0 * (new - old)
+
+
+def _gain_pct(new: float, old: float) -> float:
+    return 100.0 * (new - old) / old if old else float("nan")
+
+
+def _signed(x: float) -> str:
+    return "n/a" if x is None or math.isnan(x) else f"{x:+.1f}"
+
+
 def kd_gain_table(results: Sequence[MethodResult]) -> str:
     """Paper Table 3's layout: one column per network of `kd_pairs`, AP@0.5/AP@0.7 (%) w/o KD,
     w/ KD, the gain in points and in % of the w/o-KD AP. '' when no network has both."""
@@ -185,34 +202,25 @@ def kd_gain_table(results: Sequence[MethodResult]) -> str:
     if not pairs:
         return ""
 
-    def both(a: float, b: float, fmt) -> str:
-        return f"{fmt(a)}/{fmt(b)}"
-
-    def gain(new: float, old: float) -> float:
-        return 100.0 * (new - old)
-
-    def gain_pct(new: float, old: float) -> float:
-        return 100.0 * (new - old) / old if old else float("nan")
-
-    def signed(x: float) -> str:
-        return "n/a" if x is None or math.isnan(x) else f"{x:+.1f}"
-
     names = [off.label.removesuffix(" w/o KD") for off, _ in pairs]
     lines = [
         "| Collaboration strategy | " + " | ".join(names) + " |",
         "|---|" + "--:|" * len(pairs),
         "| w/o KD (AP@0.5/0.7) | "
-        + " | ".join(both(o.ap_50, o.ap_70, _percent) for o, _ in pairs)
+        + " | ".join(_both(o.ap_50, o.ap_70, _percent) for o, _ in pairs)
         + " |",
         "| w/ KD (AP@0.5/0.7) | "
-        + " | ".join(both(k.ap_50, k.ap_70, _percent) for _, k in pairs)
+        + " | ".join(_both(k.ap_50, k.ap_70, _percent) for _, k in pairs)
         + " |",
         "| Gain (points) | "
-        + " | ".join(both(gain(k.ap_50, o.ap_50), gain(k.ap_70, o.ap_70), signed) for o, k in pairs)
+        + " | ".join(
+            _both(_gain(k.ap_50, o.ap_50), _gain(k.ap_70, o.ap_70), _signed) for o, k in pairs
+        )
         + " |",
         "| Gain (%) | "
         + " | ".join(
-            both(gain_pct(k.ap_50, o.ap_50), gain_pct(k.ap_70, o.ap_70), signed) for o, k in pairs
+            _both(_gain_pct(k.ap_50, o.ap_50), _gain_pct(k.ap_70, o.ap_70), _signed)
+            for o, k in pairs
         )
         + " |",
     ]
@@ -223,18 +231,41 @@ def kd_gain_table(results: Sequence[MethodResult]) -> str:
 
         lines += [
             "| Others only, w/o KD | "
-            + " | ".join(both(*hidden(o), _percent) for o, _ in pairs)
+            + " | ".join(_both(*hidden(o), _percent) for o, _ in pairs)
             + " |",
             "| Others only, w/ KD | "
-            + " | ".join(both(*hidden(k), _percent) for _, k in pairs)
+            + " | ".join(_both(*hidden(k), _percent) for _, k in pairs)
             + " |",
             "| Others only, gain (points) | "
             + " | ".join(
-                both(*(gain(a, b) for a, b in zip(hidden(k), hidden(o), strict=True)), signed)
+                _both(*(_gain(a, b) for a, b in zip(hidden(k), hidden(o), strict=True)), _signed)
                 for o, k in pairs
             )
             + " |",
         ]
+    return "\n".join(lines) + "\n"
+
+
+def kd_layers_gain_table(results: Sequence[MethodResult], baseline: str = "disconet-nokd") -> str:
+    """Paper Table 2 with a gain column: each KD layer set's AP@0.5 / AP@0.7 (%) and its
+    difference in points from the same network trained without KD (row ``baseline``), so the
+    table says at a glance whether distilling a layer set pays. '' without the baseline row."""
+    by_row = {r.extra.get("row"): r for r in results}
+    base = by_row.get(baseline)
+    if base is None:
+        return ""
+    lines = [
+        "| KD layers | AP@0.5 | AP@0.7 | Gain over no KD (points, AP@0.5/0.7) |",
+        "|---|--:|--:|--:|",
+    ]
+    for r in results:
+        gain = (
+            ""
+            if r is base
+            else _both(_gain(r.ap_50, base.ap_50), _gain(r.ap_70, base.ap_70), _signed)
+        )
+        name = r.label.removeprefix("DiscoNet KD ")
+        lines.append(f"| {name} | {_percent(r.ap_50)} | {_percent(r.ap_70)} | {gain} |")
     return "\n".join(lines) + "\n"
 
 

@@ -435,7 +435,14 @@ def run_bench(
         "torch": torch.__version__,
         "total_seconds": time.perf_counter() - t0,
     }
-    from benchmark.report import kd_gain_table, results_table, write_results
+    from benchmark.report import (
+        kd_gain_table,
+        kd_layers_gain_table,
+        results_table,
+        write_results,
+    )
+
+    sections = {"ablation-fusion": kd_gain_table, "ablation-kd": kd_layers_gain_table}
 
     json_path, md_path = write_results(
         results,
@@ -444,7 +451,7 @@ def run_bench(
         config=config.to_dict(),
         title=results_title(target),
         meta=meta,
-        sections=[kd_gain_table(results)] if target == "ablation-fusion" else [],
+        sections=[sections[target](results)] if target in sections else [],
     )
     say(results_table(results))
     say(f"wrote {json_path} and {md_path}")

@@ -11,6 +11,7 @@ from benchmark.report import (
     MethodResult,
     human_bytes,
     kd_gain_table,
+    kd_layers_gain_table,
     read_results,
     read_results_document,
     write_results,
@@ -131,3 +132,19 @@ def test_kd_gain_table_has_table_three_layout(tmp_path):
     _, md_path = write_results(rows, tmp_path, config_name="cpu", config={}, sections=[table])
     text = md_path.read_text()
     assert text.index("| Method |") < text.index("| Collaboration strategy |")
+
+
+def test_kd_layers_gain_table_gives_each_layer_set_against_no_kd(tmp_path):
+    rows = [
+        _kd_row("disconet-nokd", "DiscoNet KD none", 0.919, 0.805),
+        _kd_row("disconet-kd-H", "DiscoNet KD H", 0.916, 0.792),
+        _kd_row("disconet", "DiscoNet KD H+M1+M2+M3", 0.925, 0.810),
+    ]
+    assert kd_layers_gain_table(rows).splitlines() == [
+        "| KD layers | AP@0.5 | AP@0.7 | Gain over no KD (points, AP@0.5/0.7) |",
+        "|---|--:|--:|--:|",
+        "| none | 91.9 | 80.5 |  |",
+        "| H | 91.6 | 79.2 | -0.3/-1.3 |",
+        "| H+M1+M2+M3 | 92.5 | 81.0 | +0.6/+0.5 |",
+    ]
+    assert kd_layers_gain_table(rows[1:]) == ""  # no network without KD to compare with
