@@ -250,8 +250,7 @@ def kd_layers_gain_table(results: Sequence[MethodResult], baseline: str = "disco
     """Paper Table 2 with a gain column: each KD layer set's AP@0.5 / AP@0.7 (%) and its
     difference in points from the same network trained without KD (row ``baseline``), so the
     table says at a glance whether distilling a layer set pays. '' without the baseline row."""
-    by_row = {r.extra.get("row"): r for r in results}
-    base = by_row.get(baseline)
+    base = next((r for r in results if r.extra.get("row") == baseline), None)
     if base is None:
         return ""
     lines = [

@@ -134,7 +134,7 @@ def test_kd_gain_table_has_table_three_layout(tmp_path):
     assert text.index("| Method |") < text.index("| Collaboration strategy |")
 
 
-def test_kd_layers_gain_table_gives_each_layer_set_against_no_kd(tmp_path):
+def test_kd_layers_gain_table_gives_each_layer_set_against_no_kd():
     rows = [
         _kd_row("disconet-nokd", "DiscoNet KD none", 0.919, 0.805),
         _kd_row("disconet-kd-H", "DiscoNet KD H", 0.916, 0.792),
