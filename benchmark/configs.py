@@ -260,7 +260,7 @@ CPU = BenchConfig(
         "reading the 1/2 map, every 5th key frame, "
         "12 epochs x 150 steps of 4 frames per network with bfloat16 autocast (x 60 steps where "
         "the CPU has no bfloat16 and trains in float32), 3 car anchors a cell, positives at IoU > "
-        "0.45, lambda_kd 1e1 (3 in float32), score threshold 0.3, weighted NMS (merge IoU 0.5)"
+        "0.45, lambda_kd 1 (3 in float32), score threshold 0.3, weighted NMS (merge IoU 0.5)"
     ),
     grid=BevGridSpec(cell_m=0.5),
     # the three car-sized reference anchors (2 x 4 m at 0, 90, -45 deg): our cars are 2.2-6.3 m
@@ -311,8 +311,11 @@ CPU = BenchConfig(
         # dataset, chosen on the val split (docs/benchmark.md): DiscoNet AP@0.5 / AP@0.7 86.9 /
         # 55.4 at 1e2, 87.6 / 58.3 at 1e1 (weighted NMS); at 1e2 the KD term stayed larger
         # than the detection loss to the end (0.54 against 0.47). Chosen while "M1" here was
-        # the pre-fusion 1/8 decoder stage (docs/models.md); kept for the maps after the fusion
-        lambda_kd=1e1,
+        # the pre-fusion 1/8 decoder stage (docs/models.md), on the 8-channel box branch. Chosen
+        # again on val for today's head (box branch on the 1/2 map, the maps after the fusion;
+        # session 29, docs/results/cpu-boxhead-kd-val/), mean of seeds 4 and 5: 88.3 / 73.9 at
+        # 1, 87.7 / 73.9 at 3, 87.5 / 70.7 at 1e1 (88.1 / 71.8 without KD)
+        lambda_kd=1.0,
     ),
     # a short schedule rarely scores above the reference's 0.7: keep more of the PR curve.
     # Weighted NMS: after 12 epochs the teacher's best-scoring box is often not its best-placed

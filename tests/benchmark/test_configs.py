@@ -27,7 +27,7 @@ def test_overrides_take_the_field_types() -> None:
     # the plain description (its "12 epochs x 150 steps") is what holds otherwise
     assert c.description.endswith("; otherwise " + CPU.description)
     # untouched fields stay, and the base config is not modified
-    assert c.train.epochs == CPU.train.epochs and CPU.train.lambda_kd == 10.0
+    assert c.train.epochs == CPU.train.epochs and CPU.train.lambda_kd == 1.0
     assert with_overrides(
         SMOKE, ["anchors.shapes_wlyaw=((2.0, 4.0, 0.0),)"]
     ).anchors.shapes_wlyaw == ((2.0, 4.0, 0.0),)
@@ -42,7 +42,7 @@ def test_a_string_value_may_be_quoted() -> None:
 
 
 def test_an_override_changes_the_fingerprint_only_where_it_matters() -> None:
-    kd = get_config("cpu", ["train.lambda_kd=1"])
+    kd = get_config("cpu", ["train.lambda_kd=10"])
     assert kd.fingerprint() != CPU.fingerprint()
     assert kd.fingerprint(kd=False) == CPU.fingerprint(kd=False)  # networks without KD are kept
     assert get_config("cpu", ["eval.merge_iou=0.3"]).fingerprint() == CPU.fingerprint()
@@ -52,7 +52,7 @@ def test_an_override_changes_the_fingerprint_only_where_it_matters() -> None:
 def test_settings_added_later_keep_old_fingerprints_at_their_old_value() -> None:
     """train.box_weight and the model's upsample / head maps came after networks were trained:
     at the value those networks had implicitly the fingerprint is the one they were saved with."""
-    session_13 = get_config("cpu", ["model.box_head_maps=1"])  # `cpu` before session 14
+    session_13 = get_config("cpu", ["model.box_head_maps=1", "train.lambda_kd=10"])  # before 14
     assert session_13.fingerprint() == "8ede7259be742fc5"  # runs/full-s0's networks
     same = ["train.box_weight=1.0", "model.upsample=nearest", "model.cls_head_maps=1"]
     assert with_overrides(session_13, same).fingerprint() == session_13.fingerprint()
@@ -112,9 +112,10 @@ def test_kd_layers_must_name_maps_after_the_collaboration() -> None:
 
 
 def test_the_float32_fallback_trains_its_own_steps_under_that_schedule_s_fingerprint() -> None:
-    """`cpu` keeps the fingerprint its networks were saved with (session 14's), and its float32
+    """`cpu` keeps the fingerprint its networks were saved with (session 14's with λ_kd 1, as
+    `--set train.lambda_kd=1` trained them in session 28; without KD session 14's), and its float32
     fallback is the same config as `--set train.steps_per_epoch=60 --set train.lambda_kd=L`."""
-    assert CPU.fingerprint() == "da6df61d6eb3858f"
+    assert CPU.fingerprint() == "336bb947a726e988"
     assert CPU.fingerprint(kd=False) == "4e6573784ba9c3c3"
     fallback = CPU.for_float32_fallback()
     assert fallback.train.steps_per_epoch == CPU.train.float32_steps_per_epoch == 60
@@ -127,10 +128,10 @@ def test_the_float32_fallback_trains_its_own_steps_under_that_schedule_s_fingerp
     assert fallback.fingerprint(kd=False) == steps_only.fingerprint(kd=False)
     assert fallback.fingerprint() != steps_only.fingerprint()
     # a setting asked for by name trains in any precision, the other one still falls back
-    asked = get_config("cpu", ["train.steps_per_epoch=150", "train.lambda_kd=10"])
+    asked = get_config("cpu", ["train.steps_per_epoch=150", "train.lambda_kd=1"])
     assert asked.for_float32_fallback().fingerprint() == asked.fingerprint() == CPU.fingerprint()
-    kd_only = get_config("cpu", ["train.lambda_kd=1"]).for_float32_fallback().train
-    assert (kd_only.steps_per_epoch, kd_only.lambda_kd) == (60, 1.0)
+    kd_only = get_config("cpu", ["train.lambda_kd=10"]).for_float32_fallback().train
+    assert (kd_only.steps_per_epoch, kd_only.lambda_kd) == (60, 10.0)
     assert get_config("smoke").for_float32_fallback() == get_config("smoke")
 
 

@@ -102,7 +102,7 @@ def test_unknown_target(jobs):
 def test_the_float32_line_names_lambda_kd_only_where_a_layer_is_distilled() -> None:
     """`--set train.kd_layers=` trains no KD: the line said "lambda_kd 3 instead of 10" anyway."""
     line = float32_schedule_line(get_config("cpu"), get_config("cpu").for_float32_fallback())
-    assert "60 steps an epoch instead of 150 and lambda_kd 3 instead of 10" in line
+    assert "60 steps an epoch instead of 150 and lambda_kd 3 instead of 1 (" in line
     no_kd = get_config("cpu", ["train.kd_layers="])
     line = float32_schedule_line(no_kd, no_kd.for_float32_fallback())
     assert "60 steps an epoch instead of 150 (" in line and "lambda_kd" not in line.split("(")[0]
