@@ -308,11 +308,11 @@ CPU = BenchConfig(
         float32_lambda_kd=3.0,
         # 1e5 (the paper's) swamps the detection loss for the whole short schedule: DiscoNet
         # scored AP 0.00 after 300 steps (synthetic data, docs/benchmark.md). On the 100-scene
-        # dataset, chosen on the val split (docs/benchmark.md): DiscoNet AP@0.5 / AP@0.7 86.9 /
-        # 55.4 at 1e2, 87.6 / 58.3 at 1e1 (weighted NMS); at 1e2 the KD term stayed larger
-        # than the detection loss to the end (0.54 against 0.47). Chosen while "M1" here was
-        # the pre-fusion 1/8 decoder stage (docs/models.md), on the 8-channel box branch. Chosen
-        # again on val for today's head (box branch on the 1/2 map, the maps after the fusion;
+        # dataset, 1e1 was chosen on the val split (docs/benchmark.md): DiscoNet AP@0.5 / AP@0.7
+        # 86.9 / 55.4 at 1e2, 87.6 / 58.3 at 1e1 (weighted NMS); at 1e2 the KD term stayed larger
+        # than the detection loss to the end (0.54 against 0.47). That was while "M1" here was
+        # the pre-fusion 1/8 decoder stage (docs/models.md), on the 8-channel box branch. 1 was
+        # chosen on val for today's head (box branch on the 1/2 map, the maps after the fusion;
         # session 29, docs/results/cpu-boxhead-kd-val/), mean of seeds 4 and 5: 88.3 / 73.9 at
         # 1, 87.7 / 73.9 at 3, 87.5 / 70.7 at 1e1 (88.1 / 71.8 without KD)
         lambda_kd=1.0,

@@ -112,8 +112,8 @@ def test_kd_layers_must_name_maps_after_the_collaboration() -> None:
 
 
 def test_the_float32_fallback_trains_its_own_steps_under_that_schedule_s_fingerprint() -> None:
-    """`cpu` keeps the fingerprint its networks were saved with (session 14's with λ_kd 1, as
-    `--set train.lambda_kd=1` trained them in session 28; without KD session 14's), and its float32
+    """`cpu` keeps the fingerprint its networks were saved with (with KD: that of the `--set
+    train.lambda_kd=1` networks of sessions 28-29; without KD: session 14's), and its float32
     fallback is the same config as `--set train.steps_per_epoch=60 --set train.lambda_kd=L`."""
     assert CPU.fingerprint() == "336bb947a726e988"
     assert CPU.fingerprint(kd=False) == "4e6573784ba9c3c3"
