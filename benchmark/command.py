@@ -62,6 +62,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="resume interrupted trainings from their last checkpoint",
     )
+    parser.add_argument(
+        "--keep-epochs",
+        action="store_true",
+        help="keep each epoch's weights of the networks trained here, under "
+        "<out>/checkpoints/epochs/ (for a learning curve: benchmarks/val_curve.py)",
+    )
 
 
 def _seed_list(text: str) -> tuple[int, ...]:
@@ -86,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
         log=lambda line: print(line, flush=True),
         overrides=args.overrides,
         jobs=args.jobs,
+        keep_epochs=args.keep_epochs,
     )
     if args.seeds is not None:
         if args.seed is not None:

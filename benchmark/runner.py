@@ -283,10 +283,13 @@ def run_bench(
     overrides: Sequence[str] = (),
     jobs: int | None = None,
     cache_root: str | Path | None = None,
+    keep_epochs: bool = False,
 ) -> int:
     """Train what `target` needs (reusing finished checkpoints), score it, write results + plots.
 
     `jobs`: networks trained at once (`benchmark.scheduler`; None: 2 on a CPU with 2+ cores).
+    `keep_epochs`: the networks trained here keep each epoch's weights for a learning curve
+    (`benchmarks/val_curve.py`); scores and checkpoints are the same either way.
 
     `overrides` ("train.lambda_kd=1", ...) change the named config (`configs.with_overrides`).
     A variant's results go to `<out>/<target>-<settings fingerprint>`, never over the plain
@@ -388,6 +391,7 @@ def run_bench(
         jobs=at_once,
         dist_info=info,
         on_done=report,
+        keep_epochs=keep_epochs,
     )
     # what the scored networks were trained with, read back from their checkpoints for
     # networks reused here (so a rescoring run reports the training it scores, not itself)
@@ -554,12 +558,13 @@ def open_dataset(dataroot: Path, version: str):
         raise ValueError(str(exc)) from None
 
 
-def load_row_network(row: Row, config: BenchConfig, out: Path):
-    """The network `row.method` with the trained weights of `row.job` (eval mode, CPU);
-    ValueError when the checkpoint is missing or was trained with another config."""
+def load_row_network(row: Row, config: BenchConfig, out: Path, epoch: int | None = None):
+    """The network `row.method` with the trained weights of `row.job` (eval mode, CPU), or its
+    weights after `epoch` (a `--keep-epochs` snapshot); ValueError when the checkpoint is
+    missing or was trained with another config."""
     from benchmark.train import load_trained
 
-    return load_trained(out, config, row.job, method=row.method)
+    return load_trained(out, config, row.job, method=row.method, epoch=epoch)
 
 
 def predict_row(

@@ -92,6 +92,7 @@ def train_all(
     jobs: int = 1,
     dist_info: DistInfo | None = None,
     on_done: Callable[[TrainJob, TrainResult], None] | None = None,
+    keep_epochs: bool = False,
 ) -> dict[str, TrainResult]:
     """Train (or reuse) every job of `order` (teachers before students, as
     `runner.training_order` gives them), up to `jobs` at a time; {run name: result}.
@@ -100,7 +101,8 @@ def train_all(
     another (a teacher and its one student), train in this process with all its threads.
     Otherwise each runs in a spawned worker process with `threads_per_job(jobs)` threads; a job
     starts once its teacher has finished. The first error stops the other workers and is raised here
-    (what they finished is kept: every epoch is checkpointed).
+    (what they finished is kept: every epoch is checkpointed). `keep_epochs`: every job keeps
+    each epoch's weights too (`train.epoch_snapshot_path`).
     """
     jobs = effective_jobs(order, config, out, jobs)
     on_done = on_done or (lambda job, result: None)
@@ -111,7 +113,7 @@ def train_all(
                 results[job.run_name] = train_job(job, config, train_set, out, seed=seed)
                 on_done(job, results[job.run_name])
     waiting = [job for job in order if job.run_name not in results]
-    options = {"seed": seed, "resume": resume, "progress": progress}
+    options = {"seed": seed, "resume": resume, "progress": progress, "keep_epochs": keep_epochs}
     if jobs == 1:
         for job in waiting:
             result = train_job(job, config, train_set, out, **options, dist_info=dist_info)

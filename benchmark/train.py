@@ -137,6 +137,20 @@ def checkpoint_path(out_dir: Path, run_name: str) -> Path:
     return Path(out_dir) / "checkpoints" / f"{run_name}.pt"
 
 
+def epoch_snapshot_path(out_dir: Path, run_name: str, epoch: int) -> Path:
+    """Where `train_job(..., keep_epochs=True)` keeps the weights after `epoch` (1-based): a
+    learning curve on val (`benchmarks/val_curve.py`) needs every epoch, the checkpoint holds
+    only the last."""
+    return Path(out_dir) / "checkpoints" / "epochs" / run_name / f"epoch-{epoch:03d}.pt"
+
+
+def kept_epochs(out_dir: Path, run_name: str) -> list[int]:
+    """The epochs whose snapshots `keep_epochs` left under `out_dir`, in order."""
+    folder = epoch_snapshot_path(out_dir, run_name, 1).parent
+    found = (p.stem.removeprefix("epoch-") for p in folder.glob("epoch-*.pt"))
+    return sorted(int(e) for e in found if e.isdigit())
+
+
 def _atomic_torch_save(obj: dict, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -210,15 +224,29 @@ def build_network(job: TrainJob, method: str | None = None) -> torch.nn.Module:
 
 
 def load_trained(
-    out_dir: Path, config: BenchConfig, job: TrainJob, method: str | None = None
+    out_dir: Path,
+    config: BenchConfig,
+    job: TrainJob,
+    method: str | None = None,
+    epoch: int | None = None,
 ) -> torch.nn.Module:
     """The finished network of `job` in eval mode (CPU); ValueError when it is not trained.
 
     `method`: build that architecture around `job`'s weights instead (Who2com scores When2com's
-    network with another inference)."""
-    path = checkpoint_path(out_dir, job.run_name)
-    if not path.is_file():
-        raise ValueError(f"{job.run_name} is not trained yet (no {path})")
+    network with another inference). `epoch`: the weights after that epoch instead, from the
+    snapshot a `keep_epochs` training kept (ValueError when there is none)."""
+    if epoch is None:
+        path = checkpoint_path(out_dir, job.run_name)
+        if not path.is_file():
+            raise ValueError(f"{job.run_name} is not trained yet (no {path})")
+    else:
+        path = epoch_snapshot_path(out_dir, job.run_name, epoch)
+        if not path.is_file():
+            kept = kept_epochs(out_dir, job.run_name)
+            raise ValueError(
+                f"{job.run_name} has no snapshot of epoch {epoch} (no {path}); kept epochs: "
+                + (", ".join(map(str, kept)) or "none (train with --keep-epochs)")
+            )
     ckpt = load_checkpoint(path, config, job)
     model = build_network(job, method)
     model.load_state_dict(ckpt["model"])
@@ -322,12 +350,15 @@ def train_job(
     dist_info: DistInfo | None = None,
     on_epoch_end: Callable[[int, float], None] | None = None,
     progress_position: int = 0,
+    keep_epochs: bool = False,
 ) -> TrainResult:
     """Train `job` to `config.train.epochs` epochs, checkpointing each; reuse a finished one.
 
     `stop_after_epochs` stops after that many epochs of this call (what a kill leaves behind);
     `resume` continues an unfinished checkpoint, without it one is an error (never overwritten).
     `progress_position`: the progress bar's line (`benchmark.scheduler` trains several at once).
+    `keep_epochs`: also keep each epoch's weights (`epoch_snapshot_path`, about the size of the
+    weights each); they change nothing in the training or its checkpoint.
     """
     import time
 
@@ -473,21 +504,26 @@ def train_job(
         epoch_losses.append(mean_loss)
         done_here += 1
         if info.is_main:
+            identity = {
+                "format": CHECKPOINT_FORMAT,
+                "config_name": config.name,
+                "config_fingerprint": config.fingerprint(kd=bool(job.kd_layers)),
+                "job": job.describe(),
+                "model_config": dataclasses.asdict(job.model_config),
+                "seed": seed,
+                "threads": torch.get_num_threads(),  # its last digits depend on it
+                "precision": precision,  # and on this
+                "machine": machine,
+                "epoch": epoch + 1,
+                "epoch_losses": epoch_losses,
+                "model": model.state_dict(),
+            }
+            if keep_epochs:  # first: a kill between the two saves leaves the epoch to redo
+                _atomic_torch_save(identity, epoch_snapshot_path(out_dir, job.run_name, epoch + 1))
             _atomic_torch_save(
                 {
-                    "format": CHECKPOINT_FORMAT,
-                    "config_name": config.name,
-                    "config_fingerprint": config.fingerprint(kd=bool(job.kd_layers)),
-                    "job": job.describe(),
-                    "model_config": dataclasses.asdict(job.model_config),
-                    "seed": seed,
-                    "threads": torch.get_num_threads(),  # its last digits depend on it
-                    "precision": precision,  # and on this
-                    "machine": machine,
+                    **identity,
                     "train_seconds": earlier_seconds + time.perf_counter() - t0,
-                    "epoch": epoch + 1,
-                    "epoch_losses": epoch_losses,
-                    "model": model.state_dict(),
                     "optimizer": optimizer.state_dict(),
                     "scheduler": scheduler.state_dict(),
                     "torch_rng": torch.get_rng_state(),

@@ -99,19 +99,20 @@ def parse_network(
     return row, Path(run), trained_with
 
 
-def load_network(row: Row, run: Path, trained_with: BenchConfig):
-    """The trained network of `row` from `run` (eval mode, CPU), its checkpoint checked against
-    `trained_with`; SystemExit with one line when it is missing or was trained otherwise (name
-    a variant with its settings: ROW@RUN_DIR@train.FIELD=VALUE)."""
+def load_network(row: Row, run: Path, trained_with: BenchConfig, epoch: int | None = None):
+    """The trained network of `row` from `run` (eval mode, CPU), or its weights after `epoch`
+    (a `--keep-epochs` snapshot), checked against `trained_with`; SystemExit with one line when
+    it is missing or was trained otherwise (name a variant with its settings:
+    ROW@RUN_DIR@train.FIELD=VALUE)."""
     from benchmark.runner import load_row_network
 
     try:
-        return load_row_network(row, trained_with, run)
+        return load_row_network(row, trained_with, run, epoch)
     except ValueError as exc:
         fallback = trained_with.for_float32_fallback()  # trained where the CPU had no bf16?
         if fallback.fingerprint() != trained_with.fingerprint():
             try:
-                return load_row_network(row, fallback, run)
+                return load_row_network(row, fallback, run, epoch)
             except ValueError:
                 pass
         raise SystemExit(f"{row.key}@{run}: {exc}") from None

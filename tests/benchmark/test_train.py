@@ -20,8 +20,10 @@ from benchmark.train import (
     checkpoint_path,
     compute_loss,
     dense_box_targets,
+    epoch_snapshot_path,
     head_anchors,
     kd_weight,
+    kept_epochs,
     load_checkpoint,
     load_trained,
     train_job,
@@ -310,3 +312,36 @@ def test_kd_car_weight_moves_the_kd_term_onto_the_cells_of_the_positive_anchors(
         float(kd_loss(out.features, t_out.features, ("H", "M1"), batch.agent_mask)), rel=1e-6
     )
     assert parts[20.0] != pytest.approx(parts[1.0], rel=1e-3)
+
+
+def test_kept_epochs_change_nothing_and_hold_each_epochs_weights(tmp_path: Path) -> None:
+    torch.set_num_threads(1)
+    data = _train_set(tmp_path, TWO_EPOCHS)
+    job = JobFactory(TWO_EPOCHS, "fake").plain("lower-bound")
+    plain = train_job(job, TWO_EPOCHS, data, tmp_path / "plain", seed=3, progress=False)
+    # killed after one epoch and resumed: the resumed epoch keeps its snapshot too
+    out = tmp_path / "kept"
+    train_job(
+        job, TWO_EPOCHS, data, out, seed=3, progress=False, stop_after_epochs=1, keep_epochs=True
+    )
+    kept = train_job(
+        job, TWO_EPOCHS, data, out, seed=3, resume=True, progress=False, keep_epochs=True
+    )
+    assert kept.epoch_losses == plain.epoch_losses
+    assert kept_epochs(out, "lower-bound") == [1, 2]
+    assert kept_epochs(tmp_path / "plain", "lower-bound") == []
+    last = _weights(kept.checkpoint)
+    for name, value in _weights(plain.checkpoint).items():
+        torch.testing.assert_close(last[name], value, rtol=0, atol=0, msg=name)
+    for name, value in _weights(epoch_snapshot_path(out, "lower-bound", 2)).items():
+        torch.testing.assert_close(last[name], value, rtol=0, atol=0, msg=name)
+    first = load_trained(out, TWO_EPOCHS, job, epoch=1).state_dict()
+    assert any(not torch.equal(first[name], last[name]) for name in last)
+    with pytest.raises(ValueError, match="no snapshot of epoch 3.*kept epochs: 1, 2"):
+        load_trained(out, TWO_EPOCHS, job, epoch=3)
+    with pytest.raises(ValueError, match="train with --keep-epochs"):
+        load_trained(tmp_path / "plain", TWO_EPOCHS, job, epoch=1)
+    # a snapshot is checked like a checkpoint: another dataset's network is refused
+    other = JobFactory(TWO_EPOCHS, "other-data").plain("lower-bound")
+    with pytest.raises(ValueError, match="another dataset"):
+        load_trained(out, TWO_EPOCHS, other, epoch=1)

@@ -1,0 +1,139 @@
+"""Learning curves on the VAL split: each epoch's weights of networks trained with
+`v2xsim bench ... --keep-epochs`, scored as `v2xsim bench` scores test. Why: whether a network
+is still improving at the end of its schedule, or jumps about from epoch to epoch, cannot be
+read from its last checkpoint, and must not be read from test.
+
+    v2xsim bench disconet --config cpu --seed 8 --out runs/curve-s8 --keep-epochs
+    .venv/bin/python benchmarks/val_curve.py disconet@runs/curve-s8 v2vnet@runs/curve-s8 \
+        --out docs/results/curve-s8
+
+Each argument is ROW@RUN_DIR[@SECTION.FIELD=VALUE...] as in select_on_val.py. `--epochs 10,11,12`
+scores only those epochs (default: every kept one). Prints one line per epoch and network
+(AP@0.5 / AP@0.7, %) with a progress bar; with `--out` it also writes curve.json, curve.md and
+curve.png there (atomically).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import trained_networks
+from tqdm import tqdm
+
+from benchmark.inference import score
+from benchmark.runner import predict_row
+from benchmark.train import kept_epochs
+from v2xsim.files import write_bytes_atomic
+
+
+def parse_epochs(text: str | None) -> tuple[int, ...] | None:
+    """`--epochs 10,11,12` -> (10, 11, 12); SystemExit with one line on anything else."""
+    if text is None:
+        return None
+    try:
+        epochs = tuple(int(part) for part in text.split(","))
+    except ValueError:
+        epochs = ()
+    if not epochs or min(epochs) < 1:
+        raise SystemExit(f"--epochs {text!r}: expected whole numbers >= 1 separated by commas")
+    return epochs
+
+
+def curve_markdown(curves: dict[str, dict[int, tuple[float, float]]], title: str) -> str:
+    """A table: one row per epoch, AP@0.5 / AP@0.7 (%) of each network in its column."""
+    names = list(curves)
+    epochs = sorted({e for c in curves.values() for e in c})
+    lines = [f"# {title}", "", "| epoch | " + " | ".join(names) + " |"]
+    lines.append("|--:|" + "--:|" * len(names))
+    for e in epochs:
+        cells = [
+            f"{curves[n][e][0]:.1f} / {curves[n][e][1]:.1f}" if e in curves[n] else "-"
+            for n in names
+        ]
+        lines.append(f"| {e} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_curves(curves: dict[str, dict[int, tuple[float, float]]], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharex=True)
+    for k, (ax, iou) in enumerate(zip(axes, ("0.5", "0.7"), strict=True)):
+        for name, curve in curves.items():
+            epochs = sorted(curve)
+            ax.plot(epochs, [curve[e][k] for e in epochs], marker="o", label=name)
+        ax.set_xlabel("epoch")
+        ax.set_ylabel(f"val AP@{iou} (%)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    trained_networks.add_arguments(parser)
+    parser.add_argument("--epochs", default=None, help="comma list of epochs (default: all kept)")
+    parser.add_argument("--out", type=Path, default=None, help="write curve.{json,md,png} here")
+    args = parser.parse_args()
+    wanted = parse_epochs(args.epochs)
+    nets = trained_networks.resolve(args)
+    config = nets.config
+    plan = []  # (name, row, run, trained_with, epoch)
+    for row, run, trained_with in nets.networks():
+        kept = kept_epochs(run, row.job.run_name)
+        if not kept:
+            raise SystemExit(
+                f"{row.key}@{run}: no epoch snapshots under {run}/checkpoints/epochs/ "
+                "(train it with `v2xsim bench ... --keep-epochs`)"
+            )
+        missing = sorted(set(wanted or ()) - set(kept))
+        if missing:
+            raise SystemExit(
+                f"{row.key}@{run}: no snapshot of epoch {missing[0]}; kept: "
+                + ", ".join(map(str, kept))
+            )
+        name = f"{row.key}@{run}"
+        plan += [(name, row, run, trained_with, e) for e in (wanted or kept)]
+    val = nets.val_set()
+    print(f"val: {len(val)} frames (every {config.data.frame_stride}th key frame)", flush=True)
+    thresholds = tuple(config.eval.iou_thresholds)
+    curves: dict[str, dict[int, tuple[float, float]]] = {}
+    bar = tqdm(plan, unit="snapshot", desc="val curve", file=sys.stderr)
+    for name, row, run, trained_with, epoch in bar:
+        bar.set_postfix_str(f"{row.key} epoch {epoch}")
+        model = trained_networks.load_network(row, run, trained_with, epoch=epoch)
+        preds = predict_row(model, row, val, config, progress=False)
+        s = score(preds, val, thresholds, row.late, config.eval.nms_iou)
+        ap = (100 * s.ap[0.5], 100 * s.ap[0.7])
+        curves.setdefault(name, {})[epoch] = ap
+        tqdm.write(f"{name} epoch {epoch}: {ap[0]:.1f} / {ap[1]:.1f}")
+    title = f"val AP@0.5 / AP@0.7 (%) by epoch, config {config.name}, {len(val)} val frames"
+    print(curve_markdown(curves, title))
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        record = {
+            "title": title,
+            "config": config.name,
+            "val_frames": len(val),
+            "networks": {n: {str(e): list(ap) for e, ap in c.items()} for n, c in curves.items()},
+        }
+        text = json.dumps(record, indent=2) + "\n"
+        write_bytes_atomic(args.out / "curve.json", text.encode())
+        write_bytes_atomic(args.out / "curve.md", curve_markdown(curves, title).encode())
+        plot_curves(curves, args.out / "curve.png", title)
+        print(f"wrote {args.out}/curve.json, curve.md and curve.png")
+
+
+if __name__ == "__main__":
+    main()
