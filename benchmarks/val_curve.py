@@ -90,7 +90,7 @@ def main() -> None:
     nets = trained_networks.resolve(args)
     config = nets.config
     plan = []  # (name, row, run, trained_with, epoch)
-    for row, run, trained_with in nets.networks():
+    for spec, (row, run, trained_with) in zip(args.networks, nets.networks(), strict=True):
         kept = kept_epochs(run, row.job.run_name)
         if not kept:
             raise SystemExit(
@@ -103,7 +103,7 @@ def main() -> None:
                 f"{row.key}@{run}: no snapshot of epoch {missing[0]}; kept: "
                 + ", ".join(map(str, kept))
             )
-        name = f"{row.key}@{run}"
+        name = spec  # as typed: a variant's settings tell it apart
         plan += [(name, row, run, trained_with, e) for e in (wanted or kept)]
     val = nets.val_set()
     print(f"val: {len(val)} frames (every {config.data.frame_stride}th key frame)", flush=True)

@@ -327,3 +327,52 @@ def test_a_cpu_without_bf16_trains_the_float32_schedule_and_says_so(
     rc, stdout, err = _bench(capsys, *args)
     assert rc == 2 and "trained with other settings of config 'smoke'" in err
     assert "float32 schedule" not in stdout
+
+
+def test_keep_epochs_gives_val_curve_its_snapshots(
+    tiny_dataset: Path, tmp_path: Path, capsys
+) -> None:
+    out, curve = tmp_path / "bench", tmp_path / "curve"
+    data = ["--config", "smoke", "--data", str(tiny_dataset)]
+    rc, _, err = _bench(
+        capsys, "lower-bound", *data, "--set", "train.epochs=2", "--keep-epochs", "--out", str(out)
+    )
+    assert rc == 0, err
+    snapshots = sorted(p.name for p in (out / "checkpoints" / "epochs" / "lower-bound").iterdir())
+    assert snapshots == ["epoch-001.pt", "epoch-002.pt"]
+    scripts = Path(__file__).resolve().parents[2] / "benchmarks"
+    network = f"lower-bound@{out}@train.epochs=2"
+    run = subprocess.run(
+        [sys.executable, str(scripts / "val_curve.py"), network, *data, "--out", str(curve)],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    record = json.loads((curve / "curve.json").read_text())
+    assert record["config"] == "smoke" and record["val_frames"] > 0
+    assert list(record["networks"][network]) == ["1", "2"]
+    assert (curve / "curve.png").stat().st_size > 1000
+    assert "| epoch | " + network + " |" in (curve / "curve.md").read_text()
+    # the last snapshot is the finished network: it scores on val what select_on_val scores
+    last = record["networks"][network]["2"]
+    val = subprocess.run(
+        [sys.executable, str(scripts / "select_on_val.py"), network, *data, "--merge", "none"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert f"plain NMS: {last[0]:.1f} / {last[1]:.1f}" in val
+    assert f"{network} epoch 2: {last[0]:.1f} / {last[1]:.1f}" in run
+    # an epoch that was not kept, and a network trained without --keep-epochs: one line each
+    for args, message in (
+        ([network, "--epochs", "3"], "no snapshot of epoch 3; kept: 1, 2"),
+        ([network, "--epochs", "0"], "--epochs '0': expected whole numbers >= 1"),
+        ([f"upper-bound@{out}"], "no epoch snapshots under"),
+    ):
+        bad = subprocess.run(
+            [sys.executable, str(scripts / "val_curve.py"), *args, *data],
+            capture_output=True,
+            text=True,
+        )
+        assert bad.returncode != 0 and message in bad.stderr
+        assert len(bad.stderr.strip().splitlines()) == 1
