@@ -254,6 +254,26 @@ def load_trained(
     return model
 
 
+def average_state_dicts(states: list[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
+    """The element-wise mean of several snapshots' weights (a post-hoc weight average over the
+    last epochs, as stochastic weight averaging takes it): every floating-point tensor, the
+    BatchNorm running statistics included, is averaged; integer ones (BatchNorm's step count)
+    are taken from the last. ValueError on no snapshots or snapshots of different networks."""
+    if not states:
+        raise ValueError("no snapshots to average")
+    keys = list(states[-1])
+    if any(list(s) != keys for s in states):
+        raise ValueError("snapshots of different networks cannot be averaged")
+    averaged = {}
+    for key in keys:
+        last = states[-1][key]
+        if last.is_floating_point():
+            averaged[key] = torch.stack([s[key].float() for s in states]).mean(0).to(last.dtype)
+        else:
+            averaged[key] = last.clone()
+    return averaged
+
+
 # --------------------------------------------------------------------------- losses
 def input_bev(batch: FrameBatch, input_grid: str) -> torch.Tensor:
     return batch.teacher_bev if input_grid == INPUT_TEACHER else batch.bev

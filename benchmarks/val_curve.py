@@ -8,7 +8,9 @@ read from its last checkpoint, and must not be read from test.
         --out docs/results/curve-s8
 
 Each argument is ROW@RUN_DIR[@SECTION.FIELD=VALUE...] as in select_on_val.py. `--epochs 10,11,12`
-scores only those epochs (default: every kept one). Prints one line per epoch and network
+scores only those epochs (default: every kept one); `--average 10,11,12` also scores the mean of
+those epochs' weights (`benchmark.train.average_state_dicts`, BatchNorm statistics averaged
+too, not re-estimated), as the row "avg 10-12". Prints one line per epoch and network
 (AP@0.5 / AP@0.7, %) with a progress bar; with `--out` it also writes curve.json, curve.md and
 curve.png there (atomically).
 """
@@ -25,11 +27,11 @@ from tqdm import tqdm
 
 from benchmark.inference import score
 from benchmark.runner import predict_row
-from benchmark.train import kept_epochs
+from benchmark.train import average_state_dicts, kept_epochs
 from v2xsim.files import write_bytes_atomic
 
 
-def parse_epochs(text: str | None) -> tuple[int, ...] | None:
+def parse_epochs(text: str | None, option: str = "--epochs") -> tuple[int, ...] | None:
     """`--epochs 10,11,12` -> (10, 11, 12); SystemExit with one line on anything else."""
     if text is None:
         return None
@@ -38,14 +40,30 @@ def parse_epochs(text: str | None) -> tuple[int, ...] | None:
     except ValueError:
         epochs = ()
     if not epochs or min(epochs) < 1:
-        raise SystemExit(f"--epochs {text!r}: expected whole numbers >= 1 separated by commas")
+        raise SystemExit(f"{option} {text!r}: expected whole numbers >= 1 separated by commas")
     return epochs
 
 
-def curve_markdown(curves: dict[str, dict[int, tuple[float, float]]], title: str) -> str:
-    """A table: one row per epoch, AP@0.5 / AP@0.7 (%) of each network in its column."""
+def average_label(epochs: tuple[int, ...]) -> str:
+    """The row name of a weight average: "avg 10-12" for consecutive epochs, else "avg 4,8"."""
+    consecutive = list(epochs) == list(range(epochs[0], epochs[0] + len(epochs)))
+    if consecutive and len(epochs) > 1:
+        return f"avg {epochs[0]}-{epochs[-1]}"
+    return "avg " + ",".join(map(str, epochs))
+
+
+Curves = dict[str, dict[int | str, tuple[float, float]]]  #: network -> epoch or "avg .." -> AP
+
+
+def _row_order(key: int | str) -> tuple[bool, int | str]:
+    return isinstance(key, str), key  # the epochs in order, then the weight averages
+
+
+def curve_markdown(curves: Curves, title: str) -> str:
+    """A table: one row per epoch (then per weight average), AP@0.5 / AP@0.7 (%) of each
+    network in its column."""
     names = list(curves)
-    epochs = sorted({e for c in curves.values() for e in c})
+    epochs = sorted({e for c in curves.values() for e in c}, key=_row_order)
     lines = [f"# {title}", "", "| epoch | " + " | ".join(names) + " |"]
     lines.append("|--:|" + "--:|" * len(names))
     for e in epochs:
@@ -57,7 +75,8 @@ def curve_markdown(curves: dict[str, dict[int, tuple[float, float]]], title: str
     return "\n".join(lines) + "\n"
 
 
-def plot_curves(curves: dict[str, dict[int, tuple[float, float]]], path: Path, title: str) -> None:
+def plot_curves(curves: Curves, path: Path, title: str) -> None:
+    """Val AP against epoch, one line per network; a weight average is a dashed level."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -66,8 +85,10 @@ def plot_curves(curves: dict[str, dict[int, tuple[float, float]]], path: Path, t
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharex=True)
     for k, (ax, iou) in enumerate(zip(axes, ("0.5", "0.7"), strict=True)):
         for name, curve in curves.items():
-            epochs = sorted(curve)
-            ax.plot(epochs, [curve[e][k] for e in epochs], marker="o", label=name)
+            epochs = sorted(e for e in curve if isinstance(e, int))
+            (line,) = ax.plot(epochs, [curve[e][k] for e in epochs], marker="o", label=name)
+            for e in (e for e in curve if isinstance(e, str)):
+                ax.axhline(curve[e][k], color=line.get_color(), ls="--", lw=1, label=f"{e}")
         ax.set_xlabel("epoch")
         ax.set_ylabel(f"val AP@{iou} (%)")
         ax.grid(alpha=0.3)
@@ -84,9 +105,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     trained_networks.add_arguments(parser)
     parser.add_argument("--epochs", default=None, help="comma list of epochs (default: all kept)")
+    parser.add_argument(
+        "--average", default=None, help="comma list of epochs whose mean weights are scored too"
+    )
     parser.add_argument("--out", type=Path, default=None, help="write curve.{json,md,png} here")
     args = parser.parse_args()
     wanted = parse_epochs(args.epochs)
+    averaged = parse_epochs(args.average, "--average")
     nets = trained_networks.resolve(args)
     config = nets.config
     plan = []  # (name, row, run, trained_with, epoch)
@@ -97,7 +122,7 @@ def main() -> None:
                 f"{row.key}@{run}: no epoch snapshots under {run}/checkpoints/epochs/ "
                 "(train it with `v2xsim bench ... --keep-epochs`)"
             )
-        missing = sorted(set(wanted or ()) - set(kept))
+        missing = sorted(set(wanted or ()).union(averaged or ()) - set(kept))
         if missing:
             raise SystemExit(
                 f"{row.key}@{run}: no snapshot of epoch {missing[0]}; kept: "
@@ -105,14 +130,25 @@ def main() -> None:
             )
         name = spec  # as typed: a variant's settings tell it apart
         plan += [(name, row, run, trained_with, e) for e in (wanted or kept)]
+        if averaged:
+            plan.append((name, row, run, trained_with, averaged))
     val = nets.val_set()
     print(f"val: {len(val)} frames (every {config.data.frame_stride}th key frame)", flush=True)
     thresholds = tuple(config.eval.iou_thresholds)
-    curves: dict[str, dict[int, tuple[float, float]]] = {}
+    curves: Curves = {}
     bar = tqdm(plan, unit="snapshot", desc="val curve", file=sys.stderr)
     for name, row, run, trained_with, epoch in bar:
+        if isinstance(epoch, tuple):  # the mean of these epochs' weights
+            states = [
+                trained_networks.load_network(row, run, trained_with, epoch=e).state_dict()
+                for e in epoch
+            ]
+            model = trained_networks.load_network(row, run, trained_with, epoch=epoch[-1])
+            model.load_state_dict(average_state_dicts(states))
+            epoch = average_label(epoch)
+        else:
+            model = trained_networks.load_network(row, run, trained_with, epoch=epoch)
         bar.set_postfix_str(f"{row.key} epoch {epoch}")
-        model = trained_networks.load_network(row, run, trained_with, epoch=epoch)
         preds = predict_row(model, row, val, config, progress=False)
         s = score(preds, val, thresholds, row.late, config.eval.nms_iou)
         ap = (100 * s.ap[0.5], 100 * s.ap[0.7])

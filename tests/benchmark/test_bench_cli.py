@@ -343,14 +343,16 @@ def test_keep_epochs_gives_val_curve_its_snapshots(
     scripts = Path(__file__).resolve().parents[2] / "benchmarks"
     network = f"lower-bound@{out}@train.epochs=2"
     run = subprocess.run(
-        [sys.executable, str(scripts / "val_curve.py"), network, *data, "--out", str(curve)],
+        [sys.executable, str(scripts / "val_curve.py"), network, *data, "--out", str(curve)]
+        + ["--average", "1,2"],
         capture_output=True,
         text=True,
         check=True,
     ).stdout
     record = json.loads((curve / "curve.json").read_text())
     assert record["config"] == "smoke" and record["val_frames"] > 0
-    assert list(record["networks"][network]) == ["1", "2"]
+    assert list(record["networks"][network]) == ["1", "2", "avg 1-2"]
+    assert "\n| avg 1-2 | " in (curve / "curve.md").read_text()
     assert (curve / "curve.png").stat().st_size > 1000
     assert "| epoch | " + network + " |" in (curve / "curve.md").read_text()
     # the last snapshot is the finished network: it scores on val what select_on_val scores
@@ -366,6 +368,7 @@ def test_keep_epochs_gives_val_curve_its_snapshots(
     # an epoch that was not kept, and a network trained without --keep-epochs: one line each
     for args, message in (
         ([network, "--epochs", "3"], "no snapshot of epoch 3; kept: 1, 2"),
+        ([network, "--average", "2,3"], "no snapshot of epoch 3; kept: 1, 2"),
         ([network, "--epochs", "0"], "--epochs '0': expected whole numbers >= 1"),
         ([f"upper-bound@{out}"], "no epoch snapshots under"),
     ):

@@ -16,6 +16,7 @@ from benchmark.data import FrameDataset, collate_frames
 from benchmark.inference import predict, score
 from benchmark.runner import JobFactory
 from benchmark.train import (
+    average_state_dicts,
     build_network,
     checkpoint_path,
     compute_loss,
@@ -345,3 +346,18 @@ def test_kept_epochs_change_nothing_and_hold_each_epochs_weights(tmp_path: Path)
     other = JobFactory(TWO_EPOCHS, "other-data").plain("lower-bound")
     with pytest.raises(ValueError, match="another dataset"):
         load_trained(out, TWO_EPOCHS, other, epoch=1)
+
+
+def test_weight_average_is_the_mean_of_float_tensors_and_keeps_the_last_step_count() -> None:
+    a = {"w": torch.tensor([1.0, 2.0]), "bn.num_batches_tracked": torch.tensor(10)}
+    b = {"w": torch.tensor([3.0, 6.0]), "bn.num_batches_tracked": torch.tensor(20)}
+    mean = average_state_dicts([a, b])
+    torch.testing.assert_close(mean["w"], torch.tensor([2.0, 4.0]))
+    assert mean["bn.num_batches_tracked"].item() == 20
+    assert average_state_dicts([a])["w"].tolist() == [1.0, 2.0]
+    half = {"w": torch.tensor([1.0, 3.0], dtype=torch.bfloat16), "n": torch.tensor(1)}
+    assert average_state_dicts([half, half])["w"].dtype == torch.bfloat16
+    with pytest.raises(ValueError, match="no snapshots"):
+        average_state_dicts([])
+    with pytest.raises(ValueError, match="different networks"):
+        average_state_dicts([a, {"v": torch.zeros(2)}])
