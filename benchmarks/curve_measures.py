@@ -71,13 +71,25 @@ def read_curves(folder: Path) -> dict[str, dict[str, tuple[float, float]]]:
     }
 
 
+def find_network(curves: dict, seed: str, network: str) -> str:
+    """The key of `network` in a seed's curves: the name itself, else the one network scored as
+    `network@RUN_DIR[@...]` (val_curve.py names each network as it was typed, so a variant's
+    settings tell it apart). SystemExit with one line when there is none or more than one."""
+    if network in curves:
+        return network
+    typed = [name for name in curves if name.split("@", 1)[0] == network]
+    if len(typed) == 1:
+        return typed[0]
+    what = "no network" if not typed else "more than one network scored as"
+    raise SystemExit(f"seed {seed}: {what} {network!r}; scored: {', '.join(curves)}")
+
+
 def late_curve(curves: dict, seed: str, network: str, epochs: tuple[int, ...]) -> LateCurve:
-    if network not in curves:
-        raise SystemExit(f"seed {seed}: no network {network!r}; scored: {', '.join(curves)}")
-    missing = [e for e in epochs if str(e) not in curves[network]]
+    scores = curves[find_network(curves, seed, network)]
+    missing = [e for e in epochs if str(e) not in scores]
     if missing:
         raise SystemExit(f"seed {seed}: {network} has no score for epoch {missing[0]}")
-    return LateCurve(seed, network, epochs, tuple(curves[network][str(e)][0] for e in epochs))
+    return LateCurve(seed, network, epochs, tuple(scores[str(e)][0] for e in epochs))
 
 
 @dataclass(frozen=True)

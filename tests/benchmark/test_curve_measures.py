@@ -107,3 +107,24 @@ def test_command_line_writes_the_markdown_and_refuses_bad_epochs(tmp_path: Path)
     bad = subprocess.run([*script, "--epochs", "12"], capture_output=True, text=True)
     assert bad.returncode == 1
     assert bad.stderr.strip() == "--epochs '12': expected two or more whole numbers, e.g. 10,11,12"
+
+
+def test_networks_named_as_val_curve_types_them(measures, tmp_path: Path) -> None:
+    # val_curve.py keys each network by its ROW@RUN_DIR argument; `disconet` must find it
+    # (session 34: the defaults found nothing in real curve.json files)
+    folders = [
+        write_seed(
+            tmp_path,
+            f"seed-{s}",
+            {
+                f"disconet@runs/curve-s{s}": [85.0, 85.6, 86.2],
+                f"v2vnet@runs/curve-s{s}": [86.0] * 3,
+            },
+        )
+        for s in (8, 7)
+    ]
+    text = measures.measures_markdown(folders, "disconet", "v2vnet", (10, 11, 12))
+    assert "| 8 | disconet | 85.0 | 85.6 | 86.2 | +1.2 | 0.60 |" in text
+    two = write_seed(tmp_path, "seed-9", {"disconet@a": [1.0] * 3, "disconet@b": [1.0] * 3})
+    with pytest.raises(SystemExit, match="more than one network scored as 'disconet'"):
+        measures.measures_markdown([two], "disconet", "v2vnet", (10, 11, 12))
