@@ -10,6 +10,7 @@ folder on sys.path; it is not a conftest so that it cannot clash with other test
 from __future__ import annotations
 
 import importlib.util
+import json
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -164,3 +165,17 @@ def benchmark_script(name: str) -> Iterator[ModuleType]:
         sys.path.remove(str(SCRIPTS))
         sys.modules.pop(name, None)
         sys.modules.pop("trained_networks", None)
+
+
+def write_val_curve(
+    folder: Path, networks: dict[str, list[float]], start: int = 10, drop_at_07: float = 10.0
+) -> Path:
+    """A folder as `benchmarks/val_curve.py --out` writes it (its curve.json): each network scores
+    AP@0.5 = the list from epoch `start` on, and AP@0.7 = AP@0.5 - `drop_at_07`."""
+    folder.mkdir(parents=True)
+    record = {
+        net: {str(start + i): [ap, ap - drop_at_07] for i, ap in enumerate(aps)}
+        for net, aps in networks.items()
+    }
+    (folder / "curve.json").write_text(json.dumps({"networks": record}))
+    return folder

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
-from bench_fixtures import benchmark_script
+from bench_fixtures import benchmark_script, write_val_curve
 
 
 @pytest.fixture(scope="module")
@@ -18,14 +18,7 @@ def measures():
 
 def write_seed(root: Path, name: str, curves: dict[str, list[float]], start: int = 10) -> Path:
     """A val_curve.py --out folder whose networks score `curves` (AP@0.5) from epoch `start`."""
-    folder = root / name
-    folder.mkdir(parents=True)
-    networks = {
-        net: {str(start + i): [ap, ap - 10] for i, ap in enumerate(aps)}
-        for net, aps in curves.items()
-    }
-    (folder / "curve.json").write_text(json.dumps({"networks": networks}))
-    return folder
+    return write_val_curve(root / name, curves, start)
 
 
 def test_a_student_still_climbing_is_undertrained(measures, tmp_path: Path) -> None:

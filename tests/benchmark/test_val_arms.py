@@ -3,12 +3,11 @@ hand-made curve.json files."""
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
 import pytest
-from bench_fixtures import benchmark_script
+from bench_fixtures import benchmark_script, write_val_curve
 
 
 @pytest.fixture(scope="module")
@@ -17,16 +16,10 @@ def arms():
         yield module
 
 
-def write_curve(folder: Path, networks: dict[str, list[float]], start: int = 10) -> Path:
-    """A val_curve.py --out folder; each network scores AP@0.5 = the list from epoch `start`
-    (AP@0.7 = AP@0.5 - 20)."""
-    folder.mkdir(parents=True)
-    record = {
-        n: {str(start + i): [ap, ap - 20] for i, ap in enumerate(aps)}
-        for n, aps in networks.items()
-    }
-    (folder / "curve.json").write_text(json.dumps({"networks": record}))
-    return folder
+def write_curve(folder: Path, networks: dict[str, list[float]]) -> Path:
+    """A val_curve.py --out folder; each network scores AP@0.5 = the list from epoch 10 (AP@0.7 =
+    AP@0.5 - 20)."""
+    return write_val_curve(folder, networks, start=10, drop_at_07=20.0)
 
 
 def arm_of(arms, root: Path, label: str, last: dict[str, float]):
