@@ -111,6 +111,11 @@ def choose(baseline: Arm, arms: list[Arm], min_lead: float = MIN_LEAD) -> Choice
     return Choice(tuple(a.label for a in qualifying), best.label if best else None)
 
 
+def _signed(x: float) -> str:
+    """+0.3, -0.3, and +0.0 (not -0.0) for a difference that rounds to nothing."""
+    return f"{round(x, 1) + 0.0:+.1f}"
+
+
 def reading_markdown(
     network: str,
     epoch: int,
@@ -129,10 +134,10 @@ def reading_markdown(
     ]
     for arm in [baseline, *arms] + ([reference] if reference else []):
         cells = " | ".join(f"{arm.scores[s][0]:.1f} / {arm.scores[s][1]:.1f}" for s in seeds)
-        lead = arm.mean() - baseline.mean(), arm.mean(1) - baseline.mean(1)
+        lead = [_signed(arm.mean(i) - baseline.mean(i)) for i in (0, 1)]
         lines.append(
             f"| {arm.label} | {cells} | {arm.mean():.1f} / {arm.mean(1):.1f} | "
-            f"{lead[0]:+.1f} / {lead[1]:+.1f} |"
+            f"{lead[0]} / {lead[1]} |"
         )
     choice = choose(baseline, arms, min_lead)
     floor = ", ".join(f"≥ {baseline.scores[s][0]:.1f} on seed {s}" for s in seeds)

@@ -43,6 +43,10 @@ def test_the_best_arm_that_leads_on_the_mean_and_on_every_seed_is_the_candidate(
     choice = arms.choose(base, [w5, w20])
     assert choice.qualifying == ("w5", "w20") and choice.candidate == "w20"
     assert base.scores["8"] == (88.6, 68.6) and base.mean() == pytest.approx(87.8)
+    even = arm_of(arms, tmp_path, "even", {"8": 87.6, "7": 87.96})  # mean 87.78: rounds to 0
+    assert "| even | 87.6 / 67.6 | 88.0 / 68.0 | 87.8 / 67.8 | +0.0 / +0.0 |" in (
+        arms.reading_markdown("disconet", 12, base, [even])
+    )
 
 
 def test_a_tie_goes_to_the_arm_listed_first(arms, tmp_path) -> None:
