@@ -11,7 +11,7 @@
 
 Each `--arm LABEL:FOLDER[,FOLDER...]` names one val_curve.py `--out` folder per seed (the seed is
 read from a name ending in `seed-<n>`); the first arm is the baseline. The measure is AP@0.5 at
-`--epoch`. An arm qualifies when its mean over the seeds leads the baseline's by >= `--min-lead`
+`--epoch` (AP@0.7 with `--iou 0.7`). An arm qualifies when its mean over the seeds leads the baseline's by >= `--min-lead`
 and it scores at least the baseline on every seed; of those, the highest mean is the candidate
 (a tie: the arm listed first). `--reference` (read from the baseline's folders) is a network
 shown beside them, which decides nothing; so are AP@0.7 and each arm's late gain and jitter.
@@ -92,22 +92,23 @@ class Choice:
     candidate: str | None
 
 
-def choose(baseline: Arm, arms: list[Arm], min_lead: float = MIN_LEAD) -> Choice:
-    """The pre-registered rule: qualify on the mean lead and on every seed, then the best mean."""
+def choose(baseline: Arm, arms: list[Arm], min_lead: float = MIN_LEAD, iou: int = 0) -> Choice:
+    """The pre-registered rule: qualify on the mean lead and on every seed, then the best mean;
+    `iou` 0 reads AP@0.5, 1 AP@0.7."""
     for arm in arms:
         if set(arm.scores) != set(baseline.scores):
             raise SystemExit(
                 f"arm {arm.label} has seeds {sorted(arm.scores)}, the baseline "
                 f"{baseline.label} has {sorted(baseline.scores)}: they must be the same"
             )
-    base = baseline.mean()
+    base = baseline.mean(iou)
     qualifying = [
         a
         for a in arms
-        if a.mean() - base >= min_lead - 1e-9
-        and all(a.scores[s][0] >= baseline.scores[s][0] for s in baseline.scores)
+        if a.mean(iou) - base >= min_lead - 1e-9
+        and all(a.scores[s][iou] >= baseline.scores[s][iou] for s in baseline.scores)
     ]
-    best = max(qualifying, key=lambda a: a.mean(), default=None)  # max keeps the first of a tie
+    best = max(qualifying, key=lambda a: a.mean(iou), default=None)  # max keeps the first of a tie
     return Choice(tuple(a.label for a in qualifying), best.label if best else None)
 
 
@@ -123,6 +124,7 @@ def reading_markdown(
     arms: list[Arm],
     reference: Arm | None = None,
     min_lead: float = MIN_LEAD,
+    iou: int = 0,
 ) -> str:
     seeds = list(baseline.scores)
     head = " | ".join(f"seed {s}" for s in seeds)
@@ -139,12 +141,13 @@ def reading_markdown(
             f"| {arm.label} | {cells} | {arm.mean():.1f} / {arm.mean(1):.1f} | "
             f"{lead[0]} / {lead[1]} |"
         )
-    choice = choose(baseline, arms, min_lead)
-    floor = ", ".join(f"≥ {baseline.scores[s][0]:.1f} on seed {s}" for s in seeds)
+    choice = choose(baseline, arms, min_lead, iou)
+    measure = ("AP@0.5", "AP@0.7")[iou]
+    floor = ", ".join(f"≥ {baseline.scores[s][iou]:.1f} on seed {s}" for s in seeds)
     lines += [
         "",
-        f"- The rule: an arm qualifies if its mean AP@0.5 ≥ {baseline.label}'s "
-        f"{baseline.mean():.1f} + {min_lead:g} and it is {floor}.",
+        f"- The rule: an arm qualifies if its mean {measure} ≥ {baseline.label}'s "
+        f"{baseline.mean(iou):.1f} + {min_lead:g} and it is {floor}.",
         "- Qualifying: " + (", ".join(choice.qualifying) or "none") + ".",
         f"- **Candidate: {choice.candidate}.**"
         if choice.candidate
@@ -175,6 +178,9 @@ def main() -> None:
     )
     parser.add_argument("--reference", default=None, help="a network of the baseline's folders")
     parser.add_argument("--min-lead", type=float, default=MIN_LEAD)
+    parser.add_argument(
+        "--iou", choices=("0.5", "0.7"), default="0.5", help="which AP the rule reads"
+    )
     parser.add_argument("--out", type=Path, default=None, help="also write the markdown here")
     args = parser.parse_args()
     if len(args.arm) < 2:
@@ -189,7 +195,10 @@ def main() -> None:
     reference = None
     if args.reference:
         reference = read_arm(args.reference, parsed[0][1], args.reference, args.epoch)
-    text = reading_markdown(args.network, args.epoch, arms[0], arms[1:], reference, args.min_lead)
+    iou = ("0.5", "0.7").index(args.iou)
+    text = reading_markdown(
+        args.network, args.epoch, arms[0], arms[1:], reference, args.min_lead, iou
+    )
     print(text, end="")
     if args.out is not None:
         write_bytes_atomic(args.out, text.encode())

@@ -112,3 +112,14 @@ def test_main_writes_the_reading(arms, tmp_path, monkeypatch, capsys) -> None:
     monkeypatch.setattr(sys, "argv", argv)
     arms.main()
     assert "**Candidate: w5.**" in out.read_text() == capsys.readouterr().out
+
+
+def test_the_rule_can_read_ap07(arms, tmp_path) -> None:
+    base = arm_of(arms, tmp_path, "w1", {"9": 88.4})  # AP@0.7 = AP@0.5 - 20 in these files
+    w20 = arm_of(arms, tmp_path, "w20", {"9": 88.0})
+    assert arms.choose(base, [w20], 2.0, iou=1).candidate is None
+    w20.scores["9"] = (88.0, 70.4)  # +2.0 at AP@0.7, below at AP@0.5
+    assert arms.choose(base, [w20], 2.0, iou=1).candidate == "w20"
+    assert arms.choose(base, [w20], 2.0, iou=0).candidate is None
+    text = arms.reading_markdown("disconet", 12, base, [w20], min_lead=2.0, iou=1)
+    assert "mean AP@0.7 ≥ w1's 68.4 + 2 and it is ≥ 68.4 on seed 9" in text
