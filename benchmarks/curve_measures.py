@@ -55,8 +55,8 @@ class LateCurve:
 
 
 def seed_label(folder: Path) -> str:
-    """The seed of a folder named seed-8 ("8"); any other name is kept as it is."""
-    m = re.fullmatch(r"seed-(\d+)", folder.name)
+    """The seed of a folder named seed-8 or w-20-seed-8 ("8"); any other name is kept as it is."""
+    m = re.search(r"seed-(\d+)$", folder.name)
     return m.group(1) if m else folder.name
 
 

@@ -20,12 +20,11 @@ shown beside them, which decides nothing; so are AP@0.7 and each arm's late gain
 from __future__ import annotations
 
 import argparse
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from curve_measures import find_network, late_curve, read_curves
+from curve_measures import find_network, late_curve, read_curves, seed_label
 
 from v2xsim.files import write_bytes_atomic
 
@@ -47,10 +46,10 @@ class Arm:
 
 def seed_of(folder: Path) -> str:
     """ "8" for a folder named seed-8 or w-20-seed-8; SystemExit when the name says no seed."""
-    m = re.search(r"seed-(\d+)$", folder.name)
-    if m is None:
+    seed = seed_label(folder)
+    if not seed.isdigit():
         raise SystemExit(f"{folder}: the folder name must end in seed-<n> (e.g. w-20-seed-8)")
-    return m.group(1)
+    return seed
 
 
 def parse_arm(text: str) -> tuple[str, list[Path]]:
