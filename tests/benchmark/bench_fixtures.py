@@ -22,6 +22,18 @@ import numpy as np
 
 from sim.geometry import bev_box_corners, inverse_se3, se3_from_yaw
 
+#: The networks `bench all` trains, in the order it trains them (teacher before its students);
+#: who2com shares when2com's weights, so it has no network of its own.
+TABLE1_NETWORKS = (
+    "upper-bound",
+    "when2com-pose-aware",
+    "when2com",
+    "v2vnet",
+    "disconet",
+    "disconet-r16",
+    "lower-bound",
+)
+
 
 @dataclass(frozen=True)
 class FakeBox:

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from bench_fixtures import TABLE1_NETWORKS
 
 from v2xsim.cli import main
 from v2xsim.generation import GenerateOptions, generate_dataset
@@ -85,17 +86,7 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
         assert (out / "all" / picture).stat().st_size > 1000
     # who2com shares when2com's trained weights: no separate checkpoint
     ckpts = sorted(p.stem for p in (out / "checkpoints").glob("*.pt"))
-    assert ckpts == sorted(
-        [
-            "upper-bound",
-            "when2com-pose-aware",
-            "when2com",
-            "v2vnet",
-            "disconet",
-            "disconet-r16",
-            "lower-bound",
-        ]
-    )
+    assert ckpts == sorted(TABLE1_NETWORKS)
 
     # a second command reuses every checkpoint (disconet and its teacher), trains nothing
     mtimes = {p: p.stat().st_mtime_ns for p in (out / "checkpoints").glob("*.pt")}

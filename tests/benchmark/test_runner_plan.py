@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from bench_fixtures import TABLE1_NETWORKS
 
 from benchmark.configs import get_config
 from benchmark.runner import (
@@ -29,15 +30,7 @@ def test_table_one_trains_seven_networks_teacher_first(jobs):
         by_key["lower-bound+late"].late and by_key["lower-bound+late"].job.run_name == "lower-bound"
     )
     order = [j.run_name for j in training_order(rows)]
-    assert order == [
-        "upper-bound",
-        "when2com-pose-aware",
-        "when2com",
-        "v2vnet",
-        "disconet",
-        "disconet-r16",
-        "lower-bound",
-    ]
+    assert tuple(order) == TABLE1_NETWORKS
     assert by_key["disconet-r16"].job.model_config.compression_ratio == 16
 
 
