@@ -75,8 +75,9 @@ def curve_markdown(curves: Curves, title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plot_curves(curves: Curves, path: Path, title: str) -> None:
-    """Val AP against epoch, one line per network; a weight average is a dashed level."""
+def curve_figure(curves: Curves, title: str):
+    """The matplotlib Figure of `plot_curves`: val AP against epoch, one line per network, a
+    weight average as a dashed level."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -92,9 +93,23 @@ def plot_curves(curves: Curves, path: Path, title: str) -> None:
         ax.set_xlabel("epoch")
         ax.set_ylabel(f"val AP@{iou} (%)")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    # one legend for both plots, below them: inside a plot ("best") it hid the early epochs
+    # of the lowest curve (session 37's seed-8 picture)
+    handles, labels = axes[0].get_legend_handles_labels()
+    rows = len(labels)
+    bottom = min(0.5, 0.03 + 0.035 * rows)
+    fig.set_size_inches(10, 4 / (1 - bottom))
+    fig.legend(handles, labels, loc="lower center", fontsize=8, ncol=1, frameon=False)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, bottom, 1, 1))
+    return fig
+
+
+def plot_curves(curves: Curves, path: Path, title: str) -> None:
+    """`curve_figure` written to `path` (PNG) through a temporary file."""
+    import matplotlib.pyplot as plt
+
+    fig = curve_figure(curves, title)
     tmp = path.with_name(f".{path.name}.tmp.png")
     fig.savefig(tmp, dpi=120)
     plt.close(fig)

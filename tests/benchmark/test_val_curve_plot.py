@@ -1,0 +1,46 @@
+"""benchmarks/val_curve.py's picture: the legend must not cover the curves it names."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from bench_fixtures import benchmark_script
+
+
+@pytest.fixture(scope="module")
+def val_curve():
+    with benchmark_script("val_curve") as module:
+        yield module
+
+
+def _curves(names: list[str]) -> dict[str, dict[int | str, tuple[float, float]]]:
+    # low early values in the lower left, where matplotlib's "best" legend spot used to land
+    # (session 37's seed-8 picture hid DiscoNet's epochs 10-11 under it)
+    return {
+        name: {e: (85.0 + k + (e - 10) * 0.5, 62.0 + k + e - 10) for e in range(10, 19)}
+        for k, name in enumerate(names)
+    }
+
+
+def test_legend_stays_off_both_plots(val_curve) -> None:
+    names = [f"{n}@runs/long18-s8@train.epochs=18@train.milestones=(14,)" for n in ("a", "b", "c")]
+    curves = _curves(names)
+    curves[names[0]]["avg 16,17,18"] = (88.0, 70.0)
+    fig = val_curve.curve_figure(curves, "title")
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    legends = fig.legends + [ax.get_legend() for ax in fig.axes if ax.get_legend()]
+    assert len(legends) == 1
+    box = legends[0].get_window_extent(renderer)
+    for ax in fig.axes:
+        assert not box.overlaps(ax.get_window_extent(renderer)), "the legend covers a plot"
+    texts = [t.get_text() for t in legends[0].get_texts()]
+    assert texts == [names[0], "avg 16,17,18", *names[1:]]  # an average follows its network
+
+
+def test_plot_curves_writes_the_png_atomically(val_curve, tmp_path: Path) -> None:
+    path = tmp_path / "curve.png"
+    val_curve.plot_curves(_curves(["disconet@runs/x"]), path, "title")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["curve.png"]
