@@ -21,6 +21,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import trained_networks
 from tqdm import tqdm
@@ -29,6 +30,9 @@ from benchmark.inference import score
 from benchmark.runner import predict_row
 from benchmark.train import average_state_dicts, kept_epochs
 from v2xsim.files import write_bytes_atomic
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 
 def parse_epochs(text: str | None, option: str = "--epochs") -> tuple[int, ...] | None:
@@ -75,7 +79,7 @@ def curve_markdown(curves: Curves, title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def curve_figure(curves: Curves, title: str):
+def curve_figure(curves: Curves, title: str) -> Figure:
     """The matplotlib Figure of `plot_curves`: val AP against epoch, one line per network, a
     weight average as a dashed level."""
     import matplotlib
