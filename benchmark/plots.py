@@ -21,7 +21,7 @@ from matplotlib.patches import Polygon
 from matplotlib.ticker import FuncFormatter, LogLocator
 
 from benchmark.evaluate import PrecisionRecall
-from benchmark.report import MethodResult, kd_pairs
+from benchmark.report import MethodResult, kd_pairs, signed
 from benchmark.rotated_iou import as_boxes
 from sim.geometry import bev_box_corners
 
@@ -130,7 +130,7 @@ def plot_kd_gain(results: Sequence[MethodResult], out_path: Path) -> Path:
         ax.set_ylim(low, high)
         for xi, a, b in zip(x, off, on, strict=True):
             if np.isfinite(a) and np.isfinite(b):
-                ax.text(xi, max(a, b) + 0.4, f"{b - a:+.1f}", ha="center", fontsize=8)
+                ax.text(xi, max(a, b) + 0.4, signed(float(b - a)), ha="center", fontsize=8)
         ax.set_xticks(x, names, rotation=20, ha="right")
         ax.set_ylabel(f"{title[4:]} (%)")
         ax.set_title(title)

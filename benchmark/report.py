@@ -191,8 +191,13 @@ def _gain_pct(new: float, old: float) -> float:
     return 100.0 * (new - old) / old if old else float("nan")
 
 
-def _signed(x: float) -> str:
-    return "n/a" if x is None or math.isnan(x) else f"{x:+.1f}"
+def signed(x: float | None, digits: int = 1, scale: float = 1.0) -> str:
+    """`x * scale` with its sign to `digits` decimals: "+0.3", "-0.3", and "+0.0" for a
+    difference that rounds to nothing (a bare f"{x:+.1f}" prints -0.04 as "-0.0", which reads as
+    a loss that is not there); "n/a" for None or NaN."""
+    if x is None or math.isnan(x):
+        return "n/a"
+    return f"{round(x * scale, digits) + 0.0:+.{digits}f}"
 
 
 def kd_gain_table(results: Sequence[MethodResult]) -> str:
@@ -214,12 +219,12 @@ def kd_gain_table(results: Sequence[MethodResult]) -> str:
         + " |",
         "| Gain (points) | "
         + " | ".join(
-            _both(_gain(k.ap_50, o.ap_50), _gain(k.ap_70, o.ap_70), _signed) for o, k in pairs
+            _both(_gain(k.ap_50, o.ap_50), _gain(k.ap_70, o.ap_70), signed) for o, k in pairs
         )
         + " |",
         "| Gain (%) | "
         + " | ".join(
-            _both(_gain_pct(k.ap_50, o.ap_50), _gain_pct(k.ap_70, o.ap_70), _signed)
+            _both(_gain_pct(k.ap_50, o.ap_50), _gain_pct(k.ap_70, o.ap_70), signed)
             for o, k in pairs
         )
         + " |",
@@ -238,7 +243,7 @@ def kd_gain_table(results: Sequence[MethodResult]) -> str:
             + " |",
             "| Others only, gain (points) | "
             + " | ".join(
-                _both(*(_gain(a, b) for a, b in zip(hidden(k), hidden(o), strict=True)), _signed)
+                _both(*(_gain(a, b) for a, b in zip(hidden(k), hidden(o), strict=True)), signed)
                 for o, k in pairs
             )
             + " |",
@@ -261,7 +266,7 @@ def kd_layers_gain_table(results: Sequence[MethodResult], baseline: str = "disco
         gain = (
             ""
             if r is base
-            else _both(_gain(r.ap_50, base.ap_50), _gain(r.ap_70, base.ap_70), _signed)
+            else _both(_gain(r.ap_50, base.ap_50), _gain(r.ap_70, base.ap_70), signed)
         )
         name = r.label.removeprefix("DiscoNet KD ")
         lines.append(f"| {name} | {_percent(r.ap_50)} | {_percent(r.ap_70)} | {gain} |")

@@ -31,6 +31,7 @@ from benchmark.report import (
     json_safe,
     others_only_ap,
     read_results_document,
+    signed,
     write_text_atomic,
 )
 
@@ -308,7 +309,7 @@ def _pct(x: float) -> str:
 
 
 def _signed(x: float) -> str:
-    return "n/a" if math.isnan(x) else f"{100 * x:+.1f}"
+    return signed(x, scale=100.0)
 
 
 def _runs_without_split(summary: SeedSummary) -> list[str]:

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmark.report import signed
 from v2xsim.files import write_bytes_atomic
 
 MIN_GAIN = 0.5  #: AP@0.5 points of late gain that count as "still improving"
@@ -143,7 +144,7 @@ def measures_markdown(
         wins.append(sum(a >= b for a, b in zip(pair[0].ap, pair[1].ap, strict=True)))
         for c in pair:
             aps = " | ".join(f"{a:.1f}" for a in c.ap)
-            lines.append(f"| {seed} | {c.network} | {aps} | {c.gain:+.1f} | {c.jitter:.2f} |")
+            lines.append(f"| {seed} | {c.network} | {aps} | {signed(c.gain)} | {c.jitter:.2f} |")
         avg_path = folder.with_name(folder.name + "-avg")
         if (avg_path / "curve.json").is_file():
             averages.append((seed, read_curves(avg_path)))
@@ -153,7 +154,7 @@ def measures_markdown(
         f"- Epochs of {span} where {student} ≥ {baseline}: "
         + ", ".join(f"seed {c.seed} {w}/{len(epochs)}" for c, w in zip(ours, wins, strict=True))
         + ".",
-        f"- Mean G: {student} {r.mean_gain[0]:+.2f}, {baseline} {r.mean_gain[1]:+.2f}; "
+        f"- Mean G: {student} {signed(r.mean_gain[0], 2)}, {baseline} {signed(r.mean_gain[1], 2)}; "
         f"{student}'s G ≥ +{MIN_GAIN} on {r.gain_seeds} of {len(ours)} seeds.",
         f"- Mean J: {student} {r.mean_jitter[0]:.2f}, {baseline} {r.mean_jitter[1]:.2f}.",
         f"- (a) undertrained ({student}'s G ≥ +{MIN_GAIN} on "
@@ -177,7 +178,7 @@ def measures_markdown(
                     lines.append(
                         f"| {seed} | {name} ({key}) | {last[0]:.1f} / {last[1]:.1f} | "
                         f"{c[key][0]:.1f} / {c[key][1]:.1f} | "
-                        f"{c[key][0] - last[0]:+.1f} / {c[key][1] - last[1]:+.1f} |"
+                        f"{signed(c[key][0] - last[0])} / {signed(c[key][1] - last[1])} |"
                     )
     return "\n".join(lines) + "\n"
 

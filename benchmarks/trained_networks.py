@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from benchmark.configs import BenchConfig, get_config, with_overrides
+from benchmark.report import signed
 from benchmark.runner import SUITES, JobFactory, Row, open_dataset, plan_rows
 from benchmark.visibility import GROUND_CLEARANCE_M
 
@@ -184,8 +185,8 @@ def difference_lines(names: list[str], boot: dict) -> list[str]:
         for t, per_name in boot.items():
             d = difference_summary(per_name[k], per_name[k + 1])
             cells.append(
-                f"AP@{t}: {100 * d['difference']:+.1f} [{100 * d['low']:+.1f}, "
-                f"{100 * d['high']:+.1f}], ahead in {100 * d['fraction_a_better']:.1f} %"
+                f"AP@{t}: {signed(d['difference'], scale=100)} [{signed(d['low'], scale=100)}, "
+                f"{signed(d['high'], scale=100)}], ahead in {100 * d['fraction_a_better']:.1f} %"
             )
         lines.append(f"{names[k]} - {names[k + 1]}: " + "   ".join(cells))
     return lines

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 from curve_measures import find_network, late_curve, read_curves, seed_label
 
+from benchmark.report import signed
 from v2xsim.files import write_bytes_atomic
 
 MIN_LEAD = 0.5  #: AP@0.5 points the mean must gain over the baseline's (180 val frames)
@@ -111,11 +112,6 @@ def choose(baseline: Arm, arms: list[Arm], min_lead: float = MIN_LEAD, iou: int 
     return Choice(tuple(a.label for a in qualifying), best.label if best else None)
 
 
-def _signed(x: float) -> str:
-    """+0.3, -0.3, and +0.0 (not -0.0) for a difference that rounds to nothing."""
-    return f"{round(x, 1) + 0.0:+.1f}"
-
-
 def reading_markdown(
     network: str,
     epoch: int,
@@ -135,7 +131,7 @@ def reading_markdown(
     ]
     for arm in [baseline, *arms] + ([reference] if reference else []):
         cells = " | ".join(f"{arm.scores[s][0]:.1f} / {arm.scores[s][1]:.1f}" for s in seeds)
-        lead = [_signed(arm.mean(i) - baseline.mean(i)) for i in (0, 1)]
+        lead = [signed(arm.mean(i) - baseline.mean(i)) for i in (0, 1)]
         lines.append(
             f"| {arm.label} | {cells} | {arm.mean():.1f} / {arm.mean(1):.1f} | "
             f"{lead[0]} / {lead[1]} |"
@@ -163,7 +159,7 @@ def reading_markdown(
             "|---|--:|--:|--:|",
         ]
         lines += [
-            f"| {a.label} | {s} | {a.late[s][0]:+.1f} | {a.late[s][1]:.2f} |" for a, s in late
+            f"| {a.label} | {s} | {signed(a.late[s][0])} | {a.late[s][1]:.2f} |" for a, s in late
         ]
     return "\n".join(lines) + "\n"
 

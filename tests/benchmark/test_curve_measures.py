@@ -63,6 +63,15 @@ def test_three_of_four_seeds_suffice_and_three_seeds_have_no_rule(measures, tmp_
     assert "no rule fixed for this many seeds" in text.split("(a)")[1].split("\n")[0]
 
 
+def test_a_gain_that_rounds_to_nothing_prints_plus_zero(measures, tmp_path: Path) -> None:
+    curves = {"disconet": [85.0, 85.2, 84.96], "v2vnet": [86.0, 86.0, 85.99]}
+    folder = write_seed(tmp_path, "seed-8", curves)
+    text = measures.measures_markdown([folder], "disconet", "v2vnet", (10, 11, 12))
+    assert "| 8 | disconet | 85.0 | 85.2 | 85.0 | +0.0 |" in text
+    assert "| 8 | v2vnet | 86.0 | 86.0 | 86.0 | +0.0 |" in text and "-0.0 |" not in text
+    assert "Mean G: disconet -0.04, v2vnet -0.01;" in text
+
+
 def test_weight_averages_are_listed_beside_the_last_epoch(measures, tmp_path) -> None:
     folder = write_seed(tmp_path, "seed-8", {"disconet": [85.0, 86.0, 85.0], "v2vnet": [86.0] * 3})
     avg = tmp_path / "seed-8-avg"

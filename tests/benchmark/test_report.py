@@ -14,6 +14,7 @@ from benchmark.report import (
     kd_layers_gain_table,
     read_results,
     read_results_document,
+    signed,
     write_results,
 )
 
@@ -53,6 +54,21 @@ def test_markdown_has_table_one_layout(tmp_path):
     assert "| DiscoNet | ✗ | ✓ | ✗ | 60.3 | 53.9 | 262,144 (256 KiB) |" in text
     assert "| Lower-bound | ✗ | ✗ | ✗ | 45.8 | n/a | 0 |" in text
     assert "`cpu`" in text
+
+
+def test_signed_differences_never_print_minus_zero():
+    assert signed(0.3) == "+0.3" and signed(-0.3) == "-0.3"
+    assert signed(-0.04) == "+0.0"  # f"{-0.04:+.1f}" is "-0.0": a loss that is not there
+    assert signed(-0.0004, scale=100) == "+0.0" and signed(-0.004, 2, scale=100) == "-0.40"
+    assert signed(-0.004, 2) == "+0.00" and signed(0.125, 2) == "+0.12"
+    assert signed(None) == "n/a" and signed(float("nan")) == "n/a"
+
+
+def test_kd_gain_table_prints_a_gain_that_rounds_to_nothing_as_plus_zero():
+    table = kd_gain_table(
+        [_kd_row("sum-nokd", "Sum", 0.9004, 0.8), _kd_row("sum-kd", "Sum", 0.9, 0.8)]
+    )
+    assert "| Gain (points) | +0.0/+0.0 |" in table and "-0.0" not in table
 
 
 def test_human_bytes():
