@@ -86,6 +86,7 @@ def curve_figure(curves: Curves, title: str) -> Figure:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharex=True)
     for k, (ax, iou) in enumerate(zip(axes, ("0.5", "0.7"), strict=True)):
@@ -94,6 +95,7 @@ def curve_figure(curves: Curves, title: str) -> Figure:
             (line,) = ax.plot(epochs, [curve[e][k] for e in epochs], marker="o", label=name)
             for e in (e for e in curve if isinstance(e, str)):
                 ax.axhline(curve[e][k], color=line.get_color(), ls="--", lw=1, label=f"{e}")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # epochs, never 10.25
         ax.set_xlabel("epoch")
         ax.set_ylabel(f"val AP@{iou} (%)")
         ax.grid(alpha=0.3)

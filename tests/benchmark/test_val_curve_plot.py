@@ -44,3 +44,13 @@ def test_plot_curves_writes_the_png_atomically(val_curve, tmp_path: Path) -> Non
     val_curve.plot_curves(_curves(["disconet@runs/x"]), path, "title")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["curve.png"]
+
+
+def test_epoch_ticks_are_whole_numbers(val_curve) -> None:
+    # three epochs used to be ticked 10.00, 10.25, ..., 12.00 (session 38's seed-8 picture)
+    curves = {n: {e: (90.0 + k, 80.0 + k) for e in (10, 11, 12)} for k, n in enumerate("ab")}
+    fig = val_curve.curve_figure(curves, "title")
+    fig.canvas.draw()
+    for ax in fig.axes:
+        ticks = [t for t in ax.get_xticks() if 10 <= t <= 12]
+        assert ticks and all(float(t).is_integer() for t in ticks), ticks
