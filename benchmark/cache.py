@@ -264,10 +264,10 @@ def build_cache(
     if (folder / INDEX_FILE).is_file():
         return BevCache(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    stride = config.data.frame_stride
     plan: dict[str, list[dict]] = {}
     for split in splits:
         rows = []
+        stride = config.data.stride(split)
         for scene in ds.split_scenes(split):
             tokens = list(ds.scene_sample_tokens(scene["token"]))[::stride]
             rows.append(

@@ -30,6 +30,24 @@ class DataConfig:
     max_train_frames: int | None = None  #: evenly spread subset of the training frames
     max_test_frames: int | None = None  #: evenly spread subset of the test frames
     max_agents: int = 5  #: A, agent slots a frame is padded to
+    #: every n-th key frame of the *training* scenes (None: `frame_stride`), so a network can
+    #: train on more (or fewer) distinct frames while val and test stay the frames it is
+    #: compared on
+    train_frame_stride: int | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("frame_stride", "train_frame_stride", "max_agents"):
+            value = getattr(self, name)
+            if value is None and name == "train_frame_stride":
+                continue
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"data.{name}={value!r}: must be a whole number >= 1")
+
+    def stride(self, split: str) -> int:
+        """Every how many key frames of a `split` scene are cached and used."""
+        if split == "train" and self.train_frame_stride is not None:
+            return self.train_frame_stride
+        return self.frame_stride
 
 
 @dataclass(frozen=True)
@@ -133,6 +151,7 @@ KD_SETTINGS = ("lambda_kd", "kd_layers", "kd_warmup_epochs", "kd_car_weight")
 FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
     "train": {"box_weight": 1.0, "kd_warmup_epochs": 0, "kd_car_weight": 1.0},
     "model": {"upsample": "nearest", "cls_head_maps": 1, "box_head_maps": 1},
+    "data": {"train_frame_stride": None},
 }
 
 
@@ -189,7 +208,10 @@ class BenchConfig:
 
     def settings_fingerprint(self) -> str:
         """Hash of every setting, post-processing included: names a `--set` variant's results."""
-        return _hash({k: v for k, v in self.to_dict().items() if k != "description"})
+        payload = {k: v for k, v in self.to_dict().items() if k != "description"}
+        if self.data.train_frame_stride is None:  # variants' folders from before it keep names
+            del payload["data"]["train_frame_stride"]
+        return _hash(payload)
 
     def cache_fingerprint(self) -> str:
         """Hash of what changes the cached grids / targets (grid, anchors rule, frame subset)."""
@@ -200,6 +222,8 @@ class BenchConfig:
             "frame_stride": self.data.frame_stride,
             "max_agents": self.data.max_agents,
         }
+        if self.data.train_frame_stride is not None:  # caches from before it stay valid
+            payload["train_frame_stride"] = self.data.train_frame_stride
         return _hash(payload)
 
 

@@ -4,8 +4,9 @@ of an ablation suite, e.g. `sum-kd`).
 
 A network trained as a variant (`v2xsim bench ... --set train.kd_layers=()`) is named with its
 training settings after further `@`s: `disconet@runs/nokd@train.kd_layers=()`. Only `train` and
-`model` settings may differ between the networks of one call: every network is scored with the
-same data, grid and post-processing (the first network's config)."""
+`model` settings, and the training frames (`TRAINING_DATA_SETTINGS`), may differ between the
+networks of one call: every network is scored with the same data, grid and post-processing (the
+first network's config)."""
 
 from __future__ import annotations
 
@@ -69,13 +70,23 @@ def _rows_by_key(config: BenchConfig, fingerprint: str) -> dict[str, Row]:
     return rows
 
 
+#: data settings that choose only the frames a network trains on (not the frames it is scored on)
+TRAINING_DATA_SETTINGS = ("data.train_frame_stride", "data.max_train_frames")
+
+
+def _trains_only(assignment: str) -> bool:
+    """Whether a SECTION.FIELD=VALUE changes only how a network trained, not how it is scored."""
+    key = assignment.partition("=")[0].strip()
+    return key.partition(".")[0] in ("train", "model") or key in TRAINING_DATA_SETTINGS
+
+
 def parse_network(
     spec: str, config: BenchConfig, fingerprint: str
 ) -> tuple[Row, Path, BenchConfig]:
     """(row, run folder, training config) of one ROW@RUN_DIR[@SECTION.FIELD=VALUE...].
 
     SystemExit with a one-line message on an unknown row, a missing run folder part, a scoring
-    setting (only train.* / model.* may differ) or a bad assignment.
+    setting (only train.*, model.* and the training frames may differ) or a bad assignment.
     """
     keys = list(_rows_by_key(config, fingerprint))
     key, at, rest = spec.partition("@")
@@ -84,11 +95,11 @@ def parse_network(
         raise SystemExit(
             f"bad network {spec!r}: expected ROW@RUN_DIR, ROW one of {', '.join(keys)}"
         )
-    bad = [o for o in overrides if o.partition(".")[0] not in ("train", "model")]
+    bad = [o for o in overrides if not _trains_only(o)]
     if bad:
         raise SystemExit(
-            f"bad network {spec!r}: {bad[0]!r} changes how it is scored; only train.* and "
-            "model.* settings may differ between networks"
+            f"bad network {spec!r}: {bad[0]!r} changes how it is scored; only train.*, "
+            f"model.* and {', '.join(TRAINING_DATA_SETTINGS)} may differ between networks"
         )
     try:
         trained_with = with_overrides(config, overrides)

@@ -12,7 +12,7 @@ from bench_fixtures import FakeReader
 from benchmark import cache as cache_mod
 from benchmark.bev import occupancy, points_in_frame, unpack_dense
 from benchmark.cache import INDEX_FILE, build_cache, dataset_fingerprint
-from benchmark.configs import SMOKE
+from benchmark.configs import SMOKE, with_overrides
 from models.anchors import REFERENCE_ANCHORS_WLYAW, AnchorConfig
 from models.bev_geometry import BevGridSpec
 
@@ -100,3 +100,20 @@ def test_dataset_fingerprint_follows_tables(tmp_path: Path) -> None:
     a = dataset_fingerprint(tmp_path, "v1.0-mini")
     (version / "sample.json").write_text('[{"token": "x"}]')
     assert dataset_fingerprint(tmp_path, "v1.0-mini") != a
+
+
+def test_a_training_stride_thins_only_the_training_frames(tmp_path: Path) -> None:
+    """`data.train_frame_stride` picks the training frames alone: val and test stay at
+    `frame_stride`, so networks trained on more distinct frames are scored on the same ones."""
+    reader = FakeReader(frames=6)
+    every = build_cache(reader, "fp", SMOKE, tmp_path, progress=False)
+    config = with_overrides(SMOKE, ["data.frame_stride=2", "data.train_frame_stride=3"])
+    thinned = build_cache(reader, "fp", config, tmp_path, progress=False)
+    assert thinned.folder != every.folder
+    assert thinned.num_frames("train") * 3 == every.num_frames("train")
+    assert thinned.num_frames("test") * 2 == every.num_frames("test")
+    # the same test frames as a cache whose every split is at stride 2
+    strided = build_cache(reader, "fp", with_overrides(SMOKE, ["data.frame_stride=2"]), tmp_path)
+    assert [thinned.frame("test", i).sample_token for i in range(thinned.num_frames("test"))] == [
+        strided.frame("test", i).sample_token for i in range(strided.num_frames("test"))
+    ]

@@ -62,6 +62,22 @@ def test_settings_added_later_keep_old_fingerprints_at_their_old_value() -> None
         assert c.fingerprint(kd=False) != session_13.fingerprint(kd=False)
 
 
+def test_the_training_stride_keeps_old_fingerprints_and_folders_when_unset() -> None:
+    """data.train_frame_stride came in session 39: unset, every hash is the one networks, caches
+    and variants' results folders were saved under; set, it changes the network and the cache."""
+    variant = get_config("cpu", ["train.float32_steps_per_epoch=150", "train.float32_lambda_kd=1"])
+    assert variant.settings_fingerprint()[:8] == "97f2209d"  # runs/curve-s8/disconet-97f2209d
+    assert CPU.cache_fingerprint() == "50899efa911e4631"
+    assert CPU.fingerprint() == "336bb947a726e988"
+    same = with_overrides(CPU, ["data.train_frame_stride=None"])
+    assert same.fingerprint() == CPU.fingerprint()
+    assert same.cache_fingerprint() == CPU.cache_fingerprint()
+    more = with_overrides(CPU, ["data.train_frame_stride=1", "data.max_train_frames=8000"])
+    assert more.data.stride("train") == 1 and more.data.stride("val") == 5
+    assert more.fingerprint() != CPU.fingerprint()
+    assert more.cache_fingerprint() != CPU.cache_fingerprint()
+
+
 def test_a_bool_setting_takes_true_and_false_in_any_case() -> None:
     """A shell user types `--set train.channels_last=true`; it was refused as "not a value"."""
     for raw, expected in (("true", True), ("TRUE", True), ("True", True), ("false", False)):
@@ -88,6 +104,8 @@ def test_a_bool_setting_takes_true_and_false_in_any_case() -> None:
         ("train.box_loss=cornr", "allowed: ('smooth_l1', 'corner')"),
         ("train.box_weight=-1", "must be >= 0"),
         ("train.kd_car_weight=-2", "train.kd_car_weight=-2.0: must be >= 0"),
+        ("data.train_frame_stride=0", "data.train_frame_stride=0: must be a whole number >= 1"),
+        ("data.frame_stride=-1", "data.frame_stride=-1: must be a whole number >= 1"),
     ],
 )
 def test_bad_overrides_name_the_bad_part(assignment: str, message: str) -> None:

@@ -47,6 +47,16 @@ def test_variant_network_is_built_and_labelled_with_its_settings(parse_network):
     assert trained_with.fingerprint() != config.fingerprint()
 
 
+def test_a_network_trained_on_other_frames_is_a_variant_scored_on_the_same_ones(parse_network):
+    config = get_config("cpu")
+    row, _, trained_with = parse_network(
+        "disconet@runs/x@data.train_frame_stride=1@data.max_train_frames=8000", config, "data"
+    )
+    assert (trained_with.data.train_frame_stride, trained_with.data.max_train_frames) == (1, 8000)
+    assert trained_with.fingerprint() != config.fingerprint()
+    assert row.label == "DiscoNet [data.train_frame_stride=1, data.max_train_frames=8000]"
+
+
 def test_ablation_rows_are_named_by_their_keys(parse_network):
     config = get_config("cpu")
     row, _, _ = parse_network("sum-kd@runs/ablation-fusion", config, "data")
@@ -71,6 +81,7 @@ def test_ablation_rows_are_named_by_their_keys(parse_network):
         ("disconet@", "expected ROW@RUN_DIR"),
         ("discnet@runs/x", "ROW one of"),
         ("disconet@runs/x@eval.merge_iou=None", "changes how it is scored"),
+        ("disconet@runs/x@data.frame_stride=1", "changes how it is scored"),
         ("disconet@runs/x@train.no_such_field=1", "no_such_field"),
     ],
 )
