@@ -376,7 +376,7 @@ def run_bench(
     say(describe_precision(config.train.autocast_bf16, info.device))
 
     def report(job, result) -> None:
-        state = "reused" if result.reused else f"trained in {result.seconds:.0f} s"
+        state = result.describe()
         losses = ", ".join(f"{x:.4g}" for x in result.epoch_losses)
         say(f"  {job.run_name}: {state}; epoch losses [{losses}]")
 

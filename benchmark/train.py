@@ -80,6 +80,18 @@ class TrainResult:
     #: written before they were recorded)
     precision: str | None = None
     machine: str | None = None
+    resumed_from: int = 0  #: the epochs a checkpoint already held when this call went on from it
+
+    def describe(self) -> str:
+        """How the network came to be, for a log line: reused, or trained in how many seconds
+        in all (over resumes, as the checkpoint records them) and how many of them in this run."""
+        if self.reused:
+            return "reused"
+        total = self.seconds if self.recorded_seconds is None else self.recorded_seconds
+        text = f"trained in {total:.0f} s"
+        if self.resumed_from:
+            text += f" ({self.seconds:.0f} s in this run, resumed after epoch {self.resumed_from})"
+        return text
 
 
 def model_config_for(config: BenchConfig, **overrides: object) -> ModelConfig:
@@ -560,6 +572,7 @@ def train_job(
         epoch_losses,
         seconds=seconds,
         recorded_seconds=earlier_seconds + seconds,
+        resumed_from=start_epoch,
         threads=torch.get_num_threads(),
         precision=precision,
         machine=machine,

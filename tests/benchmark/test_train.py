@@ -62,13 +62,20 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path: Path) -> None:
     resumed = train_job(job, TWO_EPOCHS, data, tmp_path / "b", seed=3, resume=True, progress=False)
     assert resumed.epochs == 2
     assert resumed.epoch_losses == full.epoch_losses
+    # the log line counts the whole training, not only the resumed part (it printed the part)
+    assert resumed.resumed_from == 1 and full.resumed_from == 0
+    assert resumed.recorded_seconds > resumed.seconds
+    line = resumed.describe()
+    assert line.startswith(f"trained in {resumed.recorded_seconds:.0f} s (")
+    assert "in this run, resumed after epoch 1)" in line
+    assert full.describe() == f"trained in {full.seconds:.0f} s"
     a, b = _weights(full.checkpoint), _weights(resumed.checkpoint)
     assert a.keys() == b.keys()
     for name in a:
         torch.testing.assert_close(a[name], b[name], rtol=0, atol=0, msg=name)
     # a finished checkpoint is reused, not retrained
     again = train_job(job, TWO_EPOCHS, data, tmp_path / "b", seed=3, progress=False)
-    assert again.reused
+    assert again.reused and again.describe() == "reused"
 
 
 def test_same_seed_same_scores_other_seed_other_weights(tmp_path: Path) -> None:
