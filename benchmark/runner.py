@@ -192,7 +192,10 @@ def plan_rows(target: str, jobs: JobFactory) -> list[Row]:
     if target not in METHODS:
         allowed = ", ".join([*METHODS, *SUITES])
         raise ValueError(f"unknown method {target!r}; allowed: {allowed}")
-    rows = [Row(target, _label(target), target, jobs.plain(target))]
+    job = jobs.plain(target)
+    rows = [Row(target, _label(target), target, job)]
+    if job.teacher is not None:  # trained for it anyway: scored beside it, as in Table 1
+        rows.insert(0, Row("upper-bound", _label("upper-bound"), "upper-bound", job.teacher))
     if target in ("lower-bound", "upper-bound"):
         rows.append(
             Row(f"{target}+late", f"{_label(target)} + late", target, jobs.plain(target), late=True)

@@ -97,10 +97,12 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
     assert "upper-bound: reused" in stdout and "disconet: reused" in stdout
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
     single = json.loads((out / "disconet" / "results.json").read_text())
-    assert [r["label"] for r in single["results"]] == ["DiscoNet"]
-    assert (
-        single["results"][0]["ap_50"] == by_label["DiscoNet"]["ap_50"]
-    )  # same weights, same score
+    assert [r["label"] for r in single["results"]] == ["Upper-bound", "DiscoNet"]
+    for row in single["results"]:  # same weights, same score
+        assert (row["ap_50"], row["ap_70"]) == (
+            by_label[row["label"]]["ap_50"],
+            by_label[row["label"]]["ap_70"],
+        )
     # a run that only rescores reports the training it scores (from the checkpoints), not
     # itself: the networks were trained two at a time with one thread each, in so many seconds
     first, again = doc["meta"], single["meta"]

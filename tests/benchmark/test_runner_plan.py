@@ -80,6 +80,20 @@ def test_table_two_has_the_papers_seven_rows_with_the_papers_message_level():
     assert len(rows) == 7
 
 
+def test_a_distilled_method_is_scored_beside_its_teacher(jobs):
+    """`bench disconet` trains the teacher and DiscoNet "and scores them": its table had no
+    teacher row, so the gap DiscoNet closes could not be read from it."""
+    table1 = {r.key: r for r in plan_rows("all", jobs)}
+    rows = plan_rows("disconet", jobs)
+    assert [(r.key, r.label) for r in rows] == [
+        ("upper-bound", "Upper-bound"),
+        ("disconet", "DiscoNet"),
+    ]
+    assert rows[0].job == table1["upper-bound"].job == rows[1].job.teacher
+    assert [r.key for r in plan_rows("v2vnet", jobs)] == ["v2vnet"]
+    assert [r.key for r in plan_rows("upper-bound", jobs)] == ["upper-bound", "upper-bound+late"]
+
+
 def test_titles_name_the_papers_table():
     assert "Table 1" in results_title("all")
     assert "Table 3" in results_title("ablation-fusion")
