@@ -1,7 +1,11 @@
 """Speed and memory of the networks per frame of 5 agents (issue 4).
 
-For each setting (paper: 13 x 256 x 256, widths 32..512; cpu: 13 x 128 x 128, widths 16..256),
-method and precision (float32; channels_last + bfloat16 autocast where the CPU supports it):
+For each setting, method and precision (float32; channels_last + bfloat16 autocast where the CPU
+supports it). The settings: `paper` and `cpu` are the models' presets (`ModelConfig.paper()`:
+13 x 256 x 256, widths 32..512; `ModelConfig.cpu()`: 13 x 128 x 128, widths 16..256, message on
+16 x 16, the CPU setting of issue 4); `bench-smoke`, `bench-cpu` and `bench-paper` are the
+networks `v2xsim bench --config smoke|cpu|paper` trains (`bench-cpu`: widths 8..128, message on
+32 x 32, 3 anchors, the box branch on two maps):
 
 - training step: student forward, frozen teacher (upper-bound) forward, detection + KD loss
   (λ_kd 1e5 on H, M1..M3; KD only for methods that use it by default), backward, Adam step;
@@ -15,6 +19,7 @@ one quiet run.
 
     .venv/bin/python benchmarks/bench_models.py                       # cpu setting, DiscoNet
     .venv/bin/python benchmarks/bench_models.py --settings cpu,paper --methods disconet,v2vnet
+    .venv/bin/python benchmarks/bench_models.py --settings bench-cpu --methods disconet,v2vnet
 """
 
 from __future__ import annotations
@@ -42,19 +47,52 @@ def _bf16_supported() -> bool:
         return False
 
 
+MODEL_PRESETS = ("cpu", "paper")
+BENCH_PREFIX = "bench-"
+
+
+def settings_allowed() -> list[str]:
+    from benchmark.configs import CONFIGS
+
+    return [*MODEL_PRESETS, *(BENCH_PREFIX + name for name in CONFIGS)]
+
+
+def model_config(setting: str):
+    """The `ModelConfig` a setting names (see the module docstring); ValueError otherwise."""
+    from benchmark.configs import get_config
+    from benchmark.train import model_config_for
+    from models.config import ModelConfig
+
+    if setting in MODEL_PRESETS:
+        return ModelConfig.paper() if setting == "paper" else ModelConfig.cpu()
+    if setting.startswith(BENCH_PREFIX) and setting in settings_allowed():
+        return model_config_for(get_config(setting[len(BENCH_PREFIX) :]))
+    raise ValueError(f"unknown setting {setting!r}; allowed: {', '.join(settings_allowed())}")
+
+
+def describe(setting: str) -> str:
+    """One line: the grid, the widths and the message map of a setting's network."""
+    config = model_config(setting)
+    b = config.backbone
+    return (
+        f"{setting}: {' x '.join(map(str, config.grid.shape))} BEV, widths "
+        f"{b.widths[0]}..{b.widths[-1]}, message {b.collab_channels} x {b.collab_size} x "
+        f"{b.collab_size}, {config.anchors.num_anchors} anchors a cell"
+    )
+
+
 def _case(setting: str, method: str, precision: str, iters: int, warmup: int, threads: int):
     sys.path.insert(0, str(ROOT))
     import numpy as np
     import torch
 
-    from models.config import ModelConfig
     from models.losses import detection_loss, kd_loss
     from models.registry import METHODS, build_model
 
     torch.set_num_threads(threads)
     torch.manual_seed(0)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    config = ModelConfig.paper() if setting == "paper" else ModelConfig.cpu()
+    config = model_config(setting)
     c, h, w = config.grid.shape
     k = config.anchors.num_anchors
     rng = np.random.default_rng(0)
@@ -136,7 +174,11 @@ def _case(setting: str, method: str, precision: str, iters: int, warmup: int, th
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--settings", default="cpu", help="comma list of cpu, paper")
+    parser.add_argument(
+        "--settings",
+        default="cpu",
+        help="comma list of cpu, paper (the models' presets), bench-smoke, bench-cpu, bench-paper",
+    )
     parser.add_argument("--methods", default="disconet", help="comma list of method names")
     parser.add_argument(
         "--precisions",
@@ -148,6 +190,13 @@ def main() -> int:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--json", type=Path, default=None, help="also write the rows here")
     args = parser.parse_args()
+    sys.path.insert(0, str(ROOT))
+    settings = args.settings.split(",")
+    for setting in settings:
+        try:
+            print(describe(setting))
+        except ValueError as exc:
+            parser.error(str(exc))
     precisions = args.precisions.split(",")
     unknown = sorted(set(precisions) - {"float32", "float32-cl", "bf16"})
     if unknown:
@@ -168,11 +217,11 @@ def main() -> int:
     ctx = mp.get_context("spawn")
     rows = []
     header = (
-        f"{'setting':7} {'method':20} {'precision':19} {'train step s':>17} "
+        f"{'setting':11} {'method':20} {'precision':19} {'train step s':>17} "
         f"{'infer/agent s':>15} {'peak MiB':>9} {'load':>9}"
     )
     print(header)
-    for setting in args.settings.split(","):
+    for setting in settings:
         for method in args.methods.split(","):
             for precision in precisions:
                 with ctx.Pool(1) as pool:
@@ -182,7 +231,7 @@ def main() -> int:
                     )
                 rows.append(row)
                 print(
-                    f"{setting:7} {method:20} {row['precision']:19} "
+                    f"{setting:11} {method:20} {row['precision']:19} "
                     f"{row['train_step_s_median']:8.3f} ({row['train_step_s_min']:.3f}) "
                     f"{row['infer_per_agent_s_median']:8.4f} {row['peak_rss_mib']:9.0f} "
                     f"{row['load_avg_1min_before_after'][0]:4.1f}-"
