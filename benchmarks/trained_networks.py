@@ -47,6 +47,11 @@ class Networks:
         `val-cache` (built if missing, with a progress bar)."""
         return self._frames("val", "val-cache", splits=("val",), progress=True)
 
+    def train_set(self, max_frames: int | None = None):
+        """`max_frames` evenly spread TRAIN frames of the first network's config (every
+        network of a call trained on them, or on a superset), from the first run's cache."""
+        return self._frames("train", "cache", max_frames, progress=True)
+
     def test_set(self):
         """The TEST frames `v2xsim bench` scores, from the first run's cache (built if missing)."""
         return self._frames("test", "cache", self.config.data.max_test_frames, progress=False)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -10,6 +11,7 @@ from pathlib import Path
 import pytest
 from bench_fixtures import TABLE1_NETWORKS
 
+from benchmark.report import signed
 from v2xsim.cli import main
 from v2xsim.generation import GenerateOptions, generate_dataset
 from v2xsim.sources import SyntheticSource
@@ -358,6 +360,19 @@ def test_keep_epochs_gives_val_curve_its_snapshots(
     ).stdout
     assert f"plain NMS: {last[0]:.1f} / {last[1]:.1f}" in val
     assert f"{network} epoch 2: {last[0]:.1f} / {last[1]:.1f}" in run
+    # train_vs_val scores the same network on val alike, and on frames it trained on
+    gaps = subprocess.run(
+        [sys.executable, str(scripts / "train_vs_val.py"), network, *data, "--frames", "4"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert gaps.startswith("train: 4 frames, val: ")
+    (line,) = [x for x in gaps.splitlines() if x.startswith(network)]
+    train_ap, val_ap, gap = re.search(r"(\S+ / \S+) +(\S+ / \S+) +(\S+ / \S+)$", line).groups()
+    assert val_ap == f"{last[0]:.1f} / {last[1]:.1f}"
+    train = [float(x) for x in train_ap.split(" / ")]
+    assert gap == " / ".join(signed(t - v) for t, v in zip(train, last, strict=True))
     # an epoch that was not kept, and a network trained without --keep-epochs: one line each
     for args, message in (
         ([network, "--epochs", "3"], "no snapshot of epoch 3; kept: 1, 2"),
