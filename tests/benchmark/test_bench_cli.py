@@ -16,6 +16,14 @@ from v2xsim.cli import main
 from v2xsim.generation import GenerateOptions, generate_dataset
 from v2xsim.sources import SyntheticSource
 
+SCRIPTS = Path(__file__).resolve().parents[2] / "benchmarks"
+
+
+def _script(name: str, *args: str) -> str:
+    """benchmarks/NAME.py run with `args`: its stdout (it must succeed)."""
+    command = [sys.executable, str(SCRIPTS / f"{name}.py"), *map(str, args)]
+    return subprocess.run(command, capture_output=True, text=True, check=True).stdout
+
 
 @pytest.fixture(scope="module")
 def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
@@ -123,14 +131,10 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
     assert rc == 2 and "trained with config 'smoke'" in err and len(err.strip().splitlines()) == 1
 
     # the per-subset script scores the same networks: its "all" AP is the table's
-    script = Path(__file__).resolve().parents[2] / "benchmarks" / "ap_by_visibility.py"
-    run = subprocess.run(
-        [sys.executable, str(script), f"upper-bound@{out}", f"lower-bound@{out}"]
-        + ["--config", "smoke", "--data", str(tiny_dataset), "--samples", "20"],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
+    run = _script(
+        "ap_by_visibility", f"upper-bound@{out}", f"lower-bound@{out}",
+        "--config", "smoke", "--data", tiny_dataset, "--samples", "20",
+    )  # fmt: skip
     hidden = by_label["Lower-bound"]["extra"]["others_only_cars"]
     assert f"others only {hidden:,}" in run and f"others only ({hidden:,} cars)" in run
     all_part = run.split("\nseen by self")[0]
@@ -141,14 +145,11 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
 
     # When2com's threshold sweep: at the config's 0.2 it scores what the table says; at 0 it
     # keeps every partner pair (the training-time soft attention)
-    script = script.with_name("when2com_threshold.py")
+    script = SCRIPTS / "when2com_threshold.py"
     base = ["--config", "smoke", "--data", str(tiny_dataset), "--samples", "20"]
-    run = subprocess.run(
-        [sys.executable, str(script), f"when2com-pose-aware@{out}", "--thresholds", "0.2,0", *base],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
+    run = _script(
+        "when2com_threshold", f"when2com-pose-aware@{out}", "--thresholds", "0.2,0", *base
+    )
     at_default, at_zero = run.split("\nthreshold 0.2: ")[1].split("\nthreshold 0: ")
     ap = by_label["When2com*"]["ap_50"]
     assert f"  all          AP@0.5: {100 * ap:.1f} [" in at_default
@@ -335,15 +336,8 @@ def test_keep_epochs_gives_val_curve_its_snapshots(
     assert rc == 0, err
     snapshots = sorted(p.name for p in (out / "checkpoints" / "epochs" / "lower-bound").iterdir())
     assert snapshots == ["epoch-001.pt", "epoch-002.pt"]
-    scripts = Path(__file__).resolve().parents[2] / "benchmarks"
     network = f"lower-bound@{out}@train.epochs=2"
-    run = subprocess.run(
-        [sys.executable, str(scripts / "val_curve.py"), network, *data, "--out", str(curve)]
-        + ["--average", "1,2"],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
+    run = _script("val_curve", network, *data, "--out", curve, "--average", "1,2")
     record = json.loads((curve / "curve.json").read_text())
     assert record["config"] == "smoke" and record["val_frames"] > 0
     assert list(record["networks"][network]) == ["1", "2", "avg 1-2"]
@@ -352,21 +346,11 @@ def test_keep_epochs_gives_val_curve_its_snapshots(
     assert "| epoch | " + network + " |" in (curve / "curve.md").read_text()
     # the last snapshot is the finished network: it scores on val what select_on_val scores
     last = record["networks"][network]["2"]
-    val = subprocess.run(
-        [sys.executable, str(scripts / "select_on_val.py"), network, *data, "--merge", "none"],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
+    val = _script("select_on_val", network, *data, "--merge", "none")
     assert f"plain NMS: {last[0]:.1f} / {last[1]:.1f}" in val
     assert f"{network} epoch 2: {last[0]:.1f} / {last[1]:.1f}" in run
     # train_vs_val scores the same network on val alike, and on frames it trained on
-    gaps = subprocess.run(
-        [sys.executable, str(scripts / "train_vs_val.py"), network, *data, "--frames", "4"],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
+    gaps = _script("train_vs_val", network, *data, "--frames", "4")
     assert gaps.startswith("train: 4 frames, val: ")
     (line,) = [x for x in gaps.splitlines() if x.startswith(network)]
     train_ap, val_ap, gap = re.search(r"(\S+ / \S+) +(\S+ / \S+) +(\S+ / \S+)$", line).groups()
@@ -381,7 +365,7 @@ def test_keep_epochs_gives_val_curve_its_snapshots(
         ([f"upper-bound@{out}"], "no epoch snapshots under"),
     ):
         bad = subprocess.run(
-            [sys.executable, str(scripts / "val_curve.py"), *args, *data],
+            [sys.executable, str(SCRIPTS / "val_curve.py"), *args, *data],
             capture_output=True,
             text=True,
         )
