@@ -19,9 +19,6 @@ import dataclasses
 
 import trained_networks
 
-from benchmark.inference import score
-from benchmark.runner import predict_row
-
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -38,10 +35,9 @@ def main() -> None:
         figures = []
         for merge in merges:
             post = dataclasses.replace(config.eval, merge_iou=merge)
-            preds = predict_row(model, row, val, config, post, progress=False)
-            s = score(preds, val, tuple(config.eval.iou_thresholds), row.late, config.eval.nms_iou)
+            ap = trained_networks.ap_percent(model, row, val, config, post)
             name = "plain NMS" if merge is None else f"merge {merge}"
-            figures.append(f"{name}: {100 * s.ap[0.5]:.1f} / {100 * s.ap[0.7]:.1f}")
+            figures.append(f"{name}: {ap[0]:.1f} / {ap[1]:.1f}")
         print(f"{row.key} @ {run}: " + " | ".join(figures), flush=True)
 
 

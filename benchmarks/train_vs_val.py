@@ -15,9 +15,7 @@ import argparse
 
 import trained_networks
 
-from benchmark.inference import score
 from benchmark.report import signed
-from benchmark.runner import predict_row
 
 
 def main() -> int:
@@ -31,15 +29,12 @@ def main() -> int:
     config = nets.config
     splits = {"train": nets.train_set(args.frames), "val": nets.val_set()}
     print(", ".join(f"{name}: {len(frames)} frames" for name, frames in splits.items()))
-    thresholds = tuple(config.eval.iou_thresholds)
     print(f"{'network':40s} {'train':>13s} {'val':>13s} {'train - val':>13s}")
     for spec, (row, run, trained_with) in zip(args.networks, nets.networks(), strict=True):
         model = trained_networks.load_network(row, run, trained_with)
-        ap = {}
-        for name, frames in splits.items():
-            s = score(predict_row(model, row, frames, config, progress=False), frames, thresholds,
-                      row.late, config.eval.nms_iou)  # fmt: skip
-            ap[name] = [100 * s.ap[t] for t in thresholds]
+        ap = {
+            name: trained_networks.ap_percent(model, row, f, config) for name, f in splits.items()
+        }
         gap = " / ".join(signed(a - b) for a, b in zip(ap["train"], ap["val"], strict=True))
         cells = [" / ".join(f"{x:.1f}" for x in ap[name]) for name in splits]
         print(f"{spec:40s} {cells[0]:>13s} {cells[1]:>13s} {gap:>13s}", flush=True)

@@ -168,6 +168,18 @@ def visibility_subsets(
     }
 
 
+def ap_percent(model, row: Row, frames, config: BenchConfig, post=None) -> tuple[float, ...]:
+    """AP (%) at each of `config.eval.iou_thresholds` of `row`'s network on `frames`, predicted
+    and scored as `v2xsim bench` scores test (`post`: other post-processing than config.eval)."""
+    from benchmark.inference import score
+    from benchmark.runner import predict_row
+
+    ec = config.eval
+    preds = predict_row(model, row, frames, config, post, progress=False)
+    s = score(preds, frames, tuple(ec.iou_thresholds), row.late, ec.nms_iou)
+    return tuple(100 * s.ap[t] for t in ec.iou_thresholds)
+
+
 def score_by_subset(model, row: Row, nets: Networks, test, masks: dict[str, list]):
     """Predict `row`'s network on `test` as bench does and score it on every subset of `masks`:
     (the test frame of each detection entry, for the bootstrap; {(subset, IoU threshold):

@@ -26,8 +26,6 @@ from typing import TYPE_CHECKING
 import trained_networks
 from tqdm import tqdm
 
-from benchmark.inference import score
-from benchmark.runner import predict_row
 from benchmark.train import average_state_dicts, kept_epochs
 from v2xsim.files import write_bytes_atomic
 
@@ -155,7 +153,6 @@ def main() -> None:
             plan.append((name, row, run, trained_with, averaged))
     val = nets.val_set()
     print(f"val: {len(val)} frames (every {config.data.frame_stride}th key frame)", flush=True)
-    thresholds = tuple(config.eval.iou_thresholds)
     curves: Curves = {}
     bar = tqdm(plan, unit="snapshot", desc="val curve", file=sys.stderr)
     for name, row, run, trained_with, epoch in bar:
@@ -170,9 +167,7 @@ def main() -> None:
         else:
             model = trained_networks.load_network(row, run, trained_with, epoch=epoch)
         bar.set_postfix_str(f"{row.key} epoch {epoch}")
-        preds = predict_row(model, row, val, config, progress=False)
-        s = score(preds, val, thresholds, row.late, config.eval.nms_iou)
-        ap = (100 * s.ap[0.5], 100 * s.ap[0.7])
+        ap = trained_networks.ap_percent(model, row, val, config)
         curves.setdefault(name, {})[epoch] = ap
         tqdm.write(f"{name} epoch {epoch}: {ap[0]:.1f} / {ap[1]:.1f}")
     title = f"val AP@0.5 / AP@0.7 (%) by epoch, config {config.name}, {len(val)} val frames"
