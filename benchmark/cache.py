@@ -102,12 +102,15 @@ def anchors_khw5(config: BenchConfig) -> np.ndarray:
     return np.ascontiguousarray(np.transpose(arr, (2, 0, 1, 3)).astype(np.float64))
 
 
-def cache_key(data_fingerprint: str, config: BenchConfig) -> str:
-    """Folder name: hash of the cache format, the dataset and the config's grid / anchors / rule."""
+def cache_key(
+    data_fingerprint: str, config: BenchConfig, splits: Sequence[str] = CACHED_SPLITS
+) -> str:
+    """Folder name: hash of the cache format, the dataset and the config's grid / anchors / rule
+    and frames of `splits`."""
     payload = {
         "format": CACHE_FORMAT,
         "data": data_fingerprint,
-        "config": config.cache_fingerprint(),
+        "config": config.cache_fingerprint(splits),
     }
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -259,7 +262,7 @@ def build_cache(
     Reuses a finished folder with the same key untouched; finishes a half-written one.
     """
     anchors = anchors_khw5(config)
-    key = cache_key(data_fingerprint, config)
+    key = cache_key(data_fingerprint, config, splits)
     folder = Path(cache_root) / key
     if (folder / INDEX_FILE).is_file():
         return BevCache(folder)
@@ -290,7 +293,7 @@ def build_cache(
         "format": CACHE_FORMAT,
         "data_fingerprint": data_fingerprint,
         "config": config.name,
-        "cache_fingerprint": config.cache_fingerprint(),
+        "cache_fingerprint": config.cache_fingerprint(splits),
         "grid_shape": list(config.grid.shape),
         "splits": plan,
     }

@@ -34,20 +34,26 @@ class DataConfig:
     #: train on more (or fewer) distinct frames while val and test stay the frames it is
     #: compared on
     train_frame_stride: int | None = None
+    #: every n-th key frame of the *val* scenes (None: `frame_stride`): val scores networks
+    #: and never trains them, so it can hold more frames (1: all) without changing any network
+    val_frame_stride: int | None = None
 
     def __post_init__(self) -> None:
-        for name in ("frame_stride", "train_frame_stride", "max_agents"):
+        for name in ("frame_stride", "train_frame_stride", "val_frame_stride", "max_agents"):
             value = getattr(self, name)
-            if value is None and name == "train_frame_stride":
+            if value is None and name in SPLIT_STRIDES.values():
                 continue
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"data.{name}={value!r}: must be a whole number >= 1")
 
     def stride(self, split: str) -> int:
         """Every how many key frames of a `split` scene are cached and used."""
-        if split == "train" and self.train_frame_stride is not None:
-            return self.train_frame_stride
-        return self.frame_stride
+        own = getattr(self, SPLIT_STRIDES.get(split, "frame_stride"))
+        return self.frame_stride if own is None else own
+
+
+#: the splits with a stride of their own (`DataConfig.stride`) and the field that holds it
+SPLIT_STRIDES: dict[str, str] = {"train": "train_frame_stride", "val": "val_frame_stride"}
 
 
 @dataclass(frozen=True)
@@ -151,8 +157,12 @@ KD_SETTINGS = ("lambda_kd", "kd_layers", "kd_warmup_epochs", "kd_car_weight")
 FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
     "train": {"box_weight": 1.0, "kd_warmup_epochs": 0, "kd_car_weight": 1.0},
     "model": {"upsample": "nearest", "cls_head_maps": 1, "box_head_maps": 1},
-    "data": {"train_frame_stride": None},
+    "data": {"train_frame_stride": None, "val_frame_stride": None},
 }
+
+#: settings that change which frames are scored, never what a network learns: left out of
+#: `BenchConfig.fingerprint` whatever their value
+SCORING_ONLY_DATA = ("val_frame_stride",)
 
 
 @dataclass(frozen=True)
@@ -181,6 +191,7 @@ class BenchConfig:
         """
         # without the FIELDS_ADDED_LATER at their old values: old checkpoints stay valid
         payload = {k: v for k, v in settings_as_trained(self.to_dict()).items() if k != "eval"}
+        payload["data"] = {k: v for k, v in payload["data"].items() if k not in SCORING_ONLY_DATA}
         if not kd:
             payload["train"] = {k: v for k, v in payload["train"].items() if k not in KD_SETTINGS}
         else:
@@ -209,12 +220,14 @@ class BenchConfig:
     def settings_fingerprint(self) -> str:
         """Hash of every setting, post-processing included: names a `--set` variant's results."""
         payload = {k: v for k, v in self.to_dict().items() if k != "description"}
-        if self.data.train_frame_stride is None:  # variants' folders from before it keep names
-            del payload["data"]["train_frame_stride"]
+        for name in SPLIT_STRIDES.values():  # variants' folders from before them keep names
+            if payload["data"][name] is None:
+                del payload["data"][name]
         return _hash(payload)
 
-    def cache_fingerprint(self) -> str:
-        """Hash of what changes the cached grids / targets (grid, anchors rule, frame subset)."""
+    def cache_fingerprint(self, splits: Sequence[str] = ("train", "test")) -> str:
+        """Hash of what changes the cached grids / targets of `splits` (grid, anchors rule,
+        frame subset)."""
         payload = {
             "grid": dataclasses.asdict(self.grid),
             "anchors": dataclasses.asdict(self.anchors),
@@ -224,6 +237,8 @@ class BenchConfig:
         }
         if self.data.train_frame_stride is not None:  # caches from before it stay valid
             payload["train_frame_stride"] = self.data.train_frame_stride
+        if self.data.val_frame_stride is not None and "val" in splits:  # train / test caches
+            payload["val_frame_stride"] = self.data.val_frame_stride  # stay put
         return _hash(payload)
 
 

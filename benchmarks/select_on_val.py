@@ -23,13 +23,14 @@ import trained_networks
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     trained_networks.add_arguments(parser)
+    trained_networks.add_val_arguments(parser)
     parser.add_argument("--merge", default="none,0.5", help="comma list of merge IoUs or none")
     args = parser.parse_args()
     nets = trained_networks.resolve(args)
     config = nets.config
     merges = [None if m == "none" else float(m) for m in args.merge.split(",")]
     val = nets.val_set()
-    print(f"val: {len(val)} frames (every {config.data.frame_stride}th key frame)")
+    print(trained_networks.describe_val(val, config))
     for row, run, trained_with in nets.networks():
         model = trained_networks.load_network(row, run, trained_with)
         figures = []

@@ -21,6 +21,7 @@ from benchmark.report import signed
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     trained_networks.add_arguments(parser)
+    trained_networks.add_val_arguments(parser)
     parser.add_argument("--frames", type=int, default=180, help="training frames to score")
     args = parser.parse_args()
     if args.frames < 1:

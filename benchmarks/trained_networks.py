@@ -30,6 +30,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--version", default="v1.0-trainval")
 
 
+def add_val_arguments(parser: argparse.ArgumentParser) -> None:
+    """`--val-frame-stride` for the scripts that score val (`Networks.val_set`)."""
+    parser.add_argument(
+        "--val-frame-stride",
+        default=None,
+        metavar="N",
+        help="score every N-th key frame of the val scenes (default: the config's frame_stride, "
+        "5 on cpu = 180 frames; 1 = all 900); the networks are the same whatever N",
+    )
+
+
+def _val_frame_stride(text: str) -> int:
+    """The --val-frame-stride value; SystemExit with one line unless a whole number >= 1."""
+    value = int(text) if text.strip().isdigit() else 0
+    if value < 1:
+        raise SystemExit(f"--val-frame-stride {text!r}: must be a whole number >= 1")
+    return value
+
+
 @dataclass(frozen=True)
 class Networks:
     config: BenchConfig
@@ -43,8 +62,9 @@ class Networks:
         return [(row, run, c) for (row, run), c in zip(self.rows, self.configs, strict=True)]
 
     def val_set(self):
-        """The VAL frames (never scored by `v2xsim bench`), cached under the first run's
-        `val-cache` (built if missing, with a progress bar)."""
+        """The VAL frames (never scored by `v2xsim bench`; every `data.stride("val")`-th key
+        frame), cached under the first run's `val-cache` (built if missing, with a progress
+        bar)."""
         return self._frames("val", "val-cache", splits=("val",), progress=True)
 
     def train_set(self, max_frames: int | None = None):
@@ -64,6 +84,19 @@ class Networks:
         cache_dir = self.rows[0][1] / folder
         cache = build_cache(self.dataset, self.fingerprint, c, cache_dir, **cache_options)
         return FrameDataset(cache, split, c.grid, anchors_khw5(c), c.data.max_agents, max_frames)
+
+
+def describe_val(val, config: BenchConfig) -> str:
+    """ "val: 180 frames (every 5th key frame)", the line the val scripts print first."""
+    n = config.data.stride("val")
+    every = "every" if n == 1 else f"every {n}{_ordinal_suffix(n)}"
+    return f"val: {len(val)} frames ({every} key frame)"
+
+
+def _ordinal_suffix(n: int) -> str:
+    if n % 100 in (11, 12, 13):
+        return "th"
+    return {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
 
 
 def _rows_by_key(config: BenchConfig, fingerprint: str) -> dict[str, Row]:
@@ -140,6 +173,10 @@ def resolve(args: argparse.Namespace) -> Networks:
     from benchmark.cache import dataset_fingerprint
 
     config = get_config(args.config)
+    if getattr(args, "val_frame_stride", None) is not None:  # scoring only: no network changes
+        stride = _val_frame_stride(args.val_frame_stride)
+        data = dataclasses.replace(config.data, val_frame_stride=stride)
+        config = dataclasses.replace(config, data=data)
     fingerprint = dataset_fingerprint(args.data, args.version)
     parsed = [parse_network(spec, config, fingerprint) for spec in args.networks]
     rows = [(row, run) for row, run, _ in parsed]

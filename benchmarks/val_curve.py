@@ -123,6 +123,7 @@ def plot_curves(curves: Curves, path: Path, title: str) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     trained_networks.add_arguments(parser)
+    trained_networks.add_val_arguments(parser)
     parser.add_argument("--epochs", default=None, help="comma list of epochs (default: all kept)")
     parser.add_argument(
         "--average", default=None, help="comma list of epochs whose mean weights are scored too"
@@ -152,7 +153,7 @@ def main() -> None:
         if averaged:
             plan.append((name, row, run, trained_with, averaged))
     val = nets.val_set()
-    print(f"val: {len(val)} frames (every {config.data.frame_stride}th key frame)", flush=True)
+    print(trained_networks.describe_val(val, config), flush=True)
     curves: Curves = {}
     bar = tqdm(plan, unit="snapshot", desc="val curve", file=sys.stderr)
     for name, row, run, trained_with, epoch in bar:
@@ -178,6 +179,7 @@ def main() -> None:
             "title": title,
             "config": config.name,
             "val_frames": len(val),
+            "val_frame_stride": config.data.stride("val"),
             "networks": {n: {str(e): list(ap) for e, ap in c.items()} for n, c in curves.items()},
         }
         text = json.dumps(record, indent=2) + "\n"

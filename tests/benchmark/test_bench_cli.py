@@ -340,6 +340,7 @@ def test_keep_epochs_gives_val_curve_its_snapshots(
     run = _script("val_curve", network, *data, "--out", curve, "--average", "1,2")
     record = json.loads((curve / "curve.json").read_text())
     assert record["config"] == "smoke" and record["val_frames"] > 0
+    assert record["val_frame_stride"] == 1
     assert list(record["networks"][network]) == ["1", "2", "avg 1-2"]
     assert "\n| avg 1-2 | " in (curve / "curve.md").read_text()
     assert (curve / "curve.png").stat().st_size > 1000
@@ -349,6 +350,9 @@ def test_keep_epochs_gives_val_curve_its_snapshots(
     val = _script("select_on_val", network, *data, "--merge", "none")
     assert f"plain NMS: {last[0]:.1f} / {last[1]:.1f}" in val
     assert f"{network} epoch 2: {last[0]:.1f} / {last[1]:.1f}" in run
+    # --val-frame-stride scores fewer (or more) val frames with the very same network
+    thinned = _script("val_curve", network, *data, "--epochs", "2", "--val-frame-stride", "2")
+    assert f"val: {record['val_frames'] * 2 // 3} frames (every 2nd key frame)" in thinned
     # train_vs_val scores the same network on val alike, and on frames it trained on
     gaps = _script("train_vs_val", network, *data, "--frames", "4")
     assert gaps.startswith("train: 4 frames, val: ")
@@ -363,6 +367,7 @@ def test_keep_epochs_gives_val_curve_its_snapshots(
         ([network, "--average", "2,3"], "no snapshot of epoch 3; kept: 1, 2"),
         ([network, "--epochs", "0"], "--epochs '0': expected whole numbers >= 1"),
         ([f"upper-bound@{out}"], "no epoch snapshots under"),
+        ([network, "--val-frame-stride", "0"], "--val-frame-stride '0': must be a whole"),
     ):
         bad = subprocess.run(
             [sys.executable, str(SCRIPTS / "val_curve.py"), *args, *data],

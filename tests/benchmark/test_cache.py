@@ -117,3 +117,17 @@ def test_a_training_stride_thins_only_the_training_frames(tmp_path: Path) -> Non
     assert [thinned.frame("test", i).sample_token for i in range(thinned.num_frames("test"))] == [
         strided.frame("test", i).sample_token for i in range(strided.num_frames("test"))
     ]
+
+
+def test_a_val_stride_keeps_the_train_and_test_cache_and_thins_val(tmp_path: Path) -> None:
+    """`data.val_frame_stride` changes the val cache alone: the train / test cache of the same
+    config is the one already built, so scoring all val frames rebuilds nothing else."""
+    reader = FakeReader(frames=6)
+    config = with_overrides(SMOKE, ["data.frame_stride=2"])
+    cached = build_cache(reader, "fp", config, tmp_path / "cache", progress=False)
+    every_val = with_overrides(config, ["data.val_frame_stride=1"])
+    assert build_cache(reader, "fp", every_val, tmp_path / "cache").folder == cached.folder
+    thinned = build_cache(reader, "fp", config, tmp_path / "val", splits=("val",))
+    every = build_cache(reader, "fp", every_val, tmp_path / "val", splits=("val",))
+    assert every.folder != thinned.folder
+    assert (every.num_frames("val"), thinned.num_frames("val")) == (12, 6)

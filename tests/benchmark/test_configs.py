@@ -78,6 +78,27 @@ def test_the_training_stride_keeps_old_fingerprints_and_folders_when_unset() -> 
     assert more.cache_fingerprint() != CPU.cache_fingerprint()
 
 
+def test_the_val_stride_changes_only_the_val_frames() -> None:
+    """data.val_frame_stride (session 41) picks which val frames are scored: whatever its value,
+    a network, its checkpoint and the train / test cache keep their hashes, so the networks
+    session 40 trained are scored on all 900 val frames; only the val cache moves."""
+    variant = get_config("cpu", ["train.float32_steps_per_epoch=150", "train.float32_lambda_kd=1"])
+    assert variant.settings_fingerprint()[:8] == "97f2209d"
+    every = with_overrides(CPU, ["data.val_frame_stride=1"])
+    assert (every.data.stride("val"), every.data.stride("train"), every.data.stride("test")) == (
+        1,
+        5,
+        5,
+    )
+    assert CPU.data.stride("val") == 5
+    assert every.fingerprint() == CPU.fingerprint() == "336bb947a726e988"
+    assert every.fingerprint(kd=False) == CPU.fingerprint(kd=False)
+    assert every.cache_fingerprint() == CPU.cache_fingerprint() == "50899efa911e4631"
+    assert CPU.cache_fingerprint(("val",)) == CPU.cache_fingerprint()  # session 40's val caches
+    assert every.cache_fingerprint(("val",)) != CPU.cache_fingerprint(("val",))
+    assert every.settings_fingerprint() != CPU.settings_fingerprint()
+
+
 def test_a_bool_setting_takes_true_and_false_in_any_case() -> None:
     """A shell user types `--set train.channels_last=true`; it was refused as "not a value"."""
     for raw, expected in (("true", True), ("TRUE", True), ("True", True), ("false", False)):
@@ -106,6 +127,7 @@ def test_a_bool_setting_takes_true_and_false_in_any_case() -> None:
         ("train.kd_car_weight=-2", "train.kd_car_weight=-2.0: must be >= 0"),
         ("data.train_frame_stride=0", "data.train_frame_stride=0: must be a whole number >= 1"),
         ("data.frame_stride=-1", "data.frame_stride=-1: must be a whole number >= 1"),
+        ("data.val_frame_stride=0", "data.val_frame_stride=0: must be a whole number >= 1"),
     ],
 )
 def test_bad_overrides_name_the_bad_part(assignment: str, message: str) -> None:
