@@ -1,13 +1,16 @@
-"""Paired bootstrap of Table 1's AP over the TEST frames: which gaps between methods are real.
+"""Paired bootstrap of Table 1's AP over the TEST (or `--split val`) frames: which gaps between
+methods are real.
 
     .venv/bin/python benchmarks/bootstrap_ap.py upper-bound@runs/cpu-150 disconet@runs/cpu-150 \
         v2vnet@runs/cpu-150 when2com-pose-aware@runs/cpu-150 lower-bound@runs/cpu-150
 
 Each argument is ROW@RUN_DIR (a row key of Table 1 or an ablation suite, e.g. `sum-kd`, and
 the `--out` folder that trained it; the checkpoint must match the config), with a variant's
-training settings after more `@`s: `disconet@runs/nokd@train.kd_layers=()`. The test grids are read from the first run's cache.
+training settings after more `@`s: `disconet@runs/nokd@train.kd_layers=()`. The test grids are
+read from the first run's cache; `--split val` resamples the val frames instead (never used by
+`v2xsim bench`; `--val-frame-stride 1`: all of them), for a gap read on val.
 Prints each method's AP@0.5 / AP@0.7 (%) with a 95 % percentile interval over `--samples`
-resamples of the test frames, then, for each neighbouring pair in the order given, the
+resamples of those frames, then, for each neighbouring pair in the order given, the
 difference, its interval and how often the first is ahead (`benchmark.significance`).
 """
 
@@ -27,23 +30,27 @@ from benchmark.significance import bootstrap_ap
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     trained_networks.add_arguments(parser)
+    trained_networks.add_val_arguments(parser)
+    parser.add_argument("--split", choices=("test", "val"), default="test", help="frames scored")
     parser.add_argument("--samples", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     nets = trained_networks.resolve(args)
     config, ec = nets.config, nets.config.eval
-    test = nets.test_set()
+    frames = nets.test_set() if args.split == "test" else nets.val_set()
     names, matches, entry_frame = [], {t: [] for t in ec.iou_thresholds}, None
     for row, run, trained_with in nets.networks():
         model = trained_networks.load_network(row, run, trained_with)
-        preds = predict_row(model, row, test, config, progress=False)
-        dets, gts = entries(preds, test, row.late, ec.nms_iou)
-        frames = np.concatenate([np.full(len(p.boxes), p.dataset_index) for p in preds])
-        entry_frame = frames if entry_frame is None else entry_frame
+        preds = predict_row(model, row, frames, config, progress=False)
+        dets, gts = entries(preds, frames, row.late, ec.nms_iou)
+        of_entry = np.concatenate([np.full(len(p.boxes), p.dataset_index) for p in preds])
+        entry_frame = of_entry if entry_frame is None else entry_frame
         for t, m in match_detections(dets, gts, ec.iou_thresholds).items():
             matches[t].append(m)
         names.append(row.label)
-    print(f"test: {len(test)} frames, {len(entry_frame)} entries; {args.samples} resamples")
+    print(
+        f"{args.split}: {len(frames)} frames, {len(entry_frame)} entries; {args.samples} resamples"
+    )
     boot = {t: bootstrap_ap(ms, entry_frame, args.samples, args.seed) for t, ms in matches.items()}
     width = max(22, *map(len, names))
     for k, name in enumerate(names):

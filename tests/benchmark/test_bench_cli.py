@@ -353,6 +353,10 @@ def test_keep_epochs_gives_val_curve_its_snapshots(
     # --val-frame-stride scores fewer (or more) val frames with the very same network
     thinned = _script("val_curve", network, *data, "--epochs", "2", "--val-frame-stride", "2")
     assert f"val: {record['val_frames'] * 2 // 3} frames (every 2nd key frame)" in thinned
+    # bootstrap_ap --split val resamples those val frames around the same AP
+    boot = _script("bootstrap_ap", network, *data, "--split", "val", "--samples", "20")
+    assert boot.startswith(f"val: {record['val_frames']} frames, ")
+    assert f"AP@0.5: {last[0]:.1f} [" in boot and f"AP@0.7: {last[1]:.1f} [" in boot
     # train_vs_val scores the same network on val alike, and on frames it trained on
     gaps = _script("train_vs_val", network, *data, "--frames", "4")
     assert gaps.startswith("train: 4 frames, val: ")
