@@ -210,6 +210,11 @@ class BevCache:
     def num_frames(self, split: str) -> int:
         return len(self._frames.get(split, []))
 
+    def scene_of(self, split: str, index: int) -> str:
+        """The scene file a cached frame is in: frames of one scene are not independent draws
+        (`benchmarks/bootstrap_ap.py --resample scenes`)."""
+        return self._frames[split][index][0]
+
     def frame(self, split: str, index: int) -> CachedFrame:
         file, pos, token = self._frames[split][index]
         with np.load(self.folder / file, allow_pickle=False) as z:

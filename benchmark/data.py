@@ -81,6 +81,10 @@ class FrameDataset(Dataset):
     def cached_frame(self, index: int) -> CachedFrame:
         return self.cache.frame(self.split, int(self.frame_ids[index]))
 
+    def scene_of(self, index: int) -> str:
+        """The scene (its cache file) that frame `index` belongs to."""
+        return self.cache.scene_of(self.split, int(self.frame_ids[index]))
+
     def __getitem__(self, index: int) -> dict[str, np.ndarray]:
         f = self.cached_frame(index)
         n = min(f.num_agents, self.max_agents)

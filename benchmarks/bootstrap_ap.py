@@ -10,8 +10,9 @@ training settings after more `@`s: `disconet@runs/nokd@train.kd_layers=()`. The 
 read from the first run's cache; `--split val` resamples the val frames instead (never used by
 `v2xsim bench`; `--val-frame-stride 1`: all of them), for a gap read on val.
 Prints each method's AP@0.5 / AP@0.7 (%) with a 95 % percentile interval over `--samples`
-resamples of those frames, then, for each neighbouring pair in the order given, the
-difference, its interval and how often the first is ahead (`benchmark.significance`).
+resamples of those frames (`--resample scenes`: of their scenes, whole), then, for each
+neighbouring pair in the order given, the difference, its interval and how often the first is
+ahead (`benchmark.significance`).
 """
 
 from __future__ import annotations
@@ -32,6 +33,13 @@ def main() -> None:
     trained_networks.add_arguments(parser)
     trained_networks.add_val_arguments(parser)
     parser.add_argument("--split", choices=("test", "val"), default="test", help="frames scored")
+    parser.add_argument(
+        "--resample",
+        choices=("frames", "scenes"),
+        default="frames",
+        help="what a resample draws: frames, or whole scenes (the key frames of one scene are "
+        "alike, so with few scenes a frame interval is too narrow)",
+    )
     parser.add_argument("--samples", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
@@ -48,8 +56,13 @@ def main() -> None:
         for t, m in match_detections(dets, gts, ec.iou_thresholds).items():
             matches[t].append(m)
         names.append(row.label)
+    if args.resample == "scenes":  # every entry of a scene in or out of a resample together
+        scene_of = {i: frames.scene_of(i) for i in np.unique(entry_frame)}
+        entry_frame = np.array([scene_of[i] for i in entry_frame])
+    groups = f"{len(np.unique(entry_frame))} {args.resample}"
     print(
-        f"{args.split}: {len(frames)} frames, {len(entry_frame)} entries; {args.samples} resamples"
+        f"{args.split}: {len(frames)} frames, {len(entry_frame)} entries; {args.samples} "
+        f"resamples of {groups}"
     )
     boot = {t: bootstrap_ap(ms, entry_frame, args.samples, args.seed) for t, ms in matches.items()}
     width = max(22, *map(len, names))

@@ -357,6 +357,11 @@ def test_keep_epochs_gives_val_curve_its_snapshots(
     boot = _script("bootstrap_ap", network, *data, "--split", "val", "--samples", "20")
     assert boot.startswith(f"val: {record['val_frames']} frames, ")
     assert f"AP@0.5: {last[0]:.1f} [" in boot and f"AP@0.7: {last[1]:.1f} [" in boot
+    by_scene = _script("bootstrap_ap", network, *data, "--split", "val", "--resample", "scenes")
+    (n_frames,) = re.findall(r"resamples of (\d+) frames\n", boot)
+    (n_scenes,) = re.findall(r"resamples of (\d+) scenes\n", by_scene)
+    assert 1 <= int(n_scenes) < int(n_frames)  # 3 key frames a scene
+    assert f"AP@0.5: {last[0]:.1f} [" in by_scene
     # train_vs_val scores the same network on val alike, and on frames it trained on
     gaps = _script("train_vs_val", network, *data, "--frames", "4")
     assert gaps.startswith("train: 4 frames, val: ")

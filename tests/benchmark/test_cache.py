@@ -131,3 +131,10 @@ def test_a_val_stride_keeps_the_train_and_test_cache_and_thins_val(tmp_path: Pat
     every = build_cache(reader, "fp", every_val, tmp_path / "val", splits=("val",))
     assert every.folder != thinned.folder
     assert (every.num_frames("val"), thinned.num_frames("val")) == (12, 6)
+
+
+def test_each_cached_frame_knows_its_scene(tmp_path: Path) -> None:
+    """A scene bootstrap draws whole scenes: every frame must name the scene it came from."""
+    cache = build_cache(FakeReader(frames=3), "fp", SMOKE, tmp_path, progress=False)
+    scenes = [cache.scene_of("test", i) for i in range(cache.num_frames("test"))]
+    assert scenes == ["scene_scene_test00_test00.npz"] * 3 + ["scene_scene_test01_test01.npz"] * 3
