@@ -57,8 +57,8 @@ def main() -> None:
             matches[t].append(m)
         names.append(row.label)
     if args.resample == "scenes":  # every entry of a scene in or out of a resample together
-        scene_of = {i: frames.scene_of(i) for i in np.unique(entry_frame)}
-        entry_frame = np.array([scene_of[i] for i in entry_frame])
+        ids, frame_of_entry = np.unique(entry_frame, return_inverse=True)
+        entry_frame = np.array([frames.scene_of(int(i)) for i in ids])[frame_of_entry]
     groups = f"{len(np.unique(entry_frame))} {args.resample}"
     print(
         f"{args.split}: {len(frames)} frames, {len(entry_frame)} entries; {args.samples} "
