@@ -8,7 +8,9 @@ Each argument is ROW@RUN_DIR (a row key of Table 1 or an ablation suite, e.g. `s
 the `--out` folder that trained it; the checkpoint must match the config), with a variant's
 training settings after more `@`s: `disconet@runs/nokd@train.kd_layers=()`. The test grids are
 read from the first run's cache; `--split val` resamples the val frames instead (never used by
-`v2xsim bench`; `--val-frame-stride 1`: all of them), for a gap read on val.
+`v2xsim bench`; `--val-frame-stride 1`: all of them), for a gap read on val. `--eval-data DIR`
+scores another dataset's frames, e.g. new scenes of the same town (`v2xsim generate
+--first-scene 100 --split test`), for a reading on more scenes than the test split's.
 Prints each method's AP@0.5 / AP@0.7 (%) with a 95 % percentile interval over `--samples`
 resamples of those frames (`--resample scenes`: of their scenes, whole), then, for each
 neighbouring pair in the order given, the difference, its interval and how often the first is
@@ -61,8 +63,8 @@ def main() -> None:
         entry_frame = np.array([frames.scene_of(int(i)) for i in ids])[frame_of_entry]
     groups = f"{len(np.unique(entry_frame))} {args.resample}"
     print(
-        f"{args.split}: {len(frames)} frames, {len(entry_frame)} entries; {args.samples} "
-        f"resamples of {groups}"
+        f"{trained_networks.describe_frames(frames, args.split, nets)}, {len(entry_frame)} "
+        f"entries; {args.samples} resamples of {groups}"
     )
     boot = {t: bootstrap_ap(ms, entry_frame, args.samples, args.seed) for t, ms in matches.items()}
     width = max(22, *map(len, names))

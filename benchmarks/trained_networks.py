@@ -26,8 +26,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "networks", nargs="+", help="ROW@RUN_DIR[@SECTION.FIELD=VALUE...] (train/model only)"
     )
     parser.add_argument("--config", default="cpu")
-    parser.add_argument("--data", type=Path, default=Path("data/v2xsim"))
+    parser.add_argument(
+        "--data", type=Path, default=Path("data/v2xsim"), help="the dataset the networks trained on"
+    )
     parser.add_argument("--version", default="v1.0-trainval")
+    parser.add_argument(
+        "--eval-data",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="score on this dataset's frames instead, e.g. new scenes of the same town from "
+        "`v2xsim generate --first-scene 100 --split test`: every frame_stride-th key frame of "
+        "its test scenes, max_test_frames not applied; the networks are still checked against "
+        "--data",
+    )
 
 
 def add_val_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,10 +64,12 @@ def _val_frame_stride(text: str) -> int:
 @dataclass(frozen=True)
 class Networks:
     config: BenchConfig
-    dataset: object  #: the opened v2xsim reader
-    fingerprint: str  #: of the dataset
+    dataset: object  #: the opened v2xsim reader of the dataset scored
+    fingerprint: str  #: of the dataset scored
     rows: list[tuple[Row, Path]]  #: (row, the run folder holding its checkpoint)
     configs: list[BenchConfig]  #: each network's training config (`config` + its overrides)
+    #: the dataset scored when it is not the one the networks trained on (--eval-data), else None
+    held_out: Path | None = None
 
     def networks(self) -> list[tuple[Row, Path, BenchConfig]]:
         """(row, run folder, the config it was trained with) of every network, in order."""
@@ -70,10 +84,20 @@ class Networks:
     def train_set(self, max_frames: int | None = None):
         """`max_frames` evenly spread TRAIN frames of the first network's config (every
         network of a call trained on them, or on a superset), from the first run's cache."""
+        if self.held_out is not None:
+            raise SystemExit(
+                f"--eval-data {self.held_out}: its train frames are not the ones "
+                "the networks trained on; leave --eval-data out"
+            )
         return self._frames("train", "cache", max_frames, progress=True)
 
     def test_set(self):
-        """The TEST frames `v2xsim bench` scores, from the first run's cache (built if missing)."""
+        """The TEST frames `v2xsim bench` scores, from the first run's cache (built if missing);
+        with `held_out`, every `frame_stride`-th key frame of that dataset's test scenes, not
+        capped by `max_test_frames` (its size is the scenes generated), cached alone under their
+        own key."""
+        if self.held_out is not None:
+            return self._frames("test", "cache", None, splits=("test",), progress=True)
         return self._frames("test", "cache", self.config.data.max_test_frames, progress=False)
 
     def _frames(self, split: str, folder: str, max_frames: int | None = None, **cache_options):
@@ -82,6 +106,9 @@ class Networks:
 
         c = self.config
         cache_dir = self.rows[0][1] / folder
+        if not self.dataset.split_scenes(split):
+            where = self.held_out or "the dataset"
+            raise SystemExit(f"{where}: its {split} split has no scenes")
         cache = build_cache(self.dataset, self.fingerprint, c, cache_dir, **cache_options)
         return FrameDataset(cache, split, c.grid, anchors_khw5(c), c.data.max_agents, max_frames)
 
@@ -177,11 +204,27 @@ def resolve(args: argparse.Namespace) -> Networks:
         stride = _val_frame_stride(args.val_frame_stride)
         data = dataclasses.replace(config.data, val_frame_stride=stride)
         config = dataclasses.replace(config, data=data)
-    fingerprint = dataset_fingerprint(args.data, args.version)
+    fingerprint = dataset_fingerprint(args.data, args.version)  # of the training dataset
     parsed = [parse_network(spec, config, fingerprint) for spec in args.networks]
     rows = [(row, run) for row, run, _ in parsed]
     configs = [trained_with for _, _, trained_with in parsed]
-    return Networks(config, open_dataset(args.data, args.version), fingerprint, rows, configs)
+    held_out = getattr(args, "eval_data", None)
+    if held_out is not None and Path(held_out).resolve() == Path(args.data).resolve():
+        held_out = None  # the training dataset itself: nothing held out
+    scored = held_out or args.data
+    try:
+        if held_out is not None:
+            fingerprint = dataset_fingerprint(held_out, args.version)
+        dataset = open_dataset(scored, args.version)
+    except ValueError as exc:
+        raise SystemExit(f"--eval-data {held_out}: {exc}" if held_out else str(exc)) from None
+    return Networks(config, dataset, fingerprint, rows, configs, held_out)
+
+
+def describe_frames(frames, split: str, nets: Networks) -> str:
+    """ "test: 220 frames" or, with --eval-data, "test of data/held-out: 880 frames"."""
+    where = f" of {nets.held_out}" if nets.held_out is not None else ""
+    return f"{split}{where}: {len(frames)} frames"
 
 
 SUBSETS = ("all", "seen by self", "others only")

@@ -20,7 +20,7 @@ from typing import Any
 
 from tqdm import tqdm
 
-from v2xsim.constants import COMPLETE_MARKER, DEFAULT_VERSION, WORK_DIR
+from v2xsim.constants import COMPLETE_MARKER, DEFAULT_VERSION, SPLIT_NAMES, WORK_DIR
 from v2xsim.errors import UserError
 from v2xsim.files import read_json, write_json_atomic
 from v2xsim.sources import SceneJobSource
@@ -39,7 +39,8 @@ JOB_FILE = "job.json"
 
 @dataclass(frozen=True)
 class GenerateOptions:
-    """How to run a generation (none of these change the dataset's bytes except the first four)."""
+    """How to run a generation (none of these change the dataset's bytes except the first four
+    and the last two)."""
 
     out_dir: Path
     scenes: int
@@ -50,6 +51,15 @@ class GenerateOptions:
     resume: bool = False
     overwrite: bool = False
     progress: bool = True
+    #: index of the first scene simulated: a dataset of `scenes` scenes from `first_scene` on
+    #: holds new scenes of the same town, none of those of a dataset of `first_scene` scenes
+    first_scene: int = 0
+    #: every scene in this split (e.g. "test": a held-out set); None: about 80/9/11 %
+    only_split: str | None = None
+
+    @property
+    def scene_indices(self) -> range:
+        return range(self.first_scene, self.first_scene + self.scenes)
 
 
 @dataclass(frozen=True)
@@ -70,6 +80,10 @@ def _job_description(source: SceneJobSource, options: GenerateOptions) -> dict[s
         "seed": source.seed,
         **source.describe(),
     }
+    if options.first_scene:  # only where set, so earlier datasets' descriptions still match
+        job["first_scene"] = options.first_scene
+    if options.only_split is not None:
+        job["only_split"] = options.only_split
     return json.loads(json.dumps(job))
 
 
@@ -93,6 +107,12 @@ def prepare_output(source: SceneJobSource, options: GenerateOptions) -> set[int]
     """Check / prepare the output folder; returns the scene indices already complete."""
     if options.scenes < 1:
         raise UserError(f"--scenes must be at least 1, got {options.scenes}")
+    if options.first_scene < 0:
+        raise UserError(f"--first-scene must be at least 0, got {options.first_scene}")
+    if options.only_split is not None and options.only_split not in SPLIT_NAMES:
+        raise UserError(
+            f"--split must be one of {', '.join(SPLIT_NAMES)}, got {options.only_split!r}"
+        )
     if options.workers < 1:
         raise UserError(f"--workers must be at least 1, got {options.workers}")
     if options.backend not in BACKENDS:
@@ -126,12 +146,12 @@ def prepare_output(source: SceneJobSource, options: GenerateOptions) -> set[int]
         job_path = out / WORK_DIR / JOB_FILE
         if marker_path.exists():  # already complete (maybe killed while cleaning up)
             _same_job(read_json(marker_path).get("generation"), job, "the dataset")
-            return set(range(options.scenes))
+            return set(options.scene_indices)
         if not job_path.exists():
             raise UserError(f"--resume: {out} holds no interrupted v2xsim generation ({job_path})")
         _same_job(read_json(job_path), job, "the interrupted run")
         remove_temp_files(out)
-        return {i for i in completed_scenes(out) if i < options.scenes}
+        return {i for i in completed_scenes(out) if i in options.scene_indices}
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(out / WORK_DIR / JOB_FILE, job)
     return set()
@@ -178,7 +198,7 @@ def generate_dataset(
     if marker_path.exists():  # resumed a complete dataset: at most the staging is left to remove
         shutil.rmtree(out / WORK_DIR, ignore_errors=True)
         return GenerateResult(out, read_json(marker_path), 0, time.perf_counter() - start)
-    todo = [i for i in range(options.scenes) if i not in done]
+    todo = [i for i in options.scene_indices if i not in done]
     bar = tqdm(
         total=options.scenes,
         initial=len(done),
@@ -232,7 +252,9 @@ def generate_dataset(
                         fut.cancel()
                     raise
         generation = _job_description(source, options)
-        marker = finalize_dataset(out, options.version, source, options.scenes, generation)
+        marker = finalize_dataset(
+            out, options.version, source, options.scene_indices, generation, options.only_split
+        )
     finally:
         bar.close()
     return GenerateResult(out, marker, len(todo), time.perf_counter() - start)

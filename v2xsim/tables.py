@@ -323,12 +323,19 @@ class SceneTables:
         return self.tables
 
 
-def assign_splits(scene_names: Sequence[str], seed: int) -> dict[str, list[str]]:
+def assign_splits(
+    scene_names: Sequence[str], seed: int, only: str | None = None
+) -> dict[str, list[str]]:
     """Scene names per split, about 80/9/11 %; a seeded permutation picks which scene goes where.
 
     With 3 or more scenes val and test get at least one scene; 2 scenes -> train + test; 1 -> train.
-    Each list keeps the scenes' order.
+    `only` (a split name): every scene in that split, the others empty (a held-out set of new
+    scenes). Each list keeps the scenes' order.
     """
+    if only is not None:
+        if only not in SPLIT_NAMES:
+            raise ValueError(f"split {only!r}; allowed: {', '.join(SPLIT_NAMES)}")
+        return {s: list(scene_names) if s == only else [] for s in SPLIT_NAMES}
     n = len(scene_names)
     if n >= 3:
         n_val = max(1, round(SPLIT_FRACTIONS["val"] * n))

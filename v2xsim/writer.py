@@ -150,21 +150,23 @@ def finalize_dataset(
     dataroot: Path,
     version: str,
     source: SceneJobSource,
-    n_scenes: int,
+    scene_indices: Sequence[int],
     generation: dict[str, Any],
+    only_split: str | None = None,
 ) -> dict[str, Any]:
-    """Merge every scene fragment into the final tables and publish `<version>/` atomically.
+    """Merge the fragments of `scene_indices` into the final tables and publish `<version>/`
+    atomically; `only_split` puts every scene in that split (`assign_splits`).
 
     Returns the completion marker's content (counts + `generation`).
     """
     fragments: list[dict[str, Any]] = []
     summaries: list[dict[str, Any]] = []
-    for i in range(n_scenes):
+    for i in scene_indices:
         doc = read_json(fragment_path(dataroot, i))
         fragments.append(doc["tables"])
         summaries.append(doc["summary"])
     names = [s["name"] for s in summaries]
-    splits = assign_splits(names, source.seed)
+    splits = assign_splits(names, source.seed, only_split)
     raster = source.town_raster()
     tables = merge_tables(fragments, source.town, splits, raster)
     write_map_png(dataroot / tables["map"][0]["filename"], raster)

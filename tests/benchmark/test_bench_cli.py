@@ -385,3 +385,43 @@ def test_keep_epochs_gives_val_curve_its_snapshots(
         )
         assert bad.returncode != 0 and message in bad.stderr
         assert len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_eval_data_scores_new_scenes_of_the_same_town(
+    tiny_dataset: Path, tmp_path: Path, capsys
+) -> None:
+    """bootstrap_ap --eval-data scores networks trained on --data on a held-out dataset of new
+    scenes (`generate --first-scene --split test`); a bad one is refused with one line."""
+    out, held = tmp_path / "bench", tmp_path / "held-out"
+    data = ["--config", "smoke", "--data", str(tiny_dataset)]
+    rc, _, err = _bench(capsys, "lower-bound", *data, "--out", str(out))
+    assert rc == 0, err
+    generate_dataset(
+        SyntheticSource(seed=0, frames=3, range_m=20.0),
+        GenerateOptions(out_dir=held, scenes=4, first_scene=10, only_split="test", progress=False),
+    )
+    network = f"lower-bound@{out}"
+    plain = _script("bootstrap_ap", network, *data, "--samples", "20")
+    assert plain.startswith("test: ")
+    scored = _script("bootstrap_ap", network, *data, "--eval-data", held, "--samples", "20")
+    assert scored.startswith(f"test of {held}: 12 frames, ")  # 4 scenes x 3 key frames
+    assert re.search(r"AP@0\.5: \d+\.\d \[", scored)
+    by_scene = _script(
+        "bootstrap_ap", network, *data, "--eval-data", held, "--resample", "scenes"
+    )
+    assert "resamples of 4 scenes\n" in by_scene
+    # the training dataset named as --eval-data is no held-out set: the plain reading
+    same = _script("bootstrap_ap", network, *data, "--eval-data", tiny_dataset, "--samples", "20")
+    assert same == plain
+    for script, extra, message in (
+        ("bootstrap_ap", ["--eval-data", tmp_path / "none"], f"--eval-data {tmp_path / 'none'}:"),
+        ("bootstrap_ap", ["--eval-data", held, "--split", "val"], "its val split has no scenes"),
+        ("train_vs_val", ["--eval-data", held], "are not the ones the networks trained on"),
+    ):
+        bad = subprocess.run(
+            [sys.executable, str(SCRIPTS / f"{script}.py"), network, *data, *map(str, extra)],
+            capture_output=True,
+            text=True,
+        )
+        assert bad.returncode != 0 and message in bad.stderr, bad.stderr
+        assert len(bad.stderr.strip().splitlines()) == 1

@@ -200,3 +200,81 @@ def test_route_source_flag():
     assert cfg.traffic.route_source == "random-walk"
     with pytest.raises(ValueError, match="route_source must be one of randomtrips, random-walk"):
         generate_cmd.sim_config_from_args(_parse("--route-source", "teleport"))
+
+
+def test_first_scene_gives_the_later_scenes_of_the_same_town(dataset_dir, tmp_path):
+    """--first-scene 2 --scenes 2 simulates exactly scenes 2 and 3 of a 4-scene dataset."""
+    later = make_dataset(tmp_path / "later", scenes=2, first_scene=2)
+    assert validate_dataset(later, "v1.0-trainval") == []
+    ds = V2XSim("v1.0-trainval", later)
+    assert [s["name"] for s in ds.scene] == ["scene_0002", "scene_0003"]
+    full, part = tree_digest(dataset_dir), tree_digest(later)
+    points = [k for k in part if k.startswith("samples/")]
+    assert points and all(part[k] == full[k] for k in points)
+    assert not any("scene_0000" in k or "scene_0001" in k for k in part)
+    marker = json.loads((later / "v1.0-trainval" / "generation.json").read_text())
+    assert marker["generation"]["first_scene"] == 2 and marker["scenes"] == 2
+
+
+def test_only_split_puts_every_scene_in_it(tmp_path):
+    out = make_dataset(tmp_path / "held-out", scenes=3, only_split="test")
+    assert validate_dataset(out, "v1.0-trainval") == []
+    ds = V2XSim("v1.0-trainval", out)
+    assert len(ds.split_scenes("test")) == 3
+    assert ds.split_scenes("train") == [] and ds.split_scenes("val") == []
+
+
+def test_default_options_keep_earlier_job_descriptions(dataset_dir):
+    """A plain generation's recorded job has no first_scene / only_split keys, so a dataset made
+    before they existed still resumes and compares equal."""
+    marker = json.loads((dataset_dir / "v1.0-trainval" / "generation.json").read_text())
+    assert "first_scene" not in marker["generation"]
+    assert "only_split" not in marker["generation"]
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"first_scene": -1}, "--first-scene must be at least 0, got -1"),
+        ({"only_split": "holdout"}, "--split must be one of train, val, test, got 'holdout'"),
+    ],
+)
+def test_bad_first_scene_or_split(options, message, tmp_path):
+    with pytest.raises(UserError, match=message.replace("(", r"\(")):
+        make_dataset(tmp_path / "bad", scenes=1, **options)
+
+
+def test_resume_with_another_first_scene_is_refused(tmp_path):
+    out = tmp_path / "killed"
+
+    def kill(summary):
+        raise Interrupted
+
+    with pytest.raises(Interrupted):
+        generate_dataset(
+            SOURCE, GenerateOptions(out_dir=out, scenes=2, first_scene=2, progress=False), kill
+        )
+    with pytest.raises(UserError, match="first_scene"):
+        make_dataset(out, scenes=2, resume=True)
+    make_dataset(out, scenes=2, first_scene=2, resume=True)
+    assert [s["name"] for s in V2XSim("v1.0-trainval", out).scene] == ["scene_0002", "scene_0003"]
+
+
+def test_first_scene_and_split_flags_reach_the_options(monkeypatch, tmp_path, capsys):
+    """The CLI hands --first-scene and --split to the generation (simulating nothing here)."""
+    seen = {}
+
+    class Result:
+        out_dir, scenes_generated, seconds = tmp_path, 0, 0.0
+        marker = {"scenes": 2, "frames": 0, "scans": 0, "annotations": 0}
+
+    monkeypatch.setattr(generate_cmd, "generate_dataset", lambda s, o: seen.update(o=o) or Result)
+    args = _parse(
+        "--out", str(tmp_path), "--scenes", "2", "--first-scene", "100", "--split", "test"
+    )
+    assert generate_cmd.run(args) == 0
+    assert seen["o"].first_scene == 100 and seen["o"].only_split == "test"
+    assert seen["o"].scene_indices == range(100, 102)
+    with pytest.raises(SystemExit):
+        _parse("--split", "holdout")
+    assert "invalid choice: 'holdout'" in capsys.readouterr().err

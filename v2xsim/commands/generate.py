@@ -13,6 +13,7 @@ from v2xsim.constants import (
     DEFAULT_DATAROOT,
     DEFAULT_VERSION,
     MAX_AGENT_INDEX,
+    SPLIT_NAMES,
 )
 from v2xsim.errors import UserError
 from v2xsim.files import read_json
@@ -62,6 +63,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=None, help="key frames a scene (default 100)")
     parser.add_argument("--agents", default=None, help="agents a scene, LOW-HIGH (default 2-5)")
     parser.add_argument("--seed", type=int, default=None, help="seed of everything (default 0)")
+    parser.add_argument(
+        "--first-scene",
+        type=int,
+        default=0,
+        help="index of the first scene (default 0): --first-scene 100 gives new scenes of the "
+        "same town, none of those of a --scenes 100 dataset with the same seed",
+    )
+    parser.add_argument(
+        "--split",
+        choices=SPLIT_NAMES,
+        default=None,
+        help="put every scene in this split, e.g. test for a held-out set (default: about "
+        "80/9/11 %% train/val/test)",
+    )
     parser.add_argument(
         "--out",
         type=Path,
@@ -140,6 +155,8 @@ def run(args: argparse.Namespace) -> int:
         resume=args.resume,
         overwrite=args.overwrite,
         progress=not args.no_progress,
+        first_scene=args.first_scene,
+        only_split=args.split,
     )
     result = generate_dataset(source, options)
     m = result.marker
