@@ -339,6 +339,13 @@ def run_bench(
         say(line)
     say(f"config {config.name} = {config.to_dict()}")
     ds = open_dataset(dataroot, version)
+    empty = [split for split in ("train", "test") if not ds.split_scenes(split)]
+    if empty:  # before caching anything: a held-out set can be all test scenes
+        raise ValueError(
+            f"dataset {dataroot} has no {' and no '.join(empty)} scenes; the benchmark needs "
+            "both (a dataset from `v2xsim generate --split test` is a held-out set: score "
+            "trained networks on it with benchmarks/bootstrap_ap.py --eval-data)"
+        )
     fingerprint = dataset_fingerprint(dataroot, version)
     jobs = JobFactory(config, fingerprint)
     rows = plan_rows(target, jobs)

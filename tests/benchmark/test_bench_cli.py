@@ -215,6 +215,22 @@ def test_missing_or_broken_dataset(tmp_path: Path, capsys, tiny_dataset: Path) -
     assert rc == 2 and str(broken) in err and len(err.strip().splitlines()) == 1
 
 
+def test_a_held_out_dataset_cannot_be_benched_and_says_how_to_score_it(
+    tmp_path: Path, capsys
+) -> None:
+    held, out = tmp_path / "held-out", tmp_path / "o"
+    generate_dataset(
+        SyntheticSource(seed=0, frames=2),
+        GenerateOptions(out_dir=held, scenes=2, only_split="test", progress=False),
+    )
+    rc, _, err = _bench(
+        capsys, "lower-bound", "--config", "smoke", "--data", str(held), "--out", str(out)
+    )
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert f"dataset {held} has no train scenes" in err and "--eval-data" in err
+    assert not (out / "cache").exists()  # refused before caching anything
+
+
 @pytest.mark.slow
 def test_seeds_trains_each_seed_and_summarises(tiny_dataset: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "seeds"
