@@ -13,8 +13,8 @@ scores another dataset's frames, e.g. new scenes of the same town (`v2xsim gener
 --first-scene 100 --split test`), for a reading on more scenes than the test split's.
 Prints each method's AP@0.5 / AP@0.7 (%) with a 95 % percentile interval over `--samples`
 resamples of those frames (`--resample scenes`: of their scenes, whole), then, for each
-neighbouring pair in the order given, the difference, its interval and how often the first is
-ahead (`benchmark.significance`).
+neighbouring pair in the order given (`--pairs all`: every pair), the difference, its interval
+and how often the first is ahead (`benchmark.significance`).
 """
 
 from __future__ import annotations
@@ -41,6 +41,12 @@ def main() -> None:
         default="frames",
         help="what a resample draws: frames, or whole scenes (the key frames of one scene are "
         "alike, so with few scenes a frame interval is too narrow)",
+    )
+    parser.add_argument(
+        "--pairs",
+        choices=("neighbours", "all"),
+        default="neighbours",
+        help="differences printed: each network against the next, or against every later one",
     )
     parser.add_argument("--samples", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
@@ -75,7 +81,7 @@ def main() -> None:
             lo, hi = b.interval()
             cells.append(f"AP@{t}: {100 * b.ap:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]")
         print(f"{name:{width}s} " + "   ".join(cells))
-    for line in trained_networks.difference_lines(names, boot):
+    for line in trained_networks.difference_lines(names, boot, args.pairs == "all"):
         print(line, flush=True)
 
 

@@ -282,19 +282,24 @@ def score_by_subset(model, row: Row, nets: Networks, test, masks: dict[str, list
     return entry_frame, scored
 
 
-def difference_lines(names: list[str], boot: dict) -> list[str]:
-    """One line per neighbouring pair of `names`: AP(a) - AP(b), its 95 % interval and how
-    often a is ahead, at each IoU threshold; `boot` is {threshold: [BootstrapAP per name]}."""
+def difference_lines(names: list[str], boot: dict, every_pair: bool = False) -> list[str]:
+    """One line per neighbouring pair of `names` (`every_pair`: per pair, each name against
+    every later one): AP(a) - AP(b), its 95 % interval and how often a is ahead, at each IoU
+    threshold; `boot` is {threshold: [BootstrapAP per name]}."""
+    from itertools import combinations
+
     from benchmark.significance import difference_summary
 
+    n = len(names)
+    pairs = combinations(range(n), 2) if every_pair else zip(range(n - 1), range(1, n))
     lines = []
-    for k in range(len(names) - 1):
+    for k, j in pairs:
         cells = []
         for t, per_name in boot.items():
-            d = difference_summary(per_name[k], per_name[k + 1])
+            d = difference_summary(per_name[k], per_name[j])
             cells.append(
                 f"AP@{t}: {signed(d['difference'], scale=100)} [{signed(d['low'], scale=100)}, "
                 f"{signed(d['high'], scale=100)}], ahead in {100 * d['fraction_a_better']:.1f} %"
             )
-        lines.append(f"{names[k]} - {names[k + 1]}: " + "   ".join(cells))
+        lines.append(f"{names[k]} - {names[j]}: " + "   ".join(cells))
     return lines

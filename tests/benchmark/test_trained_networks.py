@@ -139,3 +139,17 @@ def test_load_network_takes_a_network_trained_on_the_float32_schedule(script, tm
     assert not script.load_network(row, run, trained_with).training
     with pytest.raises(SystemExit, match="trained with other settings of config"):
         script.load_network(row, run, SMOKE)  # 4 steps an epoch in any precision
+
+
+def test_difference_lines_neighbours_or_every_pair(script):
+    import numpy as np
+
+    from benchmark.significance import BootstrapAP
+
+    names = ["a", "b", "c"]
+    boot = {0.5: [BootstrapAP(ap, np.full(4, ap)) for ap in (0.9, 0.8, 0.6)]}
+    neighbours = script.difference_lines(names, boot)
+    assert [line.split(":")[0] for line in neighbours] == ["a - b", "b - c"]
+    every = script.difference_lines(names, boot, every_pair=True)
+    assert [line.split(":")[0] for line in every] == ["a - b", "a - c", "b - c"]
+    assert every[1].startswith("a - c: AP@0.5: +30.0 [+30.0, +30.0], ahead in 100.0 %")
