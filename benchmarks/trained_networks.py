@@ -291,7 +291,7 @@ def difference_lines(names: list[str], boot: dict, every_pair: bool = False) -> 
     from benchmark.significance import difference_summary
 
     n = len(names)
-    pairs = combinations(range(n), 2) if every_pair else zip(range(n - 1), range(1, n))
+    pairs = combinations(range(n), 2) if every_pair else [(k, k + 1) for k in range(n - 1)]
     lines = []
     for k, j in pairs:
         cells = []
