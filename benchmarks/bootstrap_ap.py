@@ -38,9 +38,11 @@ def main() -> None:
     parser.add_argument(
         "--resample",
         choices=("frames", "scenes"),
-        default="frames",
+        nargs="+",
+        default=["frames"],
         help="what a resample draws: frames, or whole scenes (the key frames of one scene are "
-        "alike, so with few scenes a frame interval is too narrow)",
+        "alike, so with few scenes a frame interval is too narrow); both: one block each, from "
+        "the same predictions",
     )
     parser.add_argument(
         "--pairs",
@@ -57,22 +59,31 @@ def main() -> None:
     names, matches, entry_frame = [], {t: [] for t in ec.iou_thresholds}, None
     for row, run, trained_with in nets.networks():
         model = trained_networks.load_network(row, run, trained_with)
-        preds = predict_row(model, row, frames, config, progress=False)
+        preds = predict_row(model, row, frames, config)  # a progress bar on stderr
         dets, gts = entries(preds, frames, row.late, ec.nms_iou)
         of_entry = np.concatenate([np.full(len(p.boxes), p.dataset_index) for p in preds])
         entry_frame = of_entry if entry_frame is None else entry_frame
         for t, m in match_detections(dets, gts, ec.iou_thresholds).items():
             matches[t].append(m)
         names.append(row.label)
-    if args.resample == "scenes":  # every entry of a scene in or out of a resample together
-        ids, frame_of_entry = np.unique(entry_frame, return_inverse=True)
-        entry_frame = np.array([frames.scene_of(int(i)) for i in ids])[frame_of_entry]
-    groups = f"{len(np.unique(entry_frame))} {args.resample}"
+    for k, what in enumerate(dict.fromkeys(args.resample)):
+        if k:
+            print()
+        group_of = entry_frame
+        if what == "scenes":  # every entry of a scene in or out of a resample together
+            ids, frame_of_entry = np.unique(entry_frame, return_inverse=True)
+            group_of = np.array([frames.scene_of(int(i)) for i in ids])[frame_of_entry]
+        print_block(args, nets, frames, names, matches, group_of, what)
+
+
+def print_block(args, nets, frames, names, matches, group_of, what: str) -> None:
+    """The APs with intervals and the differences, resampling the groups of `group_of`."""
+    ec = nets.config.eval
     print(
-        f"{trained_networks.describe_frames(frames, args.split, nets)}, {len(entry_frame)} "
-        f"entries; {args.samples} resamples of {groups}"
+        f"{trained_networks.describe_frames(frames, args.split, nets)}, {len(group_of)} "
+        f"entries; {args.samples} resamples of {len(np.unique(group_of))} {what}"
     )
-    boot = {t: bootstrap_ap(ms, entry_frame, args.samples, args.seed) for t, ms in matches.items()}
+    boot = {t: bootstrap_ap(ms, group_of, args.samples, args.seed) for t, ms in matches.items()}
     width = max(22, *map(len, names))
     for k, name in enumerate(names):
         cells = []

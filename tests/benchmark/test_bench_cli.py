@@ -422,8 +422,22 @@ def test_eval_data_scores_new_scenes_of_the_same_town(
     scored = _script("bootstrap_ap", network, *data, "--eval-data", held, "--samples", "20")
     assert scored.startswith(f"test of {held}: 12 frames, ")  # 4 scenes x 3 key frames
     assert re.search(r"AP@0\.5: \d+\.\d \[", scored)
-    by_scene = _script("bootstrap_ap", network, *data, "--eval-data", held, "--resample", "scenes")
-    assert "resamples of 4 scenes\n" in by_scene
+    # both resamplings from one set of predictions: the two blocks, frames first
+    both = _script(
+        "bootstrap_ap",
+        network,
+        *data,
+        "--eval-data",
+        held,
+        "--resample",
+        "frames",
+        "scenes",
+        "--samples",
+        "20",
+    )
+    frames_block, scenes_block = both.split("\n\n")
+    assert frames_block + "\n" == scored
+    assert "resamples of 4 scenes\n" in scenes_block
     # the training dataset named as --eval-data is no held-out set: the plain reading
     same = _script("bootstrap_ap", network, *data, "--eval-data", tiny_dataset, "--samples", "20")
     assert same == plain
