@@ -46,7 +46,8 @@ def main() -> None:
     seen = masks["seen by self"]
     counts = {name: int(sum(m.sum() for m in ms)) for name, ms in masks.items()}
     print(
-        f"test: {len(test)} frames, {len(seen)} entries; ground truth: "
+        f"{trained_networks.describe_frames(test, 'test', nets)}, {len(seen)} entries; ground "
+        "truth: "
         + ", ".join(f"{name} {counts[name]:,}" for name in SUBSETS)
         + f" ({100 * counts['others only'] / max(1, counts['all']):.1f} % others only; seen ="
         f" >= {args.min_points} own point(s) more than {args.clearance:g} m above the box's bottom); "

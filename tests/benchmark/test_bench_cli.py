@@ -438,6 +438,11 @@ def test_eval_data_scores_new_scenes_of_the_same_town(
     frames_block, scenes_block = both.split("\n\n")
     assert frames_block + "\n" == scored
     assert "resamples of 4 scenes\n" in scenes_block
+    # the other scoring scripts read and name the held-out frames alike
+    by_visibility = _script(
+        "ap_by_visibility", network, *data, "--eval-data", held, "--samples", "20"
+    )
+    assert by_visibility.startswith(f"test of {held}: 12 frames, ")
     # the training dataset named as --eval-data is no held-out set: the plain reading
     same = _script("bootstrap_ap", network, *data, "--eval-data", tiny_dataset, "--samples", "20")
     assert same == plain
