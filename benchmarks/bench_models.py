@@ -20,6 +20,12 @@ one quiet run.
     .venv/bin/python benchmarks/bench_models.py                       # cpu setting, DiscoNet
     .venv/bin/python benchmarks/bench_models.py --settings cpu,paper --methods disconet,v2vnet
     .venv/bin/python benchmarks/bench_models.py --settings bench-cpu --methods disconet,v2vnet
+    .venv/bin/python benchmarks/bench_models.py --settings bench-cpu,bench-cpu \
+        --set "" --set "model.widths=(8,16,64,64,128)"      # a variant beside its baseline
+
+`--set` takes `v2xsim bench`'s SECTION.FIELD=VALUE assignments (";"-separated, "" for none), one
+per setting in order, so that a variant of a `bench-*` network is timed in the same run as the
+network it changes.
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ import resource
 import statistics
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -57,31 +64,72 @@ def settings_allowed() -> list[str]:
     return [*MODEL_PRESETS, *(BENCH_PREFIX + name for name in CONFIGS)]
 
 
-def model_config(setting: str):
-    """The `ModelConfig` a setting names (see the module docstring); ValueError otherwise."""
+def model_config(setting: str, overrides: Sequence[str] = ()):
+    """The `ModelConfig` a setting names (see the module docstring), a `bench-*` one with
+    `v2xsim bench`'s `--set` overrides applied; ValueError otherwise."""
     from benchmark.configs import get_config
     from benchmark.train import model_config_for
     from models.config import ModelConfig
 
     if setting in MODEL_PRESETS:
+        if overrides:
+            raise ValueError(
+                f"--set {';'.join(overrides)!r}: overrides apply to the bench-* settings, "
+                f"not to the models' preset {setting!r}"
+            )
         return ModelConfig.paper() if setting == "paper" else ModelConfig.cpu()
     if setting.startswith(BENCH_PREFIX) and setting in settings_allowed():
-        return model_config_for(get_config(setting[len(BENCH_PREFIX) :]))
+        return model_config_for(get_config(setting[len(BENCH_PREFIX) :], overrides))
     raise ValueError(f"unknown setting {setting!r}; allowed: {', '.join(settings_allowed())}")
 
 
-def describe(setting: str) -> str:
+def describe(setting: str, overrides: Sequence[str] = ()) -> str:
     """One line: the grid, the widths and the message map of a setting's network."""
-    config = model_config(setting)
+    config = model_config(setting, overrides)
     b = config.backbone
+    widths = (
+        f"{b.widths[0]}..{b.widths[-1]}"
+        if all(lo < hi for lo, hi in zip(b.widths, b.widths[1:], strict=False))
+        else ",".join(map(str, b.widths))
+    )
+    changed = f" (--set {';'.join(overrides)})" if overrides else ""
     return (
-        f"{setting}: {' x '.join(map(str, config.grid.shape))} BEV, widths "
-        f"{b.widths[0]}..{b.widths[-1]}, message {b.collab_channels} x {b.collab_size} x "
+        f"{setting}{changed}: {' x '.join(map(str, config.grid.shape))} BEV, widths "
+        f"{widths}, message {b.collab_channels} x {b.collab_size} x "
         f"{b.collab_size}, {config.anchors.num_anchors} anchors a cell"
     )
 
 
-def _case(setting: str, method: str, precision: str, iters: int, warmup: int, threads: int):
+def parse_overrides(texts: Sequence[str], settings: Sequence[str]) -> list[tuple[str, ...]]:
+    """One tuple of assignments per setting from `--set` (";"-separated, "" for none);
+    no `--set` means none for every setting. ValueError when the counts differ."""
+    if not texts:
+        return [()] * len(settings)
+    if len(texts) != len(settings):
+        raise ValueError(
+            f"--set given {len(texts)} times for {len(settings)} settings; give it once per "
+            'setting ("" for a setting without overrides)'
+        )
+    return [tuple(part for part in text.split(";") if part.strip()) for text in texts]
+
+
+def setting_labels(settings: Sequence[str], overrides: Sequence[tuple[str, ...]]) -> list[str]:
+    """The table's name of each setting: its own, or "bench-cpu/2" (its place in `--settings`)
+    where it has overrides, so that a variant and its baseline read apart."""
+    return [
+        f"{s}/{i + 1}" if o else s for i, (s, o) in enumerate(zip(settings, overrides, strict=True))
+    ]
+
+
+def _case(
+    setting: str,
+    method: str,
+    precision: str,
+    iters: int,
+    warmup: int,
+    threads: int,
+    overrides: tuple[str, ...] = (),
+):
     sys.path.insert(0, str(ROOT))
     import numpy as np
     import torch
@@ -92,7 +140,7 @@ def _case(setting: str, method: str, precision: str, iters: int, warmup: int, th
     torch.set_num_threads(threads)
     torch.manual_seed(0)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    config = model_config(setting)
+    config = model_config(setting, overrides)
     c, h, w = config.grid.shape
     k = config.anchors.num_anchors
     rng = np.random.default_rng(0)
@@ -155,6 +203,7 @@ def _case(setting: str, method: str, precision: str, iters: int, warmup: int, th
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return {
         "setting": setting,
+        "overrides": list(overrides),
         "method": method,
         "precision": {"bf16": "bf16+channels_last", "float32-cl": "float32+channels_last"}.get(
             precision, "float32"
@@ -181,6 +230,13 @@ def main() -> int:
     )
     parser.add_argument("--methods", default="disconet", help="comma list of method names")
     parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="ASSIGNMENTS",
+        help="bench's SECTION.FIELD=VALUE overrides, ';'-separated, once per setting",
+    )
+    parser.add_argument(
         "--precisions",
         default="float32,bf16",
         help="comma list: float32, float32-cl (channels_last), bf16 (autocast + channels_last)",
@@ -192,11 +248,15 @@ def main() -> int:
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
     settings = args.settings.split(",")
-    for setting in settings:
-        try:
-            print(describe(setting))
-        except ValueError as exc:
-            parser.error(str(exc))
+    try:
+        overrides = parse_overrides(args.set, settings)
+        labels = setting_labels(settings, overrides)
+        for label, setting, assigned in zip(labels, settings, overrides, strict=True):
+            print(
+                f"{label}: {describe(setting, assigned)}" if label != setting else describe(setting)
+            )
+    except ValueError as exc:
+        parser.error(str(exc))
     precisions = args.precisions.split(",")
     unknown = sorted(set(precisions) - {"float32", "float32-cl", "bf16"})
     if unknown:
@@ -221,17 +281,25 @@ def main() -> int:
         f"{'infer/agent s':>15} {'peak MiB':>9} {'load':>9}"
     )
     print(header)
-    for setting in settings:
+    for label, setting, assigned in zip(labels, settings, overrides, strict=True):
         for method in args.methods.split(","):
             for precision in precisions:
                 with ctx.Pool(1) as pool:
                     row = pool.apply(
                         _case,
-                        (setting, method, precision, args.iters, args.warmup, args.threads),
+                        (
+                            setting,
+                            method,
+                            precision,
+                            args.iters,
+                            args.warmup,
+                            args.threads,
+                            assigned,
+                        ),
                     )
                 rows.append(row)
                 print(
-                    f"{setting:11} {method:20} {row['precision']:19} "
+                    f"{label:11} {method:20} {row['precision']:19} "
                     f"{row['train_step_s_median']:8.3f} ({row['train_step_s_min']:.3f}) "
                     f"{row['infer_per_agent_s_median']:8.4f} {row['peak_rss_mib']:9.0f} "
                     f"{row['load_avg_1min_before_after'][0]:4.1f}-"

@@ -7,7 +7,7 @@ from __future__ import annotations
 import pytest
 from bench_fixtures import benchmark_script
 
-from benchmark.configs import CPU, SMOKE
+from benchmark.configs import CPU, SMOKE, with_overrides
 from benchmark.train import model_config_for
 from models.config import ModelConfig
 
@@ -34,3 +34,26 @@ def test_an_unknown_setting_is_refused_with_the_allowed_ones(script):
     assert str(info.value) == (
         "unknown setting 'bench-huge'; allowed: cpu, paper, bench-smoke, bench-cpu, bench-paper"
     )
+
+
+def test_set_times_a_variant_of_a_bench_network_beside_its_baseline(script):
+    overrides = script.parse_overrides(["", "model.widths=(8,16,64,64,128)"], ["bench-cpu"] * 2)
+    assert overrides == [(), ("model.widths=(8,16,64,64,128)",)]
+    assert script.setting_labels(["bench-cpu"] * 2, overrides) == ["bench-cpu", "bench-cpu/2"]
+    wide = script.model_config("bench-cpu", overrides[1])
+    assert wide.backbone.widths == (8, 16, 64, 64, 128)
+    assert wide == model_config_for(with_overrides(CPU, overrides[1]))
+    assert script.describe("bench-cpu", overrides[1]) == (
+        "bench-cpu (--set model.widths=(8,16,64,64,128)): 13 x 128 x 128 BEV, widths "
+        "8,16,64,64,128, message 64 x 32 x 32, 3 anchors a cell"
+    )
+    assert script.parse_overrides([], ["bench-cpu", "cpu"]) == [(), ()]
+
+
+def test_set_is_refused_where_it_cannot_apply(script):
+    with pytest.raises(ValueError, match="once per setting"):
+        script.parse_overrides(["model.collab_level=3"], ["bench-cpu", "bench-smoke"])
+    with pytest.raises(ValueError, match="apply to the bench-\\* settings"):
+        script.model_config("cpu", ("model.collab_level=3",))
+    with pytest.raises(ValueError, match="widths=\\(.eight.,\\)"):
+        script.model_config("bench-cpu", ("model.widths=eight",))
