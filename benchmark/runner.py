@@ -21,6 +21,7 @@ import numpy as np
 from benchmark.configs import BenchConfig, EvalConfig, get_config
 from benchmark.train import INPUT_OWN, INPUT_TEACHER, TrainJob, model_config_for
 from models.backbone import post_collaboration_maps
+from v2xsim.files import make_output_dir
 
 SUITES: tuple[str, ...] = ("all", "ablation-fusion", "ablation-kd")
 DEFAULT_OUT_ROOT = Path("data/bench")
@@ -325,6 +326,7 @@ def run_bench(
     dataroot = Path(dataroot) if dataroot is not None else DEFAULT_DATAROOT
     version = version or DEFAULT_VERSION
     out = Path(out_dir) if out_dir is not None else default_out_dir(config_name, overrides)
+    make_output_dir(out)
     cache_root = Path(cache_root) if cache_root is not None else out / "cache"
     info = setup_distributed()
     at_once = default_jobs(info) if jobs is None else check_jobs(jobs)
@@ -503,6 +505,7 @@ def run_bench_seeds(
     log = log or (lambda s: None)
     seeds = check_seeds(seeds)
     out = Path(out_dir) if out_dir is not None else default_out_dir(config_name, overrides)
+    make_output_dir(out)
     folders = []
     for k, seed in enumerate(seeds, 1):
         log(f"seed {seed} ({k} of {len(seeds)}): {out / f'seed-{seed}'}")

@@ -34,6 +34,7 @@ from benchmark.report import (
     signed,
     write_text_atomic,
 )
+from v2xsim.files import make_output_dir
 
 SEEDS_JSON = "seeds.json"
 SEEDS_MD = "seeds.md"
@@ -416,7 +417,7 @@ def summary_markdown(summary: SeedSummary) -> str:
 def write_seed_summary(summary: SeedSummary, out_dir: str | Path) -> tuple[Path, Path]:
     """`out_dir/seeds.json` and `out_dir/seeds.md`, written atomically."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    make_output_dir(out)
     doc = {
         "format": SEEDS_FORMAT,
         **{k: v for k, v in asdict(summary).items() if k not in ("rows", "chain")},

@@ -31,6 +31,22 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
+def make_output_dir(out: Path) -> None:
+    """mkdir -p, with a one-line error when a parent is in the way (a file, a dangling link)."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        for parent in [out, *out.parents]:
+            if parent.is_symlink() and not parent.exists():
+                raise UserError(
+                    f"cannot create output folder {out}: {parent} is a link to "
+                    f"{os.readlink(parent)}, which does not exist"
+                ) from None
+        raise UserError(
+            f"cannot create output folder {out}: {exc.strerror} ({exc.filename})"
+        ) from None
+
+
 def dumps_json(value: Any) -> bytes:
     """Compact, deterministic JSON (fields in insertion order, floats as repr)."""
     return json.dumps(value, separators=(",", ":"), allow_nan=True).encode("utf-8")

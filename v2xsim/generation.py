@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from v2xsim.constants import COMPLETE_MARKER, DEFAULT_VERSION, SPLIT_NAMES, WORK_DIR
 from v2xsim.errors import UserError
-from v2xsim.files import read_json, write_json_atomic
+from v2xsim.files import make_output_dir, read_json, write_json_atomic
 from v2xsim.sources import SceneJobSource
 from v2xsim.writer import (
     SceneSummary,
@@ -152,7 +152,7 @@ def prepare_output(source: SceneJobSource, options: GenerateOptions) -> set[int]
         _same_job(read_json(job_path), job, "the interrupted run")
         remove_temp_files(out)
         return {i for i in completed_scenes(out) if i in options.scene_indices}
-    out.mkdir(parents=True, exist_ok=True)
+    make_output_dir(out)
     write_json_atomic(out / WORK_DIR / JOB_FILE, job)
     return set()
 

@@ -180,6 +180,16 @@ def test_bad_method_or_config(args: list[str], message: str, tiny_dataset: Path,
     assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
 
 
+def test_out_under_a_dangling_link_is_one_line(tiny_dataset: Path, tmp_path: Path, capsys) -> None:
+    """A `runs` link to a deleted folder once gave a FileExistsError traceback."""
+    (tmp_path / "runs").symlink_to(tmp_path / "gone")
+    out = tmp_path / "runs" / "x"
+    rc, _, err = _bench(
+        capsys, "lower-bound", "--config", "smoke", "--data", str(tiny_dataset), "--out", str(out)
+    )
+    assert rc == 2 and "which does not exist" in err and len(err.strip().splitlines()) == 1
+
+
 @pytest.mark.slow
 def test_set_runs_a_variant_of_the_config(tiny_dataset: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "variant"

@@ -278,3 +278,16 @@ def test_first_scene_and_split_flags_reach_the_options(monkeypatch, tmp_path, ca
     with pytest.raises(SystemExit):
         _parse("--split", "holdout")
     assert "invalid choice: 'holdout'" in capsys.readouterr().err
+
+
+def test_output_under_a_dangling_link_is_one_clear_error(tmp_path):
+    """A `data` link left pointing at a deleted folder once gave a FileExistsError traceback."""
+    (tmp_path / "data").symlink_to(tmp_path / "gone")
+    with pytest.raises(UserError, match="data is a link to .*gone, which does not exist"):
+        make_dataset(tmp_path / "data" / "v2xsim", scenes=1)
+
+
+def test_output_under_a_file_is_one_clear_error(tmp_path):
+    (tmp_path / "data").write_text("not a folder")
+    with pytest.raises(UserError, match="cannot create output folder"):
+        make_dataset(tmp_path / "data" / "v2xsim", scenes=1)
