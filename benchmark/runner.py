@@ -326,7 +326,6 @@ def run_bench(
     dataroot = Path(dataroot) if dataroot is not None else DEFAULT_DATAROOT
     version = version or DEFAULT_VERSION
     out = Path(out_dir) if out_dir is not None else default_out_dir(config_name, overrides)
-    make_output_dir(out)
     cache_root = Path(cache_root) if cache_root is not None else out / "cache"
     info = setup_distributed()
     at_once = default_jobs(info) if jobs is None else check_jobs(jobs)
@@ -348,6 +347,7 @@ def run_bench(
             "both (a dataset from `v2xsim generate --split test` is a held-out set: score "
             "trained networks on it with benchmarks/bootstrap_ap.py --eval-data)"
         )
+    make_output_dir(out)  # after the user's input is checked: a mistake leaves no empty folder
     fingerprint = dataset_fingerprint(dataroot, version)
     jobs = JobFactory(config, fingerprint)
     rows = plan_rows(target, jobs)
@@ -505,7 +505,6 @@ def run_bench_seeds(
     log = log or (lambda s: None)
     seeds = check_seeds(seeds)
     out = Path(out_dir) if out_dir is not None else default_out_dir(config_name, overrides)
-    make_output_dir(out)
     folders = []
     for k, seed in enumerate(seeds, 1):
         log(f"seed {seed} ({k} of {len(seeds)}): {out / f'seed-{seed}'}")

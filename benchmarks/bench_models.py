@@ -252,9 +252,8 @@ def main() -> int:
         overrides = parse_overrides(args.set, settings)
         labels = setting_labels(settings, overrides)
         for label, setting, assigned in zip(labels, settings, overrides, strict=True):
-            print(
-                f"{label}: {describe(setting, assigned)}" if label != setting else describe(setting)
-            )
+            prefix = f"{label}: " if assigned else ""
+            print(prefix + describe(setting, assigned))
     except ValueError as exc:
         parser.error(str(exc))
     precisions = args.precisions.split(",")

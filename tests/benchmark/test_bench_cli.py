@@ -190,6 +190,22 @@ def test_out_under_a_dangling_link_is_one_line(tiny_dataset: Path, tmp_path: Pat
     assert rc == 2 and "which does not exist" in err and len(err.strip().splitlines()) == 1
 
 
+def test_a_missing_dataset_leaves_no_output_folder(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "runs" / "x"
+    rc, _, err = _bench(
+        capsys,
+        "lower-bound",
+        "--config",
+        "smoke",
+        "--data",
+        str(tmp_path / "none"),
+        "--out",
+        str(out),
+    )
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "runs").exists()
+
+
 @pytest.mark.slow
 def test_set_runs_a_variant_of_the_config(tiny_dataset: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "variant"
