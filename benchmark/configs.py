@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from models.anchors import REFERENCE_ANCHORS_WLYAW, AnchorConfig
 from models.backbone import post_collaboration_maps
 from models.bev_geometry import BevGridSpec
-from models.config import check_decoder_options
+from models.config import V2V_HIDDEN_STATES, check_decoder_options
 from models.losses import BOX_LOSSES
 
 
@@ -76,9 +76,14 @@ class ModelSizes:
     upsample: str = "nearest"  #: the decoder's x2 upsampling (models.config.BackboneConfig)
     cls_head_maps: int = 1  #: decoder maps the head's branches read (models.config.BackboneConfig)
     box_head_maps: int = 1
+    #: V2VNet's ConvGRU state (`models.collaboration.v2vnet`): "own" = V2VNet's paper,
+    #: "zeros" = the DiscoNet reference code, with which the paper's V2VNet row was measured
+    v2v_hidden: str = "own"
 
     def __post_init__(self) -> None:
         check_decoder_options(self, prefix="model.")
+        if self.v2v_hidden not in V2V_HIDDEN_STATES:
+            raise ValueError(f"model.v2v_hidden={self.v2v_hidden!r}; allowed: {V2V_HIDDEN_STATES}")
 
 
 @dataclass(frozen=True)
@@ -156,7 +161,7 @@ KD_SETTINGS = ("lambda_kd", "kd_layers", "kd_warmup_epochs", "kd_car_weight")
 #: left out of `BenchConfig.fingerprint` at that value, so those checkpoints stay valid
 FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
     "train": {"box_weight": 1.0, "kd_warmup_epochs": 0, "kd_car_weight": 1.0},
-    "model": {"upsample": "nearest", "cls_head_maps": 1, "box_head_maps": 1},
+    "model": {"upsample": "nearest", "cls_head_maps": 1, "box_head_maps": 1, "v2v_hidden": "own"},
     "data": {"train_frame_stride": None, "val_frame_stride": None},
 }
 
@@ -223,6 +228,8 @@ class BenchConfig:
         for name in SPLIT_STRIDES.values():  # variants' folders from before them keep names
             if payload["data"][name] is None:
                 del payload["data"][name]
+        if payload["model"]["v2v_hidden"] == "own":  # so do those from before it (session 47)
+            del payload["model"]["v2v_hidden"]
         return _hash(payload)
 
     def cache_fingerprint(self, splits: Sequence[str] = ("train", "test")) -> str:

@@ -108,6 +108,7 @@ def model_config_for(config: BenchConfig, **overrides: object) -> ModelConfig:
         cls_head_maps=config.model.cls_head_maps,
         box_head_maps=config.model.box_head_maps,
     )
+    overrides = {"v2v_hidden": config.model.v2v_hidden, **overrides}
     return ModelConfig(backbone=backbone, grid=config.grid, anchors=config.anchors, **overrides)
 
 

@@ -16,6 +16,8 @@ MESSAGE_DTYPES: tuple[str, ...] = ("float32", "float16")
 NUM_LEVELS = 5  # encoder levels: 1, 1/2, 1/4, 1/8, 1/16 of the input grid
 UPSAMPLE_MODES: tuple[str, ...] = ("nearest", "bilinear")
 HEAD_MAPS: tuple[int, ...] = (1, 2)
+#: V2VNet's ConvGRU state: "own" (h_i, V2VNet's paper) or "zeros" (the DiscoNet reference code)
+V2V_HIDDEN_STATES: tuple[str, ...] = ("own", "zeros")
 
 
 def check_decoder_options(sizes: object, prefix: str = "") -> None:
@@ -92,7 +94,8 @@ class ModelConfig:
     - ``message_dtype``: values sent as float32 or float16 (rounded, gradient passes through).
     - ``pose_aware``: False turns warping off for every method (an ablation); the pose-agnostic
       When2com / Who2com are never warped whatever this says.
-    - ``v2v_rounds``: V2VNet message-passing rounds; ``when2com_threshold``: "activated"
+    - ``v2v_rounds``: V2VNet message-passing rounds; ``v2v_hidden``: its ConvGRU's state
+      (`models.collaboration.v2vnet`); ``when2com_threshold``: "activated"
       inference keeps partners whose attention is above it; ``when2com_key_size`` /
       ``when2com_query_size``: lengths of the key and query vectors.
     """
@@ -104,6 +107,7 @@ class ModelConfig:
     message_dtype: str = "float32"
     pose_aware: bool = True
     v2v_rounds: int = 3
+    v2v_hidden: str = "own"
     when2com_threshold: float = 0.2
     when2com_key_size: int = 1024
     when2com_query_size: int = 32
@@ -130,6 +134,8 @@ class ModelConfig:
             )
         if self.v2v_rounds < 1:
             raise ValueError(f"v2v_rounds={self.v2v_rounds} must be >= 1")
+        if self.v2v_hidden not in V2V_HIDDEN_STATES:
+            raise ValueError(f"v2v_hidden={self.v2v_hidden!r}; allowed: {V2V_HIDDEN_STATES}")
         if not 0.0 <= self.when2com_threshold < 1.0:
             raise ValueError(f"when2com_threshold={self.when2com_threshold}: allowed [0, 1)")
 

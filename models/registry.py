@@ -118,7 +118,7 @@ _SPECS = (
     ),
     MethodSpec(
         "v2vnet", "V2VNet", "intermediate", "single",
-        lambda c: V2VNetFusion(_channels(c), c.v2v_rounds), rounds_from_config=True,
+        lambda c: V2VNetFusion(_channels(c), c.v2v_rounds, c.v2v_hidden), rounds_from_config=True,
         description="ConvGRU message passing, v2v_rounds rounds",
     ),
     MethodSpec(

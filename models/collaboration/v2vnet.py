@@ -1,9 +1,15 @@
-"""V2VNet-style message passing (Wang et al. 2020, as in the reference code).
+"""V2VNet-style message passing (Wang et al. 2020).
 
 For ``rounds`` rounds every agent sends its hidden map h_j (through the channel: compressed,
-warped), and updates h_i = ConvGRU(x = [h_i, mean over present j != i of h_{j->i}], h_i) with
+warped), and updates h_i = ConvGRU(x = [h_i, mean over present j != i of h_{j->i}], state) with
 3x3 convolutions; h starts at F_i and H_i is the last h. With no neighbour the mean is zero.
 Each round is one more message, so V2VNet sends ``rounds`` maps a frame.
+
+``hidden`` picks the GRU's state. "own" (V2VNet's paper): state = h_i, so the update is gated
+against the agent's own map. "zeros": the DiscoNet / CoPerception reference code, whose V2VNet
+calls its ConvGRU with no hidden state every round (``convgru(cat_feat, None)``); with a zero
+state the GRU is one gated 3x3 convolution of x, bounded in (-1, 1), with no path that keeps
+h_i. The paper's V2VNet row was measured with that code.
 """
 
 from __future__ import annotations
@@ -12,6 +18,7 @@ import torch
 from torch import nn
 
 from models.collaboration.base import CollabResult, Exchange, expand_mask, masked_mean, pair_mask
+from models.config import V2V_HIDDEN_STATES
 
 
 class ConvGRUCell(nn.Module):
@@ -34,9 +41,12 @@ class ConvGRUCell(nn.Module):
 
 
 class V2VNetFusion(nn.Module):
-    def __init__(self, channels: int, rounds: int) -> None:
+    def __init__(self, channels: int, rounds: int, hidden: str = "own") -> None:
         super().__init__()
+        if hidden not in V2V_HIDDEN_STATES:
+            raise ValueError(f"v2v_hidden={hidden!r}; allowed: {V2V_HIDDEN_STATES}")
         self.rounds = rounds
+        self.hidden = hidden
         self.gru = ConvGRUCell(2 * channels, channels)
 
     def forward(
@@ -48,7 +58,9 @@ class V2VNetFusion(nn.Module):
         for _ in range(self.rounds):
             neighbours = masked_mean(exchange(h), others)
             x = torch.cat([h, neighbours], dim=2)[b_idx, a_idx]
+            own = h[b_idx, a_idx]
+            state = own if self.hidden == "own" else torch.zeros_like(own)
             new_h = torch.zeros_like(h)
-            new_h[b_idx, a_idx] = self.gru(x, h[b_idx, a_idx])
+            new_h[b_idx, a_idx] = self.gru(x, state)
             h = new_h
         return CollabResult(fused=h * expand_mask(agent_mask, h).to(h.dtype))

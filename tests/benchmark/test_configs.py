@@ -201,3 +201,23 @@ def test_a_schedule_that_cannot_train_is_refused_by_name(assignment: str, messag
     learning rate to 0 at the first milestone."""
     with pytest.raises(ValueError, match=message):
         get_config("cpu", [assignment])
+
+
+def test_v2v_hidden_reaches_the_network_and_keeps_old_fingerprints_at_own() -> None:
+    """model.v2v_hidden came in session 47: "own" (the default) hashes as before it; "zeros"
+    (the reference code's V2VNet) is another network, built with a zero GRU state."""
+    from benchmark.train import model_config_for
+    from models.registry import build_model
+
+    assert with_overrides(CPU, ["model.v2v_hidden=own"]).fingerprint() == CPU.fingerprint()
+    variant = get_config("cpu", ["train.float32_steps_per_epoch=150", "train.float32_lambda_kd=1"])
+    assert (
+        with_overrides(variant, ["model.v2v_hidden=own"]).settings_fingerprint()[:8] == "97f2209d"
+    )
+    ref = get_config("smoke", ["model.v2v_hidden=zeros"])
+    assert ref.fingerprint() != SMOKE.fingerprint()
+    assert ref.fingerprint(kd=False) != SMOKE.fingerprint(kd=False)
+    assert build_model("v2vnet", config=model_config_for(ref)).collaboration.hidden == "zeros"
+    assert build_model("v2vnet", config=model_config_for(SMOKE)).collaboration.hidden == "own"
+    with pytest.raises(ValueError, match=r"model.v2v_hidden='zero'; allowed: \('own', 'zeros'\)"):
+        get_config("cpu", ["model.v2v_hidden=zero"])

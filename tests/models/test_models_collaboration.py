@@ -10,6 +10,7 @@ from models.collaboration.base import pair_mask
 from models.collaboration.disconet import DiscoGraph
 from models.collaboration.max import MaxFusion
 from models.collaboration.mean import MeanFusion
+from models.collaboration.v2vnet import V2VNetFusion
 from models.collaboration.when2com import When2comFusion
 from models.compression import MessageCodec
 from models.registry import build_model
@@ -84,6 +85,36 @@ def test_disconet_alone_agent_keeps_its_own_map():
     maps = torch.rand(1, 3, 8, 4, 4) * mask[:, :, None, None, None]
     result = DiscoGraph(8).eval()(maps, mask, _exchange_for(mask))
     torch.testing.assert_close(result.fused[0, 0], maps[0, 0])  # weight 1 on itself
+
+
+@pytest.mark.parametrize("hidden", ["own", "zeros"])
+def test_v2vnet_one_round_is_its_gru_on_own_and_neighbours_mean(hidden):
+    """h_i <- GRU([F_i, mean_{j != i} F_j], state): state F_i (V2VNet's paper) or 0 (the
+    reference code's `convgru(cat_feat, None)`); absent slots stay zero."""
+    torch.manual_seed(0)
+    fusion = V2VNetFusion(8, rounds=1, hidden=hidden).eval()
+    maps = _maps()
+    out = fusion(maps, MASK, _identity_exchange).fused
+    others_mean = (maps[0, 2], maps[1, [0, 2, 3, 4]].mean(0))
+    for (b, i), mean in zip([(0, 0), (1, 1)], others_mean, strict=True):
+        state = maps[b, i] if hidden == "own" else torch.zeros_like(maps[b, i])
+        x = torch.cat([maps[b, i], mean])[None]
+        torch.testing.assert_close(out[b, i], fusion.gru(x, state[None])[0])
+    assert out[0, 1].abs().max() == 0 and out[0, 3].abs().max() == 0
+
+
+def test_v2vnet_without_its_own_state_forgets_the_own_map_scale():
+    """With the reference code's zero state every round's output is z * tanh(.), inside
+    (-1, 1) whatever the input; with the own state the gate keeps part of F_i (here ~10)."""
+    torch.manual_seed(0)
+    maps = _maps() * 10.0
+    own = V2VNetFusion(8, rounds=3, hidden="own").eval()
+    zeros = V2VNetFusion(8, rounds=3, hidden="zeros").eval()
+    zeros.load_state_dict(own.state_dict())  # the same weights: only the state differs
+    assert own(maps, MASK, _identity_exchange).fused.abs().max() > 2.0
+    assert zeros(maps, MASK, _identity_exchange).fused.abs().max() < 1.0
+    with pytest.raises(ValueError, match=r"v2v_hidden='none'; allowed: \('own', 'zeros'\)"):
+        V2VNetFusion(8, rounds=3, hidden="none")
 
 
 def test_mean_and_max_only_see_present_agents():
