@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from models.anchors import REFERENCE_ANCHORS_WLYAW, AnchorConfig
 from models.backbone import post_collaboration_maps
 from models.bev_geometry import BevGridSpec
-from models.config import V2V_HIDDEN_STATES, check_decoder_options
+from models.config import check_decoder_options, check_v2v_hidden
 from models.losses import BOX_LOSSES
 
 
@@ -82,8 +82,7 @@ class ModelSizes:
 
     def __post_init__(self) -> None:
         check_decoder_options(self, prefix="model.")
-        if self.v2v_hidden not in V2V_HIDDEN_STATES:
-            raise ValueError(f"model.v2v_hidden={self.v2v_hidden!r}; allowed: {V2V_HIDDEN_STATES}")
+        check_v2v_hidden(self.v2v_hidden, prefix="model.")
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,12 @@ HEAD_MAPS: tuple[int, ...] = (1, 2)
 V2V_HIDDEN_STATES: tuple[str, ...] = ("own", "zeros")
 
 
+def check_v2v_hidden(value: str, prefix: str = "") -> None:
+    """ValueError naming a `v2v_hidden` that is not one of `V2V_HIDDEN_STATES`."""
+    if value not in V2V_HIDDEN_STATES:
+        raise ValueError(f"{prefix}v2v_hidden={value!r}; allowed: {V2V_HIDDEN_STATES}")
+
+
 def check_decoder_options(sizes: object, prefix: str = "") -> None:
     """ValueError naming a bad `upsample` / `cls_head_maps` / `box_head_maps` of `sizes` (any
     object with those attributes: `BackboneConfig`, the bench config's model section)."""
@@ -134,8 +140,7 @@ class ModelConfig:
             )
         if self.v2v_rounds < 1:
             raise ValueError(f"v2v_rounds={self.v2v_rounds} must be >= 1")
-        if self.v2v_hidden not in V2V_HIDDEN_STATES:
-            raise ValueError(f"v2v_hidden={self.v2v_hidden!r}; allowed: {V2V_HIDDEN_STATES}")
+        check_v2v_hidden(self.v2v_hidden)
         if not 0.0 <= self.when2com_threshold < 1.0:
             raise ValueError(f"when2com_threshold={self.when2com_threshold}: allowed [0, 1)")
 

@@ -18,7 +18,7 @@ import torch
 from torch import nn
 
 from models.collaboration.base import CollabResult, Exchange, expand_mask, masked_mean, pair_mask
-from models.config import V2V_HIDDEN_STATES
+from models.config import check_v2v_hidden
 
 
 class ConvGRUCell(nn.Module):
@@ -43,8 +43,7 @@ class ConvGRUCell(nn.Module):
 class V2VNetFusion(nn.Module):
     def __init__(self, channels: int, rounds: int, hidden: str = "own") -> None:
         super().__init__()
-        if hidden not in V2V_HIDDEN_STATES:
-            raise ValueError(f"v2v_hidden={hidden!r}; allowed: {V2V_HIDDEN_STATES}")
+        check_v2v_hidden(hidden)
         self.rounds = rounds
         self.hidden = hidden
         self.gru = ConvGRUCell(2 * channels, channels)
