@@ -13,7 +13,8 @@ import dataclasses
 import math
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -366,11 +367,40 @@ def _seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
+@contextmanager
+def deterministic_algorithms() -> Iterator[None]:
+    """Torch's deterministic kernels while it runs, then the caller's setting back.
+
+    Seeds alone do not make a training repeatable on 2+ CPU threads: the backward of an
+    advanced index with repeated indices (the collaboration modules read agent i's map once per
+    partner j) adds into the same cells with parallel atomic float adds, in an order that
+    changes from run to run. DiscoNet trained on 2 threads diverged from its own rerun at a
+    random step (session 48); with these kernels it repeats bit for bit. On 1 thread torch adds
+    in order anyway, so networks trained on 1 thread come out as they did before. Where a kernel
+    has no deterministic version (some CUDA backwards) torch warns instead of failing. Torch's
+    filling of every new tensor with NaN, a debugging aid of that mode, stays off: it cost a
+    DiscoNet step 15-20 % on 2 CPU threads, and nothing here reads memory it did not write.
+    """
+    from torch.utils import deterministic
+
+    was_on = torch.are_deterministic_algorithms_enabled()
+    was_warn_only = torch.is_deterministic_algorithms_warn_only_enabled()
+    was_fill = deterministic.fill_uninitialized_memory
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    deterministic.fill_uninitialized_memory = False
+    try:
+        yield
+    finally:
+        torch.use_deterministic_algorithms(was_on, warn_only=was_warn_only)
+        deterministic.fill_uninitialized_memory = was_fill
+
+
 def _autocast(precision: str, device: torch.device):
     enabled = uses_autocast(precision)
     return torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=enabled)
 
 
+@deterministic_algorithms()
 def train_job(
     job: TrainJob,
     config: BenchConfig,

@@ -21,6 +21,7 @@ from benchmark.train import (
     checkpoint_path,
     compute_loss,
     dense_box_targets,
+    deterministic_algorithms,
     epoch_snapshot_path,
     head_anchors,
     kd_weight,
@@ -95,6 +96,58 @@ def test_same_seed_same_scores_other_seed_other_weights(tmp_path: Path) -> None:
         runs.append(score(preds, test, (0.5, 0.7), False, 0.5).ap)
         assert sum(len(b) for p in preds for b in p.boxes) > 0
     assert runs[0] == runs[1]
+
+
+def test_training_runs_torchs_deterministic_kernels_and_gives_the_setting_back(
+    tmp_path: Path,
+) -> None:
+    """DiscoNet trained on 2 threads diverged from its own rerun (session 48): the backward of a
+    repeated index added its terms in parallel, in a different order each run."""
+    data = _train_set(tmp_path, SMOKE)
+    job = JobFactory(SMOKE, "fake").plain("lower-bound")
+
+    def setting() -> tuple[bool, bool]:
+        return (
+            torch.are_deterministic_algorithms_enabled(),
+            torch.utils.deterministic.fill_uninitialized_memory,
+        )
+
+    before = setting()
+    assert before == (False, True)  # torch's defaults
+    inside: list[tuple[bool, bool]] = []
+    train_job(
+        job,
+        SMOKE,
+        data,
+        tmp_path / "a",
+        progress=False,
+        on_epoch_end=lambda *_: inside.append(setting()),
+    )
+    # the deterministic kernels, without torch's NaN fill of new tensors (15-20 % a step)
+    assert inside == [(True, False)] * SMOKE.train.epochs
+    assert setting() == before  # the caller's setting, back
+
+
+def test_a_repeated_index_backward_repeats_on_two_threads_under_the_deterministic_kernels() -> None:
+    """What the collaboration modules do (agent i's map read once per partner): bit for bit."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        gen = torch.Generator().manual_seed(0)
+        maps = torch.randn(8, 64, 32, 32, generator=gen, requires_grad=True)
+        rows = torch.randint(0, 8, (40,), generator=gen)  # big enough for the parallel kernel
+        upstream = torch.randn(40, 64, 32, 32, generator=gen)
+
+        def grad() -> torch.Tensor:
+            maps.grad = None
+            (maps[rows] * upstream).sum().backward()
+            return maps.grad.clone()
+
+        with deterministic_algorithms():
+            first = grad()
+            assert all(torch.equal(first, grad()) for _ in range(10))
+    finally:
+        torch.set_num_threads(threads)
 
 
 def test_checkpoint_from_another_seed_is_refused(tmp_path: Path) -> None:
