@@ -19,10 +19,12 @@ $(VENV)/.installed: pyproject.toml Makefile
 
 setup: $(VENV)/.installed
 
+# the dataset and the bench outputs side by side: `generate --overwrite` refuses a folder that
+# holds anything but a dataset, so a bench folder inside it broke a second `make demo`
 demo: setup
-	$(BIN)/v2xsim generate --town grid --scenes 2 --frames 20 --out $(DEMO_OUT) --overwrite
-	$(BIN)/v2xsim info $(DEMO_OUT)
-	$(BIN)/v2xsim bench disconet --config smoke --data $(DEMO_OUT) --out $(DEMO_OUT)/bench
+	$(BIN)/v2xsim generate --town grid --scenes 14 --frames 20 --out $(DEMO_OUT)/v2xsim --overwrite
+	$(BIN)/v2xsim info $(DEMO_OUT)/v2xsim
+	$(BIN)/v2xsim bench disconet --config demo --data $(DEMO_OUT)/v2xsim --out $(DEMO_OUT)/bench
 
 test: setup
 	$(BIN)/python -m pytest -q

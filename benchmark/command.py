@@ -10,7 +10,7 @@ import argparse
 
 #: targets that are not a single registered method
 SUITES = ("all", "ablation-fusion", "ablation-kd")
-CONFIG_NAMES = ("smoke", "cpu", "paper")
+CONFIG_NAMES = ("smoke", "demo", "cpu", "paper")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -1,5 +1,6 @@
 """Benchmark configs: `paper` (the paper's sizes and schedule, for a GPU), `cpu` (Table 1 on two
-CPU cores within 90 minutes) and `smoke` (seconds, for tests).
+CPU cores within 90 minutes), `demo` (`make demo`: a real if rough result in minutes) and `smoke`
+(seconds, for tests).
 
 A `BenchConfig` is a tree of frozen dataclasses; its `fingerprint()` is stored in every
 checkpoint and results file, and `cache_fingerprint()` (the part that changes the cached grids
@@ -379,7 +380,34 @@ SMOKE = BenchConfig(
     eval=EvalConfig(score_threshold=0.05),
 )
 
-CONFIGS: dict[str, BenchConfig] = {c.name: c for c in (SMOKE, CPU, PAPER)}
+DEMO = BenchConfig(
+    name="demo",
+    description=(
+        "minutes on a laptop, for `make demo`'s 14-scene dataset: 13x64x64 BEV at 1 m, widths "
+        "8..128 (message 32 x 32 x 16 on 2 m cells, as the paper's), every key frame, "
+        "6 epochs over all training frames in batches of 4 per network, in float32, cpu's "
+        "anchors, targets and post-processing, lambda_kd 1 on H, M1, M2"
+    ),
+    # `cpu`'s network on a grid half as fine: the message stays on 2 m cells (the 1/2 map here)
+    grid=BevGridSpec(cell_m=1.0),
+    anchors=CPU.anchors,
+    data=DataConfig(frame_stride=1),
+    targets=CPU.targets,
+    model=ModelSizes(widths=(8, 16, 32, 64, 128), collab_level=1, box_head_maps=2),
+    train=TrainConfig(
+        # float32 everywhere (no bfloat16 fallback): the same steps, and so the same result, on
+        # every machine. On `make demo`'s 220 training frames: 6 x 55 steps, 47 s for the
+        # teacher and 92 s for DiscoNet on a 2-core EPYC (docs/benchmark.md)
+        epochs=6,
+        batch_frames=4,
+        milestones=(5,),
+        lambda_kd=1.0,
+        kd_layers=("H", "M1", "M2"),  # the maps after a fusion on the 1/2 map
+    ),
+    eval=CPU.eval,
+)
+
+CONFIGS: dict[str, BenchConfig] = {c.name: c for c in (SMOKE, DEMO, CPU, PAPER)}
 
 
 def get_config(name: str, overrides: Sequence[str] = ()) -> BenchConfig:

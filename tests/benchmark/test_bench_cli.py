@@ -167,7 +167,10 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
             ["no-such-method", "--config", "smoke"],
             "unknown method 'no-such-method'; allowed: lower-bound",
         ),
-        (["disconet", "--config", "huge"], "unknown config 'huge'; allowed: smoke, cpu, paper"),
+        (
+            ["disconet", "--config", "huge"],
+            "unknown config 'huge'; allowed: smoke, demo, cpu, paper",
+        ),
         (
             ["disconet", "--config", "smoke", "--set", "train.nope=1"],
             "train has no field 'nope'; allowed: epochs",
@@ -178,6 +181,34 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
 def test_bad_method_or_config(args: list[str], message: str, tiny_dataset: Path, capsys) -> None:
     rc, _, err = _bench(capsys, *args, "--data", str(tiny_dataset))
     assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_help_names_every_config() -> None:
+    from benchmark.command import CONFIG_NAMES
+    from benchmark.configs import CONFIGS
+
+    assert CONFIG_NAMES == tuple(CONFIGS)  # command.py keeps its own list: the CLI starts fast
+
+
+def test_demo_config_trains_and_scores_its_own_grid(
+    tiny_dataset: Path, tmp_path: Path, capsys
+) -> None:
+    """`make demo`'s config, cut to two steps: its 64 x 64 grid and level-1 fusion run through."""
+    out = tmp_path / "demo"
+    rc, stdout, err = _bench(
+        capsys,
+        *("disconet", "--config", "demo", "--data", str(tiny_dataset), "--out", str(out)),
+        *("--set", "train.epochs=1", "--set", "train.steps_per_epoch=2"),
+        *("--set", "train.milestones=(1,)", "--set", "data.max_test_frames=2"),
+    )
+    assert rc == 0, err
+    assert "precision: float32" in stdout  # demo never asks for bfloat16: the same steps anywhere
+    (results,) = out.glob("disconet-*/results.json")
+    doc = json.loads(results.read_text())
+    assert doc["config"]["name"] == "demo" and doc["config"]["grid"]["cell_m"] == 1.0
+    rows = {row["method"]: row for row in doc["results"]}
+    # the message: the 1/2 map of a 64 x 64 grid (32 x 32 cells of 2 m) x 16 float32 channels
+    assert rows["disconet"]["bytes_per_frame"] == 32 * 32 * 16 * 4
 
 
 def test_out_under_a_dangling_link_is_one_line(tiny_dataset: Path, tmp_path: Path, capsys) -> None:
