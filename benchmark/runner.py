@@ -332,14 +332,7 @@ def run_bench(
     if at_once > 1 and info.world_size > 1:
         raise ValueError(f"--jobs {at_once}: under torchrun every process trains the same network")
     say = log if info.is_main else (lambda s: None)
-    asked = config
-    if training_precision(config.train.autocast_bf16, info.device) == FLOAT32_CHANNELS_LAST:
-        config = config.for_float32_fallback()  # the same budget in float32: fewer steps
-    say(f"bench {target}: config {config.name!r} ({config.description})")
-    if line := float32_schedule_line(asked, config):
-        say(line)
-    say(f"config {config.name} = {config.to_dict()}")
-    ds = open_dataset(dataroot, version)
+    ds = open_dataset(dataroot, version)  # a missing dataset: its one-line error, nothing else
     empty = [split for split in ("train", "test") if not ds.split_scenes(split)]
     if empty:  # before caching anything: a held-out set can be all test scenes
         raise ValueError(
@@ -347,6 +340,13 @@ def run_bench(
             "both (a dataset from `v2xsim generate --split test` is a held-out set: score "
             "trained networks on it with benchmarks/bootstrap_ap.py --eval-data)"
         )
+    asked = config
+    if training_precision(config.train.autocast_bf16, info.device) == FLOAT32_CHANNELS_LAST:
+        config = config.for_float32_fallback()  # the same budget in float32: fewer steps
+    say(f"bench {target}: config {config.name!r} ({config.description})")
+    if line := float32_schedule_line(asked, config):
+        say(line)
+    say(f"config {config.name} = {config.to_dict()}")
     make_output_dir(out)  # after the user's input is checked: a mistake leaves no empty folder
     fingerprint = dataset_fingerprint(dataroot, version)
     jobs = JobFactory(config, fingerprint)

@@ -257,10 +257,11 @@ def test_set_runs_a_variant_of_the_config(tiny_dataset: Path, tmp_path: Path, ca
 
 
 def test_missing_or_broken_dataset(tmp_path: Path, capsys, tiny_dataset: Path) -> None:
-    rc, _, err = _bench(
+    rc, out, err = _bench(
         capsys, "disconet", "--config", "smoke", "--data", str(tmp_path / "nothing")
     )
     assert rc == 2 and "no dataset at" in err and len(err.strip().splitlines()) == 1
+    assert out == ""  # the mistake alone, not after a screen of the config (session 48)
     broken = tmp_path / "broken"
     (broken / "v1.0-trainval").mkdir(parents=True)
     for f in (tiny_dataset / "v1.0-trainval").iterdir():
