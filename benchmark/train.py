@@ -376,13 +376,19 @@ def deterministic_algorithms() -> Iterator[None]:
     partner j) adds into the same cells with parallel atomic float adds, in an order that
     changes from run to run. DiscoNet trained on 2 threads diverged from its own rerun at a
     random step (session 48); with these kernels it repeats bit for bit. On 1 thread torch adds
-    in order anyway, so networks trained on 1 thread come out as they did before. Where a kernel
-    has no deterministic version (some CUDA backwards) torch warns instead of failing. Torch's
+    in order anyway, so networks trained on 1 thread come out as they did before. Torch's
     filling of every new tensor with NaN, a debugging aid of that mode, stays off: it cost a
     DiscoNet step 15-20 % on 2 CPU threads, and nothing here reads memory it did not write.
+
+    Where a GPU is there (`setup_distributed` trains on it) torch's defaults stay: CUDA's
+    grid_sample backward, which every warp of a message goes through, has no deterministic
+    kernel, so the mode could not make a GPU training repeat and would only slow cuDNN down.
     """
     from torch.utils import deterministic
 
+    if torch.cuda.is_available():
+        yield
+        return
     was_on = torch.are_deterministic_algorithms_enabled()
     was_warn_only = torch.is_deterministic_algorithms_warn_only_enabled()
     was_fill = deterministic.fill_uninitialized_memory

@@ -128,6 +128,14 @@ def test_training_runs_torchs_deterministic_kernels_and_gives_the_setting_back(
     assert setting() == before  # the caller's setting, back
 
 
+def test_a_gpu_training_keeps_torchs_defaults(monkeypatch: pytest.MonkeyPatch) -> None:
+    """CUDA's grid_sample backward has no deterministic kernel: the mode would only slow it."""
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    with deterministic_algorithms():
+        assert not torch.are_deterministic_algorithms_enabled()
+        assert torch.utils.deterministic.fill_uninitialized_memory
+
+
 def test_a_repeated_index_backward_repeats_on_two_threads_under_the_deterministic_kernels() -> None:
     """What the collaboration modules do (agent i's map read once per partner): bit for bit."""
     threads = torch.get_num_threads()
