@@ -188,6 +188,16 @@ class BenchConfig:
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
+    def settings_lines(self) -> list[str]:
+        """One line a section, as `--set SECTION.FIELD=VALUE` names the fields: what `bench`
+        prints at the start (the whole tree is in every results.json)."""
+        sections = {k: v for k, v in self.to_dict().items() if isinstance(v, dict)}
+        width = max(map(len, sections))
+        return [
+            f"  {name:<{width}}  " + ", ".join(f"{k}={v!r}" for k, v in fields.items())
+            for name, fields in sections.items()
+        ]
+
     def fingerprint(self, kd: bool = True) -> str:
         """Hash of everything that changes a trained model (16 hex digits).
 

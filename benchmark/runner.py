@@ -346,7 +346,9 @@ def run_bench(
     say(f"bench {target}: config {config.name!r} ({config.description})")
     if line := float32_schedule_line(asked, config):
         say(line)
-    say(f"config {config.name} = {config.to_dict()}")
+    say(f"config {config.name}:")
+    for line in config.settings_lines():
+        say(line)
     make_output_dir(out)  # after the user's input is checked: a mistake leaves no empty folder
     fingerprint = dataset_fingerprint(dataroot, version)
     jobs = JobFactory(config, fingerprint)

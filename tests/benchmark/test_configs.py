@@ -221,3 +221,16 @@ def test_v2v_hidden_reaches_the_network_and_keeps_old_fingerprints_at_own() -> N
     assert build_model("v2vnet", config=model_config_for(SMOKE)).collaboration.hidden == "own"
     with pytest.raises(ValueError, match=r"model.v2v_hidden='zero'; allowed: \('own', 'zeros'\)"):
         get_config("cpu", ["model.v2v_hidden=zero"])
+
+
+def test_settings_lines_show_each_section_as_set_names_its_fields() -> None:
+    """What `bench` prints at the start: one line a section, each field as `--set` takes it."""
+    lines = CPU.settings_lines()
+    sections = {k: v for k, v in CPU.to_dict().items() if isinstance(v, dict)}
+    assert [line.split()[0] for line in lines] == list(sections)
+    for line, fields in zip(lines, sections.values(), strict=True):
+        for name, value in fields.items():
+            assert f"{name}={value!r}" in line
+    # a printed value goes back through --set unchanged
+    for printed in ("train.kd_layers=('H', 'M1', 'M2', 'M3')", "model.widths=(8, 16, 32, 64, 128)"):
+        assert get_config("cpu", [printed]).settings_fingerprint() == CPU.settings_fingerprint()
