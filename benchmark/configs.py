@@ -403,7 +403,7 @@ DEMO = BenchConfig(
     anchors=CPU.anchors,
     data=DataConfig(frame_stride=1),
     targets=CPU.targets,
-    model=ModelSizes(widths=(8, 16, 32, 64, 128), collab_level=1, box_head_maps=2),
+    model=dataclasses.replace(CPU.model, collab_level=1),
     train=TrainConfig(
         # float32 everywhere (no bfloat16 fallback): the same steps, and so the same result, on
         # every machine. On `make demo`'s 220 training frames: 6 x 55 steps, 47 s for the
