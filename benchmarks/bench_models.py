@@ -3,9 +3,9 @@
 For each setting, method and precision (float32; channels_last + bfloat16 autocast where the CPU
 supports it). The settings: `paper` and `cpu` are the models' presets (`ModelConfig.paper()`:
 13 x 256 x 256, widths 32..512; `ModelConfig.cpu()`: 13 x 128 x 128, widths 16..256, message on
-16 x 16, the CPU setting of issue 4); `bench-smoke`, `bench-cpu` and `bench-paper` are the
-networks `v2xsim bench --config smoke|cpu|paper` trains (`bench-cpu`: widths 8..128, message on
-32 x 32, 3 anchors, the box branch on two maps):
+16 x 16, the CPU setting of issue 4); `bench-smoke`, `bench-demo`, `bench-cpu` and
+`bench-paper` are the networks `v2xsim bench --config smoke|demo|cpu|paper` trains (`bench-cpu`:
+widths 8..128, message on 32 x 32, 3 anchors, the box branch on two maps):
 
 - training step: student forward, frozen teacher (upper-bound) forward, detection + KD loss
   (λ_kd 1e5 on H, M1..M3; KD only for methods that use it by default), backward, Adam step;
