@@ -32,7 +32,7 @@ def test_an_unknown_setting_is_refused_with_the_allowed_ones(script):
     with pytest.raises(ValueError) as info:
         script.model_config("bench-huge")
     assert str(info.value) == (
-        "unknown setting 'bench-huge'; allowed: cpu, paper, bench-smoke, bench-cpu, bench-paper"
+        "unknown setting 'bench-huge'; allowed: cpu, paper, bench-smoke, bench-demo, bench-cpu, bench-paper"
     )
 
 
