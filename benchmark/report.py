@@ -166,6 +166,76 @@ def results_table(results: Sequence[MethodResult]) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: Table 1's rows in the paper's order of AP (issue 5; paper §4): each link is "left >= right"
+PAPER_CHAIN: tuple[str, ...] = (
+    "upper-bound",
+    "disconet",
+    "v2vnet",
+    "when2com-pose-aware",
+    "lower-bound",
+)
+#: the share of the lower-bound -> upper-bound AP@0.5 gap that DiscoNet closes in the paper
+PAPER_GAP_CLOSED_AP50 = 0.83
+
+
+def row_key(result: MethodResult) -> str:
+    """The row's name in its table ("upper-bound+late", "disconet-r16", ...; else the method)."""
+    return str(result.extra.get("row", result.method))
+
+
+def gap_closed(part: float, lower: float, upper: float) -> float:
+    """The share of the lower -> upper gap that `part` closes (NaN without a gap)."""
+    return (part - lower) / (upper - lower) if upper > lower else float("nan")
+
+
+def ordering_section(results: Sequence[MethodResult], chain: Sequence[str] = PAPER_CHAIN) -> str:
+    """Markdown: each link of the paper's ordering this table has (the difference in points, and
+    whether it holds), and the share of the lower -> upper gap DiscoNet closes; "" without two
+    rows of the chain. One run is one draw: `v2xsim seeds` judges the order over several."""
+    by_key = {row_key(r): r for r in results}
+    present = [by_key[k] for k in chain if k in by_key]
+    if len(present) < 2:
+        return ""
+    lines = [
+        "## The paper's ordering on this run",
+        "",
+        "| Link | AP@0.5 | holds | AP@0.7 | holds |",
+        "|---|--:|:-:|--:|:-:|",
+    ]
+    for upper, lower in zip(present, present[1:], strict=False):
+        cells = []
+        for a, b in ((upper.ap_50, lower.ap_50), (upper.ap_70, lower.ap_70)):
+            cells += [_points(_gain(a, b)), _mark(a >= b) if not math.isnan(a - b) else "n/a"]
+        lines.append(f"| {upper.label} ≥ {lower.label} | " + " | ".join(cells) + " |")
+    ends = [by_key.get(k) for k in ("disconet", "lower-bound", "upper-bound")]
+    if all(ends):
+        disco, low, up = ends
+        closed = [
+            gap_closed(getattr(disco, t), getattr(low, t), getattr(up, t))
+            for t in ("ap_50", "ap_70")
+        ]
+        lines += [
+            "",
+            f"DiscoNet closes {_share(closed[0])} of the lower-bound → upper-bound gap at AP@0.5 "
+            f"(the paper: {_share(PAPER_GAP_CLOSED_AP50)}) and {_share(closed[1])} at AP@0.7.",
+        ]
+    lines += [
+        "",
+        "One run is one draw of every network: `v2xsim seeds` gives the order over several "
+        "seeds, `benchmarks/bootstrap_ap.py` its test-set intervals.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _points(diff: float) -> str:
+    """A difference in points to 0.1, or to 0.01 where 0.1 would hide its sign beside a ✗."""
+    return signed(diff, 2) if abs(diff) < 0.05 and diff != 0 else signed(diff)
+
+
+def _share(x: float) -> str:
+    return "n/a" if math.isnan(x) else f"{100.0 * x:.0f} %"
+
+
 def kd_pairs(results: Sequence[MethodResult]) -> list[tuple[MethodResult, MethodResult]]:
     """(without KD, with KD) for every network trained both ways: rows `<name>-nokd` and
     `<name>-kd`, in the order of the `-nokd` rows."""

@@ -456,11 +456,16 @@ def run_bench(
     from benchmark.report import (
         kd_gain_table,
         kd_layers_gain_table,
+        ordering_section,
         results_table,
         write_results,
     )
 
-    sections = {"ablation-fusion": kd_gain_table, "ablation-kd": kd_layers_gain_table}
+    sections = {
+        "all": ordering_section,
+        "ablation-fusion": kd_gain_table,
+        "ablation-kd": kd_layers_gain_table,
+    }
 
     json_path, md_path = write_results(
         results,
@@ -472,6 +477,8 @@ def run_bench(
         sections=[sections[target](results)] if target in sections else [],
     )
     say(results_table(results))
+    if target == "all":
+        say(ordering_section(results))
     say(f"wrote {json_path} and {md_path}")
     return 0
 

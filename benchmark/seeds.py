@@ -26,11 +26,13 @@ from scipy import stats
 
 from benchmark.configs import settings_as_trained
 from benchmark.report import (
+    PAPER_CHAIN,
     RESULTS_JSON,
     MethodResult,
     json_safe,
     others_only_ap,
     read_results_document,
+    row_key,
     signed,
     write_text_atomic,
 )
@@ -39,14 +41,6 @@ from v2xsim.files import make_output_dir
 SEEDS_JSON = "seeds.json"
 SEEDS_MD = "seeds.md"
 SEEDS_FORMAT = "v2xsim-bench-seeds/1"
-#: Table 1's rows in the paper's order of AP (issue 5; paper §4): each link is "left >= right"
-PAPER_CHAIN: tuple[str, ...] = (
-    "upper-bound",
-    "disconet",
-    "v2vnet",
-    "when2com-pose-aware",
-    "lower-bound",
-)
 THRESHOLDS: tuple[str, ...] = ("ap_50", "ap_70")
 #: AP on the cars only other agents see (results.json rows' `extra["ap_others_only"]`)
 OTHERS_ONLY: tuple[str, ...] = ("ap_50_others_only", "ap_70_others_only")
@@ -140,7 +134,7 @@ def _read_one(path: Path) -> _Run:
     if p.is_dir():
         p = p / RESULTS_JSON
     doc, results = read_results_document(p)
-    rows = {r.extra.get("row", r.method): r for r in results}
+    rows = {row_key(r): r for r in results}
     return _Run(p, doc, rows, _table(doc.get("meta", {}).get("target")))
 
 

@@ -92,6 +92,10 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
         assert set(r["extra"]["ap_others_only"]) == {"0.5", "0.7"}
     md = (out / "all" / "results.md").read_text()
     assert "DiscoNet(16)" in md and "AP@0.5" in md and "| Others only AP@0.5 |" in md
+    # Table 1 says how the paper's ordering fared on this run, in the file and on the screen
+    for text in (md, stdout):
+        assert "| DiscoNet ≥ V2VNet |" in text and "| When2com* ≥ Lower-bound |" in text
+        assert "of the lower-bound → upper-bound gap at AP@0.5 (the paper: 83 %)" in text
     for picture in ("ap_vs_bandwidth.png", "bev_disconet.png", "edge_weights_disconet.png"):
         assert (out / "all" / picture).stat().st_size > 1000
     # who2com shares when2com's trained weights: no separate checkpoint

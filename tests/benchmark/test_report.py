@@ -9,9 +9,11 @@ import pytest
 
 from benchmark.report import (
     MethodResult,
+    gap_closed,
     human_bytes,
     kd_gain_table,
     kd_layers_gain_table,
+    ordering_section,
     read_results,
     read_results_document,
     signed,
@@ -164,3 +166,39 @@ def test_kd_layers_gain_table_gives_each_layer_set_against_no_kd():
         "| H+M1+M2+M3 | 92.5 | 81.0 | +0.6/+0.5 |",
     ]
     assert kd_layers_gain_table(rows[1:]) == ""  # no network without KD to compare with
+
+
+def _row(key: str, ap_50: float, ap_70: float, method: str | None = None) -> MethodResult:
+    return MethodResult(
+        method or key, key.title(), False, True, False, ap_50, ap_70, 1, {"row": key}
+    )
+
+
+def test_ordering_section_judges_each_link_and_the_gap_disconet_closes() -> None:
+    rows = [
+        _row("upper-bound", 0.90, 0.80),
+        _row("upper-bound+late", 0.99, 0.99, method="upper-bound"),  # not a link of the chain
+        _row("when2com-pose-aware", 0.85, 0.70),
+        _row("v2vnet", 0.8620, 0.7500),
+        _row("disconet", 0.86, 0.7498),
+        _row("lower-bound", 0.70, 0.60),
+    ]
+    text = ordering_section(rows)
+    links = [line for line in text.splitlines() if "≥" in line]
+    assert links == [
+        "| Upper-Bound ≥ Disconet | +4.0 | ✓ | +5.0 | ✓ |",
+        "| Disconet ≥ V2Vnet | -0.2 | ✗ | -0.02 | ✗ |",  # 0.02 points: shown, not "+0.0 ✗"
+        "| V2Vnet ≥ When2Com-Pose-Aware | +1.2 | ✓ | +5.0 | ✓ |",
+        "| When2Com-Pose-Aware ≥ Lower-Bound | +15.0 | ✓ | +10.0 | ✓ |",
+    ]
+    # (86 - 70) / (90 - 70) = 80 % at AP@0.5; (74.98 - 60) / (80 - 60) = 75 % at AP@0.7
+    assert "closes 80 % of the lower-bound → upper-bound gap at AP@0.5 (the paper: 83 %)" in text
+    assert "and 75 % at AP@0.7" in text
+    assert gap_closed(0.5, 0.5, 0.5) != gap_closed(0.5, 0.5, 0.5)  # no gap: NaN
+
+
+def test_ordering_section_skips_absent_rows_and_needs_two() -> None:
+    text = ordering_section([_row("upper-bound", 0.9, 0.8), _row("v2vnet", 0.8, 0.7)])
+    assert "| Upper-Bound ≥ V2Vnet | +10.0 | ✓ | +10.0 | ✓ |" in text
+    assert "closes" not in text  # no DiscoNet / lower-bound: no gap line
+    assert ordering_section([_row("disconet", 0.9, 0.8)]) == ""
