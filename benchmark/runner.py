@@ -466,6 +466,7 @@ def run_bench(
         "ablation-fusion": kd_gain_table,
         "ablation-kd": kd_layers_gain_table,
     }
+    section = sections[target](results) if target in sections else ""
 
     json_path, md_path = write_results(
         results,
@@ -474,11 +475,11 @@ def run_bench(
         config=config.to_dict(),
         title=results_title(target),
         meta=meta,
-        sections=[sections[target](results)] if target in sections else [],
+        sections=[section],
     )
     say(results_table(results))
-    if target == "all":
-        say(ordering_section(results))
+    if target == "all":  # the ordering on the screen too; the ablations' tables stay in the file
+        say(section)
     say(f"wrote {json_path} and {md_path}")
     return 0
 
