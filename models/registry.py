@@ -119,7 +119,13 @@ _SPECS = (
     MethodSpec(
         "v2vnet", "V2VNet", "intermediate", "single",
         lambda c: V2VNetFusion(_channels(c), c.v2v_rounds, c.v2v_hidden), rounds_from_config=True,
-        description="ConvGRU message passing, v2v_rounds rounds",
+        description="ConvGRU message passing, v2v_rounds rounds (state: model.v2v_hidden)",
+    ),
+    MethodSpec(
+        "v2vnet-zero-state", "V2VNet (zero state)", "intermediate", "single",
+        lambda c: V2VNetFusion(_channels(c), c.v2v_rounds, "zeros"), rounds_from_config=True,
+        description="V2VNet as the DiscoNet reference code runs it, the paper's V2VNet row: "
+        "the ConvGRU's state is zero every round",
     ),
     MethodSpec(
         "when2com", "When2com", "intermediate", "single", _when2com("when2com"),

@@ -165,3 +165,30 @@ def test_bad_decoder_options_name_the_allowed_ones():
         BackboneConfig(upsample="cubic")
     with pytest.raises(ValueError, match=r"box_head_maps=3; allowed: \(1, 2\)"):
         BackboneConfig(box_head_maps=3)
+
+
+def test_v2vnet_zero_state_is_v2vnet_with_the_reference_codes_state():
+    """The paper's V2VNet row as a method: `v2vnet` under model.v2v_hidden="zeros", whatever
+    the setting says, so it needs no model setting that would change the other networks."""
+    from models.bandwidth import message_bytes_per_frame
+
+    bev, mask, transforms = two_frames()
+    torch.manual_seed(0)
+    named = build_model("v2vnet-zero-state", config=tiny_config()).eval()
+    as_setting = build_model("v2vnet", config=tiny_config(v2v_hidden="zeros")).eval()
+    own = build_model("v2vnet", config=tiny_config()).eval()
+    as_setting.load_state_dict(named.state_dict())
+    own.load_state_dict(named.state_dict())  # the same weights: only the state differs
+    with torch.no_grad():
+        out = named(bev, mask, transforms)
+        fused = out.features["H"]
+        torch.testing.assert_close(fused, as_setting(bev, mask, transforms).features["H"])
+        assert (fused - own(bev, mask, transforms).features["H"]).abs().max() > 1e-2
+        ignored = build_model("v2vnet-zero-state", config=tiny_config(v2v_hidden="own")).eval()
+        ignored.load_state_dict(named.state_dict())
+        torch.testing.assert_close(fused, ignored(bev, mask, transforms).features["H"])
+    assert named.collaboration.hidden == "zeros"
+    for config in (tiny_config(), tiny_config(v2v_rounds=2)):
+        assert message_bytes_per_frame("v2vnet-zero-state", config=config) == (
+            message_bytes_per_frame("v2vnet", config=config)
+        )
