@@ -128,6 +128,19 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
         assert again["train_seconds"][name] == pytest.approx(first["train_seconds"][name], rel=0.2)
         assert again["train_seconds"][name] > 0
 
+    # the paper's V2VNet row (the reference code's zero state) trains beside Table 1's networks
+    # in the same --out, and leaves their checkpoints valid (a model setting would not)
+    rc, stdout, err = _bench(
+        capsys, "v2vnet-zero-state", "--config", "smoke", "--data", str(tiny_dataset),
+        "--out", str(out),
+    )  # fmt: skip
+    assert rc == 0, err
+    assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
+    zero = json.loads((out / "v2vnet-zero-state" / "results.json").read_text())["results"]
+    assert [r["label"] for r in zero] == ["V2VNet (zero state)"]
+    assert zero[0]["bytes_per_frame"] == by_label["V2VNet"]["bytes_per_frame"]
+    assert (out / "checkpoints" / "v2vnet-zero-state.pt").is_file()
+
     # the same --out with another config: a clear one-line error about the checkpoint
     rc, _, err = _bench(
         capsys, "lower-bound", "--config", "cpu", "--data", str(tiny_dataset), "--out", str(out)
