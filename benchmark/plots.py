@@ -53,13 +53,91 @@ def _decimal_bytes(value: float) -> str:
     return f"{value:g} B"
 
 
+def spread_label_boxes(boxes: np.ndarray, gap: float = 1.0) -> np.ndarray:
+    """Vertical shifts that part overlapping label boxes (x0, y0, x1, y1; y up) and keep their
+    order: labels whose x-ranges chain together form a column, and in a column each run of
+    labels that would touch (closer than `gap`) is stacked, top to bottom in the order of their
+    centres (level ones in their given order), around the mean of its centres, the runs merged
+    until none touch. The same boxes always give the same shifts."""
+    boxes = np.asarray(boxes, dtype=float).reshape(-1, 4)
+    shift = np.zeros(len(boxes))
+    left_first = np.argsort(boxes[:, 0], kind="stable")
+    columns: list[list[int]] = []
+    right = -np.inf
+    for i in left_first:  # connected x-ranges: one column
+        if not columns or boxes[i, 0] >= right:
+            columns.append([])
+            right = boxes[i, 2]
+        columns[-1].append(int(i))
+        right = max(right, boxes[i, 2])
+    for column in columns:
+        centre = (boxes[column, 1] + boxes[column, 3]) / 2
+        height = boxes[column, 3] - boxes[column, 1]
+        order = sorted(range(len(column)), key=lambda k: (-centre[k], column[k]))
+        runs = [[k] for k in order]  # top to bottom
+
+        def layout(run: list[int]) -> list[float]:
+            """Centres of the run's labels stacked around the mean of their own centres."""
+            sizes = [height[k] + gap for k in run]
+            top = float(np.mean([centre[k] for k in run])) + sum(sizes) / 2
+            out = []
+            for size in sizes:
+                out.append(top - size / 2)
+                top -= size
+            return out
+
+        merged = True
+        while merged:
+            merged = False
+            for r in range(len(runs) - 1):
+                upper, lower = layout(runs[r]), layout(runs[r + 1])
+                upper_bottom = upper[-1] - (height[runs[r][-1]] + gap) / 2
+                lower_top = lower[0] + (height[runs[r + 1][0]] + gap) / 2
+                if lower_top > upper_bottom + 1e-9:
+                    runs[r : r + 2] = [runs[r] + runs[r + 1]]
+                    merged = True
+                    break
+        for run in runs:
+            for k, y in zip(run, layout(run), strict=True):
+                shift[column[k]] = y - centre[k]
+    return shift
+
+
+def _part_labels(fig: Figure, ax, labels: Sequence) -> None:
+    """Moves the annotations `labels` of `ax` apart where they overlap (same bytes, close AP),
+    each moved one with a thin line back to its dot."""
+    if len(labels) < 2:
+        return
+    renderer = fig.canvas.get_renderer()
+    boxes = np.array([t.get_window_extent(renderer).extents for t in labels])
+    for text, dy_px in zip(labels, spread_label_boxes(boxes, gap=1.0), strict=True):
+        if abs(dy_px) < 0.5:
+            continue
+        dx, dy = text.xyann
+        colour = text.get_color()
+        text.remove()
+        ax.annotate(
+            text.get_text(), text.xy, xytext=(dx, dy + dy_px * 72.0 / fig.dpi),
+            textcoords="offset points", fontsize=text.get_fontsize(), color=colour, va="baseline",
+            arrowprops={"arrowstyle": "-", "lw": 0.5, "color": colour, "shrinkA": 0, "shrinkB": 3},
+        )  # fmt: skip
+
+
 def plot_ap_vs_bandwidth(results: Sequence[MethodResult], out_path: Path) -> Path:
     """AP@0.5 and AP@0.7 (two panels) against bytes per frame on a log x-axis, as paper Fig. 5.
 
     Methods that send nothing (the lower-bound) are dashed horizontal lines; every other method
-    is a dot with its label. Rows with a NaN AP are left out of that panel.
+    is a dot with its label, labels that would overlap moved apart. Rows with a NaN AP are left
+    out of that panel.
     """
-    fig = Figure(figsize=(11, 4.6))
+    fig = ap_vs_bandwidth_figure(results)
+    return _save(fig, out_path)
+
+
+def ap_vs_bandwidth_figure(results: Sequence[MethodResult]) -> Figure:
+    """The figure `plot_ap_vs_bandwidth` writes."""
+    fig = Figure(figsize=(11, 4.6), dpi=DPI)
+    FigureCanvasAgg(fig)
     sending = [r for r in results if r.bytes_per_frame > 0]
     silent = [r for r in results if r.bytes_per_frame <= 0]
     if sending:
@@ -72,6 +150,8 @@ def plot_ap_vs_bandwidth(results: Sequence[MethodResult], out_path: Path) -> Pat
     else:
         x_range = (1.0, 1e6)
     colours = [f"C{k}" for k in range(10)]
+    markers = "osD^v"  # a new shape each time the ten colours come round again
+    panels = []
     for panel, (key, name) in enumerate((("ap_50", "AP@IoU 0.5"), ("ap_70", "AP@IoU 0.7"))):
         ax = fig.add_subplot(1, 2, panel + 1)
         ax.set_xscale("log")
@@ -85,16 +165,19 @@ def plot_ap_vs_bandwidth(results: Sequence[MethodResult], out_path: Path) -> Pat
                 x_range[0] * 1.3, 100 * ap, f" {r.label} (0 B)", va="bottom", fontsize=8,
                 color="0.25",
             )  # fmt: skip
+        labels = []
         for k, r in enumerate(sending):
             ap = getattr(r, key)
             if math.isnan(ap):
                 continue
             colour = colours[k % len(colours)]
-            ax.scatter([r.bytes_per_frame], [100 * ap], s=46, color=colour, zorder=3)
-            ax.annotate(
+            marker = markers[(k // len(colours)) % len(markers)]
+            ax.scatter([r.bytes_per_frame], [100 * ap], s=46, color=colour, marker=marker, zorder=3)
+            labels.append(ax.annotate(
                 r.label, (r.bytes_per_frame, 100 * ap), xytext=(5, 4), textcoords="offset points",
                 fontsize=8, color=colour,
-            )  # fmt: skip
+            ))  # fmt: skip
+        panels.append((ax, labels))
         aps = [100 * getattr(r, key) for r in results if not math.isnan(getattr(r, key))]
         if aps:
             ax.set_ylim(max(0.0, min(aps) - 8), min(100.0, max(aps) + 8))
@@ -105,7 +188,9 @@ def plot_ap_vs_bandwidth(results: Sequence[MethodResult], out_path: Path) -> Pat
         ax.set_title(f"({'ab'[panel]}) {name}")
         ax.grid(True, which="major", alpha=0.3)
     fig.tight_layout()
-    return _save(fig, out_path)
+    for ax, labels in panels:  # after the layout: it fixes where the dots are on the canvas
+        _part_labels(fig, ax, labels)
+    return fig
 
 
 def plot_kd_gain(results: Sequence[MethodResult], out_path: Path) -> Path:

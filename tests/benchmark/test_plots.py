@@ -5,14 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from matplotlib.image import imread
+from matplotlib.text import Text
 
 from benchmark.evaluate import precision_recall_curve
 from benchmark.plots import (
+    ap_vs_bandwidth_figure,
     plot_ap_vs_bandwidth,
     plot_edge_weights,
     plot_kd_gain,
     plot_precision_recall,
     render_bev_detections,
+    spread_label_boxes,
 )
 from benchmark.report import MethodResult
 
@@ -46,6 +49,51 @@ def test_ap_vs_bandwidth(tmp_path):
     nan_row = MethodResult("x", "X", False, True, False, float("nan"), 0.1, 100)
     assert _is_png(plot_ap_vs_bandwidth([*RESULTS, nan_row], tmp_path / "nan.png"))
     assert _is_png(plot_ap_vs_bandwidth(RESULTS[-1:], tmp_path / "only_lower.png"))
+
+
+def _overlapping(boxes: np.ndarray) -> list[tuple[int, int]]:
+    return [
+        (i, j)
+        for i in range(len(boxes))
+        for j in range(i + 1, len(boxes))
+        if boxes[i, 0] < boxes[j, 2] and boxes[j, 0] < boxes[i, 2]
+        and boxes[i, 1] < boxes[j, 3] and boxes[j, 1] < boxes[i, 3]
+    ]  # fmt: skip
+
+
+def test_spread_label_boxes_parts_a_pile_and_leaves_the_rest():
+    pile = np.array([[0, 0, 10, 4]] * 4, dtype=float)  # four labels on one spot
+    apart = np.array([[20, 0, 30, 4], [0, 40, 10, 44]], dtype=float)  # beside / far above
+    boxes = np.concatenate([pile, apart])
+    shift = spread_label_boxes(boxes, gap=1.0)
+    moved = boxes + shift[:, None] * np.array([0, 1, 0, 1])
+    assert not _overlapping(moved)
+    assert np.all(np.diff(moved[:4, 1]) <= -5.0 + 1e-6)  # stacked in order, first on top
+    assert abs(shift[:4].mean()) < 1e-6  # about where they were
+    np.testing.assert_array_equal(shift[4:], 0.0)
+    np.testing.assert_array_equal(spread_label_boxes(boxes, gap=1.0), shift)  # deterministic
+    # order kept: a label that starts lower stays lower, however close
+    two = np.array([[0, 0, 10, 4], [5, 1, 15, 5]], dtype=float)
+    shift = spread_label_boxes(two, gap=1.0)
+    assert shift[1] > 0 > shift[0] and (two[1, 1] + shift[1]) - (two[0, 3] + shift[0]) >= 1.0 - 1e-9
+
+
+def test_ap_vs_bandwidth_labels_do_not_overlap():
+    """Who2com and When2com send the same bytes and often score alike: their labels overlapped."""
+    rows = [
+        MethodResult(name, name, False, True, False, 0.785 + 0.001 * k, 0.60, 135_296)
+        for k, name in enumerate(("When2com", "Who2com", "When2com*", "Who2com*"))
+    ]
+    rows.append(MethodResult("lower-bound", "Lower-bound", False, False, False, 0.75, 0.59, 0))
+    fig = ap_vs_bandwidth_figure(rows)
+    fig.canvas.draw()  # puts every annotation where it is drawn
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        labels = [t for t in ax.texts if t.get_text() in {r.label for r in rows[:4]}]
+        assert sorted(t.get_text() for t in labels) == sorted(r.label for r in rows[:4])
+        # the text alone: an Annotation's extent also holds its leader line
+        boxes = np.array([Text.get_window_extent(t, renderer).extents for t in labels])
+        assert not _overlapping(boxes), [t.get_text() for t in labels]
 
 
 def test_kd_gain_bars(tmp_path):
