@@ -53,6 +53,16 @@ def _decimal_bytes(value: float) -> str:
     return f"{value:g} B"
 
 
+def _stacked_centres(centres: Sequence[float], sizes: Sequence[float]) -> list[float]:
+    """Centres of boxes of `sizes` stacked top to bottom around the mean of `centres`."""
+    top = float(np.mean(centres)) + sum(sizes) / 2
+    out = []
+    for size in sizes:
+        out.append(top - size / 2)
+        top -= size
+    return out
+
+
 def spread_label_boxes(boxes: np.ndarray, gap: float = 1.0) -> np.ndarray:
     """Vertical shifts that part overlapping label boxes (x0, y0, x1, y1; y up) and keep their
     order: labels whose x-ranges chain together form a column, and in a column each run of
@@ -76,15 +86,8 @@ def spread_label_boxes(boxes: np.ndarray, gap: float = 1.0) -> np.ndarray:
         order = sorted(range(len(column)), key=lambda k: (-centre[k], column[k]))
         runs = [[k] for k in order]  # top to bottom
 
-        def layout(run: list[int]) -> list[float]:
-            """Centres of the run's labels stacked around the mean of their own centres."""
-            sizes = [height[k] + gap for k in run]
-            top = float(np.mean([centre[k] for k in run])) + sum(sizes) / 2
-            out = []
-            for size in sizes:
-                out.append(top - size / 2)
-                top -= size
-            return out
+        def layout(run: list[int], centre=centre, height=height) -> list[float]:
+            return _stacked_centres([centre[k] for k in run], [height[k] + gap for k in run])
 
         merged = True
         while merged:
