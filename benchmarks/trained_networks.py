@@ -1,6 +1,7 @@
 """Shared by the scripts that score trained networks (select_on_val.py, bootstrap_ap.py): the
-ROW@RUN_DIR arguments, the dataset they name, and each argument's row (a row key of Table 1 or
-of an ablation suite, e.g. `sum-kd`).
+ROW@RUN_DIR arguments, the dataset they name, and each argument's row (a row key of Table 1, of
+an ablation suite, e.g. `sum-kd`, or a method `v2xsim bench` trains alone, e.g.
+`v2vnet-zero-state`).
 
 A network trained as a variant (`v2xsim bench ... --set train.kd_layers=()`) is named with its
 training settings after further `@`s: `disconet@runs/nokd@train.kd_layers=()`. Only `train` and
@@ -127,10 +128,14 @@ def _ordinal_suffix(n: int) -> str:
 
 
 def _rows_by_key(config: BenchConfig, fingerprint: str) -> dict[str, Row]:
-    """Every row of Table 1, then the ablation suites' other rows (e.g. sum-kd, disconet-nokd)."""
+    """Every row of Table 1, then the ablation suites' other rows (e.g. sum-kd, disconet-nokd),
+    then the row of each registered method that no suite has (`v2xsim bench METHOD`'s, e.g.
+    v2vnet-zero-state)."""
+    from models.registry import METHODS
+
     rows: dict[str, Row] = {}
-    for suite in SUITES:
-        for row in plan_rows(suite, JobFactory(config, fingerprint)):
+    for target in (*SUITES, *METHODS):
+        for row in plan_rows(target, JobFactory(config, fingerprint)):
             rows.setdefault(row.key, row)
     return rows
 

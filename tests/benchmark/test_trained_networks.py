@@ -69,6 +69,14 @@ def test_ablation_rows_are_named_by_their_keys(parse_network):
     assert row.job.run_name == "disconet-nokd" and row.job.teacher is None
     row, _, _ = parse_network("disconet-kd-H@runs/ablation-kd", config, "data")
     assert row.job.kd_layers == ("H",)
+    # a method no suite has is the network `v2xsim bench METHOD` trains (it failed before)
+    row, _, _ = parse_network("v2vnet-zero-state@runs/all", config, "data")
+    assert (row.job.run_name, row.method, row.job.teacher) == (
+        "v2vnet-zero-state",
+        "v2vnet-zero-state",
+        None,
+    )
+    assert row.label == "V2VNet (zero state)"
     # Table 1's own rows keep their Table 1 meaning
     row, _, _ = parse_network("lower-bound@runs/ablation-fusion", config, "data")
     assert row.job.run_name == "lower-bound" and row.label == "Lower-bound"
