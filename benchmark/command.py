@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 
 #: targets that are not a single registered method
-SUITES = ("all", "ablation-fusion", "ablation-kd")
+SUITES = ("all", "ablation-fusion", "ablation-kd", "compression")
 CONFIG_NAMES = ("smoke", "demo", "cpu", "paper")
 
 

@@ -227,6 +227,53 @@ def ordering_section(results: Sequence[MethodResult], chain: Sequence[str] = PAP
     return "\n".join(lines) + "\n"
 
 
+def compression_section(results: Sequence[MethodResult]) -> str:
+    """Markdown: DiscoNet at each compression ratio against the uncompressed DiscoNet and
+    V2VNet (the paper: DiscoNet(64) sends 192x less than V2VNet and still beats it); "" without
+    a compressed row. Rows `disconet-r<r>` are the compressed ones."""
+    by_key = {row_key(r): r for r in results}
+    plain, v2v = by_key.get("disconet"), by_key.get("v2vnet")
+    compressed = sorted(
+        (r for k, r in by_key.items() if k.startswith("disconet-r") and k[10:].isdigit()),
+        key=lambda r: int(row_key(r)[10:]),
+    )
+    if not compressed:
+        return ""
+    head = "| Row | Bytes per frame | AP@0.5 | AP@0.7 |"
+    rule = "|---|--:|--:|--:|"
+    if plain is not None:
+        head += " AP@0.5 / 0.7 against DiscoNet |"
+        rule += "--:|"
+    if v2v is not None:
+        head += " V2VNet's bytes / these | AP@0.5 / 0.7 against V2VNet |"
+        rule += "--:|--:|"
+    lines = ["## DiscoNet's message compressed", "", head, rule]
+    for r in ([plain] if plain is not None else []) + compressed:
+        cells = [r.label, f"{r.bytes_per_frame:,}", _percent(r.ap_50), _percent(r.ap_70)]
+        if plain is not None:
+            cells.append(
+                "—"
+                if r is plain
+                else f"{_points(_gain(r.ap_50, plain.ap_50))} / "
+                f"{_points(_gain(r.ap_70, plain.ap_70))}"
+            )
+        if v2v is not None:
+            ratio = v2v.bytes_per_frame / r.bytes_per_frame if r.bytes_per_frame else math.nan
+            held = [a >= b for a, b in ((r.ap_50, v2v.ap_50), (r.ap_70, v2v.ap_70))]
+            cells += [
+                f"{ratio:.0f}x",
+                f"{_points(_gain(r.ap_50, v2v.ap_50))} {_mark(held[0])} / "
+                f"{_points(_gain(r.ap_70, v2v.ap_70))} {_mark(held[1])}",
+            ]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        "The paper: DiscoNet(64) sends 192x less than V2VNet and still scores above it "
+        "(Fig. 5). A ✓ marks a compressed DiscoNet at or above V2VNet.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def _points(diff: float) -> str:
     """A difference in points to 0.1, or to 0.01 where 0.1 would hide its sign beside a ✗."""
     return signed(diff, 2) if abs(diff) < 0.05 and diff != 0 else signed(diff)

@@ -1,7 +1,8 @@
 """`v2xsim bench` orchestration: which networks a target needs, in which order, and its rows.
 
 Targets: one registered method, `all` (paper Table 1), `ablation-fusion` (Table 3: fusion
-strategies with / without KD) and `ablation-kd` (Table 2: KD layer sets). Every network is a
+strategies with / without KD), `ablation-kd` (Table 2: KD layer sets) and `compression` (Fig. 5:
+DiscoNet's message compressed at each ratio). Every network is a
 `TrainJob` with a stable run name, so its checkpoint `<out>/checkpoints/<run>.pt` is shared by
 every target that needs it (`bench disconet` then `bench all` trains the teacher once).
 Results go to `<out>/<target>/results.{json,md}` with the pictures beside them.
@@ -23,7 +24,7 @@ from benchmark.train import INPUT_OWN, INPUT_TEACHER, TrainJob, model_config_for
 from models.backbone import post_collaboration_maps
 from v2xsim.files import make_output_dir
 
-SUITES: tuple[str, ...] = ("all", "ablation-fusion", "ablation-kd")
+SUITES: tuple[str, ...] = ("all", "ablation-fusion", "ablation-kd", "compression")
 DEFAULT_OUT_ROOT = Path("data/bench")
 #: Table 3's strategies ("no" = the lower-bound network)
 FUSION_STRATEGIES: tuple[str, ...] = (
@@ -113,6 +114,15 @@ class JobFactory:
         )
 
 
+def compression_ratios(config: BenchConfig) -> tuple[int, ...]:
+    """The message compression ratios of the `compression` suite (paper Fig. 5): every allowed
+    ratio above 1 that divides the message's channels (up to 32 on `cpu`, 64 on `paper`)."""
+    from models.config import COMPRESSION_RATIOS
+
+    channels = model_config_for(config).backbone.collab_channels
+    return tuple(r for r in COMPRESSION_RATIOS if r > 1 and channels % r == 0)
+
+
 def _label(method: str) -> str:
     from models.registry import METHODS
 
@@ -154,6 +164,18 @@ def plan_rows(target: str, jobs: JobFactory) -> list[Row]:
                 jobs.plain("lower-bound"),
                 late=True,
             ),
+            Row("lower-bound", "Lower-bound", "lower-bound", jobs.plain("lower-bound")),
+        ]
+    if target == "compression":
+        compressed = [
+            Row(f"disconet-r{r}", f"DiscoNet({r})", "disconet", jobs.compressed("disconet", r))
+            for r in compression_ratios(jobs.config)
+        ]
+        return [
+            Row("upper-bound", "Upper-bound", "upper-bound", jobs.teacher()),
+            Row("v2vnet", "V2VNet", "v2vnet", jobs.plain("v2vnet")),
+            Row("disconet", "DiscoNet", "disconet", jobs.plain("disconet")),
+            *compressed,
             Row("lower-bound", "Lower-bound", "lower-bound", jobs.plain("lower-bound")),
         ]
     if target == "ablation-fusion":
@@ -454,6 +476,7 @@ def run_bench(
         "total_seconds": time.perf_counter() - t0,
     }
     from benchmark.report import (
+        compression_section,
         kd_gain_table,
         kd_layers_gain_table,
         ordering_section,
@@ -465,6 +488,7 @@ def run_bench(
         "all": ordering_section,
         "ablation-fusion": kd_gain_table,
         "ablation-kd": kd_layers_gain_table,
+        "compression": compression_section,
     }
     section = sections[target](results) if target in sections else ""
 
@@ -478,7 +502,7 @@ def run_bench(
         sections=[section],
     )
     say(results_table(results))
-    if target == "all":  # the ordering on the screen too; the ablations' tables stay in the file
+    if target in ("all", "compression"):  # on the screen too; the ablations' stay in the file
         say(section)
     say(f"wrote {json_path} and {md_path}")
     return 0
@@ -490,6 +514,7 @@ def results_title(target: str) -> str:
         "all": "detection comparison (paper Table 1)",
         "ablation-fusion": "collaboration strategies without and with KD (paper Table 3)",
         "ablation-kd": "which layers to distil (paper Table 2)",
+        "compression": "DiscoNet's message compressed, AP against bandwidth (paper Fig. 5)",
     }
     return "v2xsim benchmark: " + titles.get(target, f"{target}")
 

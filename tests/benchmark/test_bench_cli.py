@@ -388,6 +388,31 @@ def test_ablation_fusion_smoke_writes_table_three(
 
 
 @pytest.mark.slow
+def test_compression_smoke_gives_the_trade_off(tiny_dataset: Path, tmp_path: Path, capsys) -> None:
+    """Paper Fig. 5: DiscoNet at each ratio the message allows, beside V2VNet and the bounds."""
+    out = tmp_path / "fig5"
+    rc, stdout, err = _bench(
+        capsys, "compression", "--config", "smoke", "--data", str(tiny_dataset), "--out", str(out)
+    )
+    assert rc == 0, err
+    doc = json.loads((out / "compression" / "results.json").read_text())
+    labels = [r["label"] for r in doc["results"]]
+    ratios = (2, 4, 8, 16, 32)  # smoke's message has 32 channels
+    assert labels == [
+        "Upper-bound", "V2VNet", "DiscoNet", *(f"DiscoNet({r})" for r in ratios), "Lower-bound",
+    ]  # fmt: skip
+    sent = {r["label"]: r["bytes_per_frame"] for r in doc["results"]}
+    for r in ratios:
+        assert sent[f"DiscoNet({r})"] * r == sent["DiscoNet"]
+    md = (out / "compression" / "results.md").read_text()
+    assert md.startswith("# v2xsim benchmark: DiscoNet's message compressed")
+    for text in (md, stdout):  # the section on the screen too
+        assert "## DiscoNet's message compressed" in text
+        assert f"| DiscoNet(32) | {sent['DiscoNet(32)']:,} |" in text
+    assert (out / "compression" / "ap_vs_bandwidth.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
 def test_a_cpu_without_bf16_trains_the_float32_schedule_and_says_so(
     tiny_dataset: Path, tmp_path: Path, capsys, monkeypatch
 ) -> None:

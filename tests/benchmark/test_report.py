@@ -9,6 +9,7 @@ import pytest
 
 from benchmark.report import (
     MethodResult,
+    compression_section,
     gap_closed,
     human_bytes,
     kd_gain_table,
@@ -202,3 +203,28 @@ def test_ordering_section_skips_absent_rows_and_needs_two() -> None:
     assert "| Upper-Bound ≥ V2Vnet | +10.0 | ✓ | +10.0 | ✓ |" in text
     assert "closes" not in text  # no DiscoNet / lower-bound: no gap line
     assert ordering_section([_row("disconet", 0.9, 0.8)]) == ""
+
+
+def test_compression_section_compares_each_ratio_with_disconet_and_v2vnet() -> None:
+    def row(key: str, ap_50: float, ap_70: float, sent: int) -> MethodResult:
+        label = f"DiscoNet({key[10:]})" if key.startswith("disconet-r") else key.title()
+        method = "disconet" if key.startswith("disconet") else key
+        return MethodResult(method, label, False, True, False, ap_50, ap_70, sent, {"row": key})
+
+    rows = [
+        row("v2vnet", 0.870, 0.700, 393_216),
+        row("disconet-r16", 0.848, 0.701, 8_192),  # out of order: sorted by ratio
+        row("disconet", 0.860, 0.690, 131_072),
+        row("disconet-r2", 0.871, 0.700, 65_536),
+        row("lower-bound", 0.75, 0.59, 0),
+    ]
+    lines = [line for line in compression_section(rows).splitlines() if line.startswith("| D")]
+    assert lines == [
+        "| Disconet | 131,072 | 86.0 | 69.0 | — | 3x | -1.0 ✗ / -1.0 ✗ |",
+        "| DiscoNet(2) | 65,536 | 87.1 | 70.0 | +1.1 / +1.0 | 6x | +0.1 ✓ / +0.0 ✓ |",
+        "| DiscoNet(16) | 8,192 | 84.8 | 70.1 | -1.2 / +1.1 | 48x | -2.2 ✗ / +0.1 ✓ |",
+    ]
+    # without V2VNet or the plain DiscoNet their columns go; without a compressed row, nothing
+    alone = compression_section([rows[1]])
+    assert "| DiscoNet(16) | 8,192 | 84.8 | 70.1 |" in alone and "V2VNet's bytes" not in alone
+    assert compression_section([rows[0], rows[2]]) == ""

@@ -56,6 +56,30 @@ def test_table_three_is_every_strategy_without_and_with_kd(jobs):
     assert all(names.index("upper-bound") < names.index(j.run_name) for j in order if j.teacher)
 
 
+def test_compression_is_disconet_at_every_ratio_the_message_allows(jobs):
+    """Paper Fig. 5: DiscoNet(r) for every r that divides the message's channels (32 on cpu),
+    beside V2VNet and the bounds; DiscoNet(16) is Table 1's network (the same checkpoint)."""
+    rows = plan_rows("compression", jobs)
+    assert [r.key for r in rows] == [
+        "upper-bound", "v2vnet", "disconet", "disconet-r2", "disconet-r4", "disconet-r8",
+        "disconet-r16", "disconet-r32", "lower-bound",
+    ]  # fmt: skip
+    table1 = {r.key: r.job for r in plan_rows("all", jobs)}
+    by_key = {r.key: r for r in rows}
+    for key in ("upper-bound", "v2vnet", "disconet", "disconet-r16", "lower-bound"):
+        assert by_key[key].job == table1[key]
+    for r in (1, 2, 4, 8, 16, 32):
+        row = by_key["disconet" if r == 1 else f"disconet-r{r}"]
+        assert row.job.model_config.compression_ratio == r
+        assert (
+            row.job.teacher == jobs.teacher() and row.job.kd_layers == jobs.config.train.kd_layers
+        )
+        assert row.label == ("DiscoNet" if r == 1 else f"DiscoNet({r})")
+    paper = [r.key for r in plan_rows("compression", JobFactory(get_config("paper"), "data"))]
+    assert "disconet-r64" in paper  # 256 channels: the paper's DiscoNet(64)
+    assert "compressed" in results_title("compression") and "Fig. 5" in results_title("compression")
+
+
 def test_table_two_is_disconet_on_each_layer_set(jobs):
     """On `cpu` (message on 1/4) three decoder maps follow the fusion, M1..M3."""
     rows = plan_rows("ablation-kd", jobs)
@@ -116,3 +140,12 @@ def test_the_float32_line_names_lambda_kd_only_where_a_layer_is_distilled() -> N
     assert "--set train.lambda_kd" not in line
     asked = get_config("cpu", ["train.kd_layers=", "train.steps_per_epoch=150"])
     assert float32_schedule_line(asked, asked.for_float32_fallback()) == ""
+
+
+def test_the_command_line_knows_every_suite_the_runner_plans():
+    """command.py keeps its own list (it must not import the runner's torch): the two agree."""
+    from benchmark import command, runner
+
+    assert command.SUITES == runner.SUITES
+    jobs = JobFactory(get_config("smoke"), "data")
+    assert all(plan_rows(suite, jobs) for suite in runner.SUITES)
