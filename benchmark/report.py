@@ -233,10 +233,12 @@ def compression_section(results: Sequence[MethodResult]) -> str:
     a compressed row. Rows `disconet-r<r>` are the compressed ones."""
     by_key = {row_key(r): r for r in results}
     plain, v2v = by_key.get("disconet"), by_key.get("v2vnet")
-    compressed = sorted(
-        (r for k, r in by_key.items() if k.startswith("disconet-r") and k[10:].isdigit()),
-        key=lambda r: int(row_key(r)[10:]),
-    )
+    ratios = {
+        k: int(k.removeprefix("disconet-r"))
+        for k in by_key
+        if k.startswith("disconet-r") and k.removeprefix("disconet-r").isdigit()
+    }
+    compressed = [by_key[k] for k in sorted(ratios, key=ratios.get)]
     if not compressed:
         return ""
     head = "| Row | Bytes per frame | AP@0.5 | AP@0.7 |"

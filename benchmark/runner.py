@@ -123,6 +123,13 @@ def compression_ratios(config: BenchConfig) -> tuple[int, ...]:
     return tuple(r for r in COMPRESSION_RATIOS if r > 1 and channels % r == 0)
 
 
+def _compressed_disconet(jobs: JobFactory, ratio: int) -> Row:
+    """DiscoNet(r), keyed by its run name "disconet-r<r>" (what `report.compression_section`
+    reads), in Table 1 and in the compression suite alike."""
+    job = jobs.compressed("disconet", ratio)
+    return Row(job.run_name, f"DiscoNet({ratio})", "disconet", job)
+
+
 def _label(method: str) -> str:
     from models.registry import METHODS
 
@@ -154,9 +161,7 @@ def plan_rows(target: str, jobs: JobFactory) -> list[Row]:
             Row("who2com", "Who2com", "who2com", jobs.plain("who2com")),
             Row("v2vnet", "V2VNet", "v2vnet", jobs.plain("v2vnet")),
             Row("disconet", "DiscoNet", "disconet", jobs.plain("disconet")),
-            Row(
-                f"disconet-r{r16}", f"DiscoNet({r16})", "disconet", jobs.compressed("disconet", r16)
-            ),
+            _compressed_disconet(jobs, r16),
             Row(
                 "lower-bound+late",
                 "Lower-bound + late",
@@ -167,10 +172,7 @@ def plan_rows(target: str, jobs: JobFactory) -> list[Row]:
             Row("lower-bound", "Lower-bound", "lower-bound", jobs.plain("lower-bound")),
         ]
     if target == "compression":
-        compressed = [
-            Row(f"disconet-r{r}", f"DiscoNet({r})", "disconet", jobs.compressed("disconet", r))
-            for r in compression_ratios(jobs.config)
-        ]
+        compressed = [_compressed_disconet(jobs, r) for r in compression_ratios(jobs.config)]
         return [
             Row("upper-bound", "Upper-bound", "upper-bound", jobs.teacher()),
             Row("v2vnet", "V2VNet", "v2vnet", jobs.plain("v2vnet")),

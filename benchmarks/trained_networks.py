@@ -134,8 +134,9 @@ def _rows_by_key(config: BenchConfig, fingerprint: str) -> dict[str, Row]:
     from models.registry import METHODS
 
     rows: dict[str, Row] = {}
+    jobs = JobFactory(config, fingerprint)
     for target in (*SUITES, *METHODS):
-        for row in plan_rows(target, JobFactory(config, fingerprint)):
+        for row in plan_rows(target, jobs):
             rows.setdefault(row.key, row)
     return rows
 
