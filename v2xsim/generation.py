@@ -35,6 +35,8 @@ from v2xsim.writer import (
 
 BACKENDS = ("local", "ray")
 JOB_FILE = "job.json"
+#: tqdm's default bar with the count to one decimal (it moves in fractions of a scene)
+FRACTIONAL_BAR = "{l_bar}{bar}| {n:.1f}/{total_fmt} [{elapsed}<{remaining}, {rate_fmt}{postfix}]"
 
 
 @dataclass(frozen=True)
@@ -199,6 +201,7 @@ def generate_dataset(
         shutil.rmtree(out / WORK_DIR, ignore_errors=True)
         return GenerateResult(out, read_json(marker_path), 0, time.perf_counter() - start)
     todo = [i for i in options.scene_indices if i not in done]
+    per_frame = options.workers == 1 and options.backend == "local"
     bar = tqdm(
         total=options.scenes,
         initial=len(done),
@@ -206,6 +209,8 @@ def generate_dataset(
         desc="v2xsim generate",
         disable=not options.progress,
         dynamic_ncols=True,
+        # one process moves the bar a frame at a time: "8.6/14", not "8.550000000000008/14"
+        bar_format=FRACTIONAL_BAR if per_frame else None,
     )
     frames_done = 0
 
@@ -214,7 +219,7 @@ def generate_dataset(
         frames_done += summary.frames
         elapsed = max(time.perf_counter() - start, 1e-9)
         bar.set_postfix_str(f"{frames_done / elapsed:.2f} frames/s", refresh=False)
-        if options.workers == 1 and options.backend == "local":
+        if per_frame:
             bar.n = round(bar.n)  # fractional per-frame progress -> whole scene
             bar.refresh()
         else:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 
 import pytest
 from v2xsim_fixtures import SCENES, SOURCE, make_dataset, tree_digest
@@ -32,6 +33,15 @@ def test_no_staging_left_and_marker_written(dataset_dir):
     marker = json.loads((dataset_dir / "v1.0-trainval" / "generation.json").read_text())
     assert marker["complete"] and marker["scenes"] == SCENES
     assert marker["frames"] == SCENES * SOURCE.frames
+
+
+def test_progress_bar_counts_scenes_to_one_decimal(tmp_path, capsys):
+    """One process moves the bar a frame at a time; float sums printed as 8.550000000000008/14."""
+    source = SyntheticSource(**{**SOURCE.__dict__, "frames": 7})
+    generate_dataset(source, GenerateOptions(out_dir=tmp_path / "d", scenes=2, progress=True))
+    counts = re.findall(r"\| ([0-9.]+)/2 \[", capsys.readouterr().err)
+    assert counts and counts[-1] == "2.0"
+    assert all(len(c.split(".")[-1]) <= 1 for c in counts), counts
 
 
 def test_parallel_equals_serial(dataset_dir, tmp_path):
