@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmark.configs import BenchConfig, EvalConfig, get_config
-from benchmark.train import INPUT_OWN, INPUT_TEACHER, TrainJob, model_config_for
+from benchmark.configs import BenchConfig, EvalConfig, get_config, model_config_for
+from benchmark.train import INPUT_OWN, INPUT_TEACHER, TrainJob
 from models.backbone import post_collaboration_maps
 from v2xsim.files import make_output_dir
 
@@ -324,7 +324,7 @@ def run_bench(
     config's; without `out_dir`, a variant that trains differently gets its own folder.
     `cache_root`: where the BEV cache lives (default `<out>/cache`; seeds share one).
     """
-    from models.registry import METHODS
+    from models.registry import METHODS, overridden_settings
 
     log = log or (lambda s: None)
     check_seed(seed)
@@ -411,6 +411,10 @@ def run_bench(
     each = f"{threads} thread{'s' * (threads > 1)} each"
     how = f"{at_once} at a time, {each}" if at_once > 1 else f"in turn, {each}"
     say("networks: " + ", ".join(j.run_name for j in order) + f" ({how})")
+    for job in order:
+        pinned = overridden_settings(job.method, job.model_config)
+        if pinned:
+            say(f"  {job.run_name} ignores the config here: " + ", ".join(pinned))
     say(describe_precision(config.train.autocast_bf16, info.device))
 
     def report(job, result) -> None:

@@ -7,7 +7,7 @@ Pose-aware When2com / Who2com are the paper's "*" rows.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from torch import nn
 
@@ -52,6 +52,9 @@ class MethodSpec:
     handshake: bool = False
     rounds_from_config: bool = False  #: V2VNet: one message a round
     description: str = ""
+    #: ModelConfig fields the method pins whatever the config says, as (field, value): the
+    #: bench prints them where the config differs, so its printed config does not mislead
+    fixed_settings: tuple[tuple[str, object], ...] = ()
 
     def __post_init__(self) -> None:
         if self.collaboration not in COLLABORATIONS:
@@ -59,12 +62,20 @@ class MethodSpec:
         if self.input_view not in INPUT_VIEWS:
             raise ValueError(f"input_view={self.input_view!r}; allowed: {INPUT_VIEWS}")
 
+    def pinned(self, config: ModelConfig) -> ModelConfig:
+        """`config` with the method's ``fixed_settings`` applied: what its network is built from."""
+        return replace(config, **dict(self.fixed_settings)) if self.fixed_settings else config
+
     def message_rounds(self, config: ModelConfig) -> int:
         return config.v2v_rounds if self.rounds_from_config else 1
 
 
 def _channels(config: ModelConfig) -> int:
     return config.backbone.collab_channels
+
+
+def _v2vnet(config: ModelConfig) -> nn.Module:
+    return V2VNetFusion(_channels(config), config.v2v_rounds, config.v2v_hidden)
 
 
 def _when2com(selection: str) -> Callable[[ModelConfig], nn.Module]:
@@ -118,14 +129,15 @@ _SPECS = (
     ),
     MethodSpec(
         "v2vnet", "V2VNet", "intermediate", "single",
-        lambda c: V2VNetFusion(_channels(c), c.v2v_rounds, c.v2v_hidden), rounds_from_config=True,
+        _v2vnet, rounds_from_config=True,
         description="ConvGRU message passing, v2v_rounds rounds (state: model.v2v_hidden)",
     ),
     MethodSpec(
         "v2vnet-zero-state", "V2VNet (zero state)", "intermediate", "single",
-        lambda c: V2VNetFusion(_channels(c), c.v2v_rounds, "zeros"), rounds_from_config=True,
+        _v2vnet, rounds_from_config=True,
         description="V2VNet as the DiscoNet reference code runs it, the paper's V2VNet row: "
         "the ConvGRU's state is zero every round",
+        fixed_settings=(("v2v_hidden", "zeros"),),
     ),
     MethodSpec(
         "when2com", "When2com", "intermediate", "single", _when2com("when2com"),
@@ -150,6 +162,16 @@ _SPECS = (
 METHODS: dict[str, MethodSpec] = {s.name: s for s in _SPECS}
 
 
+def overridden_settings(name: str, config: ModelConfig) -> list[str]:
+    """ "field='config value' -> 'used value'" for each setting method `name` pins to another
+    value than `config` has (empty for most methods and configs)."""
+    return [
+        f"model.{field}={getattr(config, field)!r} -> {value!r}"
+        for field, value in METHODS[name].fixed_settings
+        if getattr(config, field) != value
+    ]
+
+
 def check_method_name(name: str) -> None:
     """ValueError naming the allowed methods if `name` is not one."""
     if name not in METHODS:
@@ -162,6 +184,7 @@ def build_model(name: str, *, config: ModelConfig) -> CollaborativeDetector:
 
     check_method_name(name)
     spec = METHODS[name]
+    config = spec.pinned(config)
     channel = None
     message_bytes = 0
     if spec.collaboration == "intermediate":

@@ -135,6 +135,7 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
         "--out", str(out),
     )  # fmt: skip
     assert rc == 0, err
+    assert "v2vnet-zero-state ignores the config here: model.v2v_hidden='own' -> 'zeros'" in stdout
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
     zero = json.loads((out / "v2vnet-zero-state" / "results.json").read_text())["results"]
     assert [r["label"] for r in zero] == ["V2VNet (zero state)"]

@@ -9,7 +9,7 @@ from models_fixtures import tiny_config, two_frames
 from models.anchors import BOX_CODE_SIZE
 from models.bev_geometry import BevGridSpec
 from models.config import BackboneConfig, ModelConfig
-from models.registry import METHODS, MethodSpec, build_model
+from models.registry import METHODS, MethodSpec, build_model, overridden_settings
 
 ALL = sorted(METHODS)
 
@@ -188,6 +188,12 @@ def test_v2vnet_zero_state_is_v2vnet_with_the_reference_codes_state():
         ignored.load_state_dict(named.state_dict())
         torch.testing.assert_close(fused, ignored(bev, mask, transforms).features["H"])
     assert named.collaboration.hidden == "zeros"
+    # what bench prints beside the config, so that its v2v_hidden='own' does not mislead
+    assert overridden_settings("v2vnet-zero-state", tiny_config()) == [
+        "model.v2v_hidden='own' -> 'zeros'"
+    ]
+    assert overridden_settings("v2vnet-zero-state", tiny_config(v2v_hidden="zeros")) == []
+    assert all(overridden_settings(m, tiny_config()) == [] for m in METHODS if "zero" not in m)
     for config in (tiny_config(), tiny_config(v2v_rounds=2)):
         assert message_bytes_per_frame("v2vnet-zero-state", config=config) == (
             message_bytes_per_frame("v2vnet", config=config)
