@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from models.anchors import REFERENCE_ANCHORS_WLYAW, AnchorConfig
 from models.backbone import post_collaboration_maps
 from models.bev_geometry import BevGridSpec
-from models.config import check_decoder_options, check_v2v_hidden
+from models.config import BackboneConfig, ModelConfig, check_decoder_options, check_v2v_hidden
 from models.losses import BOX_LOSSES
 
 
@@ -64,6 +64,10 @@ class TargetConfig:
     positive_iou: float = (
         0.0  #: an anchor whose cell centre is inside a box is positive above this IoU
     )
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.positive_iou < 1.0:
+            raise ValueError(f"targets.positive_iou={self.positive_iou}: allowed [0, 1)")
 
 
 @dataclass(frozen=True)
@@ -136,6 +140,13 @@ class TrainConfig:
             raise ValueError(f"train.kd_car_weight={self.kd_car_weight}: must be >= 0")
         if not self.kd_warmup_epochs >= 0:
             raise ValueError(f"train.kd_warmup_epochs={self.kd_warmup_epochs}: must be >= 0")
+        steps = self.milestones
+        if any(not m >= 1 for m in steps) or any(
+            b <= a for a, b in zip(steps[:-1], steps[1:], strict=True)
+        ):
+            raise ValueError(
+                f"train.milestones={steps}: must be epochs >= 1 in increasing order, e.g. (8, 11)"
+            )
         if self.float32_lambda_kd is not None and not self.float32_lambda_kd >= 0:
             raise ValueError(
                 f"train.float32_lambda_kd={self.float32_lambda_kd}: must be >= 0 or None"
@@ -152,6 +163,19 @@ class EvalConfig:
     #: weighted NMS (not the reference's): each kept box becomes the score-weighted mean of the
     #: candidates overlapping it at IoU >= this; None = plain NMS
     merge_iou: float | None = None
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.score_threshold < 1.0:
+            raise ValueError(f"eval.score_threshold={self.score_threshold}: allowed [0, 1)")
+        if not 0.0 <= self.nms_iou <= 1.0:
+            raise ValueError(f"eval.nms_iou={self.nms_iou}: allowed [0, 1]")
+        t = self.iou_thresholds
+        if not t or any(not 0.0 < x <= 1.0 for x in t) or len(set(t)) != len(t):
+            raise ValueError(
+                f"eval.iou_thresholds={t}: need one or more distinct IoUs in (0, 1], e.g. (0.5, 0.7)"
+            )
+        if self.merge_iou is not None and not 0.0 < self.merge_iou <= 1.0:
+            raise ValueError(f"eval.merge_iou={self.merge_iou}: allowed (0, 1] or None")
 
 
 #: the `TrainConfig` fields that only distillation reads
@@ -170,6 +194,24 @@ FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
 SCORING_ONLY_DATA = ("val_frame_stride",)
 
 
+def model_config_for(config: BenchConfig, **overrides: object) -> ModelConfig:
+    """The `ModelConfig` of a bench config's grid and widths."""
+    c, h, w = config.grid.shape
+    if h != w:
+        raise ValueError(f"grid {config.grid.shape}: only square BEV grids are supported")
+    backbone = BackboneConfig(
+        in_channels=c,
+        grid_size=h,
+        widths=tuple(config.model.widths),
+        collab_level=config.model.collab_level,
+        upsample=config.model.upsample,
+        cls_head_maps=config.model.cls_head_maps,
+        box_head_maps=config.model.box_head_maps,
+    )
+    overrides = {"v2v_hidden": config.model.v2v_hidden, **overrides}
+    return ModelConfig(backbone=backbone, grid=config.grid, anchors=config.anchors, **overrides)
+
+
 @dataclass(frozen=True)
 class BenchConfig:
     name: str
@@ -184,6 +226,13 @@ class BenchConfig:
 
     def __post_init__(self) -> None:
         check_kd_layers(self.train.kd_layers, self.model.collab_level)
+        # the network's sizes, checked now rather than after the cache is built
+        model = model_config_for(self)
+        r = self.model.compression_ratio_disconet16
+        try:
+            dataclasses.replace(model, compression_ratio=r)
+        except ValueError as err:
+            raise ValueError(f"model.compression_ratio_disconet16={r}: {err}") from None
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -440,6 +489,7 @@ def with_overrides(config: BenchConfig, assignments: Sequence[str]) -> BenchConf
     or a comma list for a tuple field; ValueError naming the bad part otherwise."""
     changed: list[str] = []
     set_here: set[str] = set()
+    parts: dict[str, object] = {}
     for text in assignments:
         key, sep, raw = text.partition("=")
         section, dot, name = key.strip().partition(".")
@@ -451,7 +501,7 @@ def with_overrides(config: BenchConfig, assignments: Sequence[str]) -> BenchConf
             raise ValueError(
                 f"--set {text!r}: unknown section {section!r}; allowed: {', '.join(OVERRIDABLE)}"
             )
-        part = getattr(config, section)
+        part = parts.get(section, getattr(config, section))
         names = [f.name for f in dataclasses.fields(part)]
         if name not in names:
             raise ValueError(
@@ -462,11 +512,18 @@ def with_overrides(config: BenchConfig, assignments: Sequence[str]) -> BenchConf
             part = dataclasses.replace(part, **{name: value})
         except (TypeError, ValueError) as exc:
             raise ValueError(f"--set {text!r}: {exc}") from None
-        config = dataclasses.replace(config, **{section: part})
+        parts[section] = part
         changed.append(f"{section}.{name}={value!r}")
         set_here.add(f"{section}.{name}")
     if not changed:
         return config
+    # the checks across sections (KD maps, network sizes) see all the assignments at once, so
+    # their order on the command line does not matter
+    try:
+        config = dataclasses.replace(config, **parts)
+    except ValueError as exc:
+        shown = " ".join(f"--set {t!r}" for t in assignments)
+        raise ValueError(f"{shown}: {exc}") from None
     # a setting asked for by name is the one that trains, in any precision
     cleared = {
         alternative: None

@@ -31,7 +31,7 @@ from benchmark.hardware import (
     uses_autocast,
     uses_channels_last,
 )
-from models.config import BackboneConfig, ModelConfig
+from models.config import ModelConfig
 
 CHECKPOINT_FORMAT = 1
 #: which occupancy grid a network reads
@@ -93,24 +93,6 @@ class TrainResult:
         if self.resumed_from:
             text += f" ({self.seconds:.0f} s in this run, resumed after epoch {self.resumed_from})"
         return text
-
-
-def model_config_for(config: BenchConfig, **overrides: object) -> ModelConfig:
-    """The `ModelConfig` of a bench config's grid and widths."""
-    c, h, w = config.grid.shape
-    if h != w:
-        raise ValueError(f"grid {config.grid.shape}: only square BEV grids are supported")
-    backbone = BackboneConfig(
-        in_channels=c,
-        grid_size=h,
-        widths=tuple(config.model.widths),
-        collab_level=config.model.collab_level,
-        upsample=config.model.upsample,
-        cls_head_maps=config.model.cls_head_maps,
-        box_head_maps=config.model.box_head_maps,
-    )
-    overrides = {"v2v_hidden": config.model.v2v_hidden, **overrides}
-    return ModelConfig(backbone=backbone, grid=config.grid, anchors=config.anchors, **overrides)
 
 
 # --------------------------------------------------------------------------- distributed

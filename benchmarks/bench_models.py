@@ -67,8 +67,7 @@ def settings_allowed() -> list[str]:
 def model_config(setting: str, overrides: Sequence[str] = ()):
     """The `ModelConfig` a setting names (see the module docstring), a `bench-*` one with
     `v2xsim bench`'s `--set` overrides applied; ValueError otherwise."""
-    from benchmark.configs import get_config
-    from benchmark.train import model_config_for
+    from benchmark.configs import get_config, model_config_for
     from models.config import ModelConfig
 
     if setting in MODEL_PRESETS:

@@ -7,8 +7,7 @@ from __future__ import annotations
 import pytest
 from bench_fixtures import benchmark_script
 
-from benchmark.configs import CPU, SMOKE, with_overrides
-from benchmark.train import model_config_for
+from benchmark.configs import CPU, SMOKE, model_config_for, with_overrides
 from models.config import ModelConfig
 
 

@@ -128,6 +128,20 @@ def test_a_bool_setting_takes_true_and_false_in_any_case() -> None:
         ("data.train_frame_stride=0", "data.train_frame_stride=0: must be a whole number >= 1"),
         ("data.frame_stride=-1", "data.frame_stride=-1: must be a whole number >= 1"),
         ("data.val_frame_stride=0", "data.val_frame_stride=0: must be a whole number >= 1"),
+        # accepted until session 50: they trained and scored, and gave junk or failed at scoring
+        ("eval.score_threshold=2", "eval.score_threshold=2.0: allowed [0, 1)"),
+        ("eval.score_threshold=-1", "eval.score_threshold=-1.0: allowed [0, 1)"),
+        ("eval.nms_iou=1.5", "eval.nms_iou=1.5: allowed [0, 1]"),
+        ("eval.iou_thresholds=()", "eval.iou_thresholds=(): need one or more distinct IoUs"),
+        ("eval.iou_thresholds=(0.5,1.5)", "eval.iou_thresholds=(0.5, 1.5): need one or more"),
+        ("eval.iou_thresholds=(0.5,0.5)", "eval.iou_thresholds=(0.5, 0.5): need one or more"),
+        ("eval.merge_iou=0", "eval.merge_iou=0.0: allowed (0, 1] or None"),
+        ("targets.positive_iou=1.5", "targets.positive_iou=1.5: allowed [0, 1)"),
+        ("train.milestones=(-1,)", "train.milestones=(-1,): must be epochs >= 1 in increasing"),
+        ("train.milestones=(8,3)", "train.milestones=(8, 3): must be epochs >= 1 in increasing"),
+        ("model.compression_ratio_disconet16=3", "compression_ratio_disconet16=3: compression_ra"),
+        ("model.compression_ratio_disconet16=64", "does not divide the 32 message channels"),
+        ("model.widths=(1,2)", "widths=(1, 2): need 5 positive channel counts"),
     ],
 )
 def test_bad_overrides_name_the_bad_part(assignment: str, message: str) -> None:
@@ -206,7 +220,7 @@ def test_a_schedule_that_cannot_train_is_refused_by_name(assignment: str, messag
 def test_v2v_hidden_reaches_the_network_and_keeps_old_fingerprints_at_own() -> None:
     """model.v2v_hidden came in session 47: "own" (the default) hashes as before it; "zeros"
     (the reference code's V2VNet) is another network, built with a zero GRU state."""
-    from benchmark.train import model_config_for
+    from benchmark.configs import model_config_for
     from models.registry import build_model
 
     assert with_overrides(CPU, ["model.v2v_hidden=own"]).fingerprint() == CPU.fingerprint()
@@ -234,3 +248,13 @@ def test_settings_lines_show_each_section_as_set_names_its_fields() -> None:
     # a printed value goes back through --set unchanged
     for printed in ("train.kd_layers=('H', 'M1', 'M2', 'M3')", "model.widths=(8, 16, 32, 64, 128)"):
         assert get_config("cpu", [printed]).settings_fingerprint() == CPU.settings_fingerprint()
+
+
+def test_checks_across_sections_see_every_assignment_whatever_their_order() -> None:
+    """A message of 8 channels cannot be compressed 16x: on its own the first assignment is
+    refused, and with the ratio changed too it is a valid config in either order."""
+    with pytest.raises(ValueError, match="does not divide the 8 message channels"):
+        get_config("cpu", ["model.widths=(8,16,8,64,128)"])
+    narrow = ["model.widths=(8,16,8,64,128)", "model.compression_ratio_disconet16=8"]
+    one, other = get_config("cpu", narrow), get_config("cpu", narrow[::-1])
+    assert one.model == other.model and one.model.compression_ratio_disconet16 == 8
