@@ -29,6 +29,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--version", default=None, help="dataset version (default: v1.0-trainval)")
     parser.add_argument("--out", default=None, help="output folder (default: data/bench/<config>)")
     parser.add_argument(
+        "--eval-data",
+        default=None,
+        metavar="DIR",
+        help="score on this dataset's test scenes instead of --data's (e.g. 100 new scenes "
+        "from `v2xsim generate --first-scene 100 --split test`); the networks still train on "
+        "--data, and the results go to <out>/<target>-eval-<its fingerprint>",
+    )
+    parser.add_argument(
         "--seed", type=int, default=None, help="seed for weights and data order (default 0)"
     )
     parser.add_argument(
@@ -93,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
         overrides=args.overrides,
         jobs=args.jobs,
         keep_epochs=args.keep_epochs,
+        eval_data=args.eval_data,
     )
     if args.seeds is not None:
         if args.seed is not None:

@@ -245,7 +245,9 @@ def training_order(rows: list[Row]) -> list[TrainJob]:
     return order
 
 
-def _describe_budget(config: BenchConfig, train_frames: int, test_frames: int) -> str:
+def _describe_budget(
+    config: BenchConfig, train_frames: int, test_frames: int, scored_on: str = "test frames"
+) -> str:
     tc = config.train
     steps_full = int(np.ceil(train_frames / tc.batch_frames))
     steps = steps_full if tc.steps_per_epoch is None else min(steps_full, tc.steps_per_epoch)
@@ -257,7 +259,7 @@ def _describe_budget(config: BenchConfig, train_frames: int, test_frames: int) -
         f"= {tc.epochs * steps * tc.batch_frames} frame passes (of {train_frames} training frames); "
         f"Adam lr {tc.lr}, MultiStepLR {list(tc.milestones)} x {tc.gamma}, "
         f"lambda_kd {tc.lambda_kd:g}{warmup}; "
-        f"scoring on {test_frames} test frames"
+        f"scoring on {test_frames} {scored_on}"
     )
 
 
@@ -291,11 +293,53 @@ def default_out_dir(config_name: str, overrides: Sequence[str] = ()) -> Path:
     return DEFAULT_OUT_ROOT / config.name
 
 
-def results_folder(out: Path, target: str, config_name: str, overrides: Sequence[str] = ()) -> Path:
-    """Where a run writes its results: `<out>/<target>`, a variant `<out>/<target>-<fp>`."""
-    if not overrides:
-        return Path(out) / target
-    return Path(out) / f"{target}-{get_config(config_name, overrides).settings_fingerprint()[:8]}"
+def results_folder(
+    out: Path,
+    target: str,
+    config_name: str,
+    overrides: Sequence[str] = (),
+    eval_fingerprint: str | None = None,
+) -> Path:
+    """Where a run writes its results: `<out>/<target>`, a variant `<out>/<target>-<fp>`; scored
+    on another dataset (`--eval-data`), `-eval-<its fingerprint>` after either."""
+    name = target
+    if overrides:
+        name += f"-{get_config(config_name, overrides).settings_fingerprint()[:8]}"
+    if eval_fingerprint is not None:
+        name += f"-eval-{eval_fingerprint[:8]}"
+    return Path(out) / name
+
+
+def eval_fingerprint(
+    dataroot: str | Path | None, version: str | None, eval_data: str | Path | None
+) -> str | None:
+    """The fingerprint of the `--eval-data` dataset that names a run's results folder, or None
+    where there is none or it is the training dataset (datasets that `run_bench` checked)."""
+    from benchmark.cache import dataset_fingerprint
+    from v2xsim.constants import DEFAULT_DATAROOT, DEFAULT_VERSION
+
+    if eval_data is None:
+        return None
+    version = version or DEFAULT_VERSION
+    scored = dataset_fingerprint(Path(eval_data), version)
+    trained = dataset_fingerprint(Path(dataroot or DEFAULT_DATAROOT), version)
+    return None if scored == trained else scored
+
+
+def open_eval_dataset(eval_data: str | Path, version: str, data_fingerprint: str):
+    """(reader, fingerprint) of the `--eval-data` dataset, or None where it is the training
+    dataset itself (its test split is what is scored anyway); ValueError naming it where it
+    is missing, invalid or has no test scenes."""
+    from benchmark.cache import dataset_fingerprint
+
+    try:
+        ds = open_dataset(Path(eval_data), version, flag="--eval-data")
+    except ValueError as exc:
+        raise ValueError(f"--eval-data {eval_data}: {exc}") from None
+    if not ds.split_scenes("test"):
+        raise ValueError(f"--eval-data {eval_data}: its test split has no scenes")
+    fingerprint = dataset_fingerprint(Path(eval_data), version)
+    return None if fingerprint == data_fingerprint else (ds, fingerprint)
 
 
 def run_bench(
@@ -312,8 +356,13 @@ def run_bench(
     jobs: int | None = None,
     cache_root: str | Path | None = None,
     keep_epochs: bool = False,
+    eval_data: str | Path | None = None,
 ) -> int:
     """Train what `target` needs (reusing finished checkpoints), score it, write results + plots.
+
+    `eval_data`: score on that dataset's test scenes (every `frame_stride`-th key frame, not
+    capped by `max_test_frames`) instead of the training dataset's, into
+    `results_folder(..., eval_fingerprint)`; the networks train on `dataroot` as always.
 
     `jobs`: networks trained at once (`benchmark.scheduler`; None: 2 on a CPU with 2+ cores).
     `keep_epochs`: the networks trained here keep each epoch's weights for a learning curve
@@ -334,7 +383,7 @@ def run_bench(
 
     import torch
 
-    from benchmark.cache import anchors_khw5, build_cache, dataset_fingerprint
+    from benchmark.cache import CACHED_SPLITS, anchors_khw5, build_cache, dataset_fingerprint
     from benchmark.data import FrameDataset
     from benchmark.hardware import FLOAT32_CHANNELS_LAST, describe_precision, training_precision
     from benchmark.scheduler import (
@@ -362,8 +411,10 @@ def run_bench(
         raise ValueError(
             f"dataset {dataroot} has no {' and no '.join(empty)} scenes; the benchmark needs "
             "both (a dataset from `v2xsim generate --split test` is a held-out set: score "
-            "trained networks on it with benchmarks/bootstrap_ap.py --eval-data)"
+            "networks trained on another dataset on it with `v2xsim bench --eval-data`)"
         )
+    fingerprint = dataset_fingerprint(dataroot, version)
+    held_out = None if eval_data is None else open_eval_dataset(eval_data, version, fingerprint)
     asked = config
     if training_precision(config.train.autocast_bf16, info.device) == FLOAT32_CHANNELS_LAST:
         config = config.for_float32_fallback()  # the same budget in float32: fewer steps
@@ -374,7 +425,6 @@ def run_bench(
     for line in config.settings_lines():
         say(line)
     make_output_dir(out)  # after the user's input is checked: a mistake leaves no empty folder
-    fingerprint = dataset_fingerprint(dataroot, version)
     jobs = JobFactory(config, fingerprint)
     rows = plan_rows(target, jobs)
     order = training_order(rows)
@@ -383,14 +433,20 @@ def run_bench(
         if path.is_file():
             load_checkpoint(path, config, job, seed)
     t0 = time.perf_counter()
-    if info.is_main:
-        cache = build_cache(ds, fingerprint, config, cache_root, progress=progress)
-    if info.world_size > 1:
-        import torch.distributed as dist
 
-        dist.barrier()
-    if not info.is_main:
-        cache = build_cache(ds, fingerprint, config, cache_root, progress=False)
+    def cached(reader, data_fingerprint: str, splits: Sequence[str] = CACHED_SPLITS):
+        """The cache, written by the main process alone while the others wait (torchrun)."""
+        if info.is_main:
+            built = build_cache(reader, data_fingerprint, config, cache_root, splits, progress)
+        if info.world_size > 1:
+            import torch.distributed as dist
+
+            dist.barrier()
+        if not info.is_main:
+            built = build_cache(reader, data_fingerprint, config, cache_root, splits, False)
+        return built
+
+    cache = cached(ds, fingerprint)
     say(f"cache {cache.folder} ({time.perf_counter() - t0:.1f} s)")
     anchors = anchors_khw5(config)
     train_set = FrameDataset(
@@ -404,7 +460,13 @@ def run_bench(
             f"dataset {dataroot} has {len(train_set)} training and {len(test_set)} test frames; "
             "the benchmark needs both (generate more scenes)"
         )
-    say(_describe_budget(config, len(train_set), len(test_set)))
+    scored_ds, scored_on = ds, "test frames"
+    if held_out is not None:  # its own cache key: the frames of its test scenes alone
+        scored_ds, eval_fp = held_out
+        eval_cache = cached(scored_ds, eval_fp, ("test",))
+        test_set = FrameDataset(eval_cache, "test", config.grid, anchors, config.data.max_agents)
+        scored_on = f"test frames of {eval_data}"
+    say(_describe_budget(config, len(train_set), len(test_set), scored_on))
 
     at_once = effective_jobs(order, config, out, at_once)
     threads = threads_per_job(at_once) if at_once > 1 else torch.get_num_threads()
@@ -444,11 +506,13 @@ def run_bench(
     if not info.is_main:
         return 0
 
-    results_dir = results_folder(out, target, config_name, overrides)
+    results_dir = results_folder(
+        out, target, config_name, overrides, held_out[1] if held_out is not None else None
+    )
     from benchmark.visibility import seen_by_self
 
     frames = [test_set.cached_frame(i) for i in range(len(test_set))]
-    others_only = [~seen for seen in seen_by_self(ds, frames, config)]
+    others_only = [~seen for seen in seen_by_self(scored_ds, frames, config)]
     results = score_rows(
         rows,
         config,
@@ -467,6 +531,9 @@ def run_bench(
         "dataset": str(dataroot),
         "version": version,
         "dataset_fingerprint": fingerprint,
+        # the dataset scored, where it is not the one trained on (--eval-data)
+        "eval_dataset": None if held_out is None else str(eval_data),
+        "eval_dataset_fingerprint": None if held_out is None else held_out[1],
         "cache": str(cache.folder),
         "seed": seed,
         "train_frames": len(train_set),
@@ -497,6 +564,12 @@ def run_bench(
         "compression": compression_section,
     }
     section = sections[target](results) if target in sections else ""
+    scored_line = ""
+    if held_out is not None:
+        scored_line = (
+            f"Scored on the {len(test_set)} test frames of `{eval_data}` (`--eval-data`, dataset "
+            f"{held_out[1]}); the networks trained on `{dataroot}` ({fingerprint})."
+        )
 
     json_path, md_path = write_results(
         results,
@@ -505,7 +578,7 @@ def run_bench(
         config=config.to_dict(),
         title=results_title(target),
         meta=meta,
-        sections=[section],
+        sections=[scored_line, section],
     )
     say(results_table(results))
     if target in ("all", "compression"):  # on the screen too; the ablations' stay in the file
@@ -559,12 +632,15 @@ def run_bench_seeds(
             cache_root=out / "cache",
             **options,
         )
-        folders.append(results_folder(out / f"seed-{seed}", target, config_name, overrides))
+        scored = eval_fingerprint(
+            options.get("dataroot"), options.get("version"), options.get("eval_data")
+        )
+        folders.append(results_folder(out / f"seed-{seed}", target, config_name, overrides, scored))
     if not setup_distributed().is_main:
         return 0
     summary = summarize_seeds(folders)
     json_path, md_path = write_seed_summary(
-        summary, results_folder(out, target, config_name, overrides)
+        summary, results_folder(out, target, config_name, overrides, scored)
     )
     log(summary_markdown(summary))
     log(f"wrote {json_path} and {md_path}")
@@ -587,14 +663,15 @@ def check_seeds(seeds: Sequence[int]) -> tuple[int, ...]:
     return seeds
 
 
-def open_dataset(dataroot: Path, version: str):
-    """The reader of a dataset that exists and passes validation; ValueError otherwise."""
+def open_dataset(dataroot: Path, version: str, flag: str = "--data"):
+    """The reader of a dataset that exists and passes validation; ValueError otherwise (a
+    missing folder: naming `flag`, the option that takes another)."""
     from v2xsim import V2XSim
     from v2xsim.errors import UserError
 
     if not Path(dataroot).is_dir():
         raise ValueError(
-            f"no dataset at {dataroot}; generate one with `v2xsim generate` or pass --data DIR"
+            f"no dataset at {dataroot}; generate one with `v2xsim generate` or pass {flag} DIR"
         )
     try:
         from v2xsim.validation import validate_dataset

@@ -547,6 +547,51 @@ def test_eval_data_scores_new_scenes_of_the_same_town(
     # the training dataset named as --eval-data is no held-out set: the plain reading
     same = _script("bootstrap_ap", network, *data, "--eval-data", tiny_dataset, "--samples", "20")
     assert same == plain
+
+    # `v2xsim bench --eval-data` scores the same network on the same frames, into a folder of
+    # its own; the checkpoint is reused and the plain results stay as they were
+    checkpoint = out / "checkpoints" / "lower-bound.pt"
+    before = checkpoint.stat().st_mtime_ns, (out / "lower-bound" / "results.json").read_bytes()
+    rc, stdout, err = _bench(
+        capsys, "lower-bound", *data, "--out", str(out), "--eval-data", str(held)
+    )
+    assert rc == 0, err
+    assert f"scoring on 12 test frames of {held}" in stdout
+    folders = sorted(p.name for p in out.glob("lower-bound-eval-*"))
+    assert len(folders) == 1
+    doc = json.loads((out / folders[0] / "results.json").read_text())
+    assert doc["meta"]["test_frames"] == 12 and doc["meta"]["eval_dataset"] == str(held)
+    fp = doc["meta"]["eval_dataset_fingerprint"]
+    assert folders[0] == f"lower-bound-eval-{fp[:8]}" and fp != doc["meta"]["dataset_fingerprint"]
+    assert (
+        f"Scored on the 12 test frames of `{held}`" in (out / folders[0] / "results.md").read_text()
+    )
+    assert (
+        checkpoint.stat().st_mtime_ns,
+        (out / "lower-bound" / "results.json").read_bytes(),
+    ) == before
+    row = next(r for r in doc["results"] if r["label"] == "Lower-bound")
+    point = re.search(r"AP@0\.5: (\d+\.\d) \[", scored).group(1)
+    assert f"{100 * row['ap_50']:.1f}" == point
+    # the training dataset as --eval-data: the plain results; a missing one: one line
+    rc, stdout, err = _bench(
+        capsys, "lower-bound", *data, "--out", str(out), "--eval-data", str(tiny_dataset)
+    )
+    assert rc == 0 and f"wrote {out / 'lower-bound' / 'results.json'}" in stdout, err
+    rc, _, err = _bench(capsys, "lower-bound", *data, "--out", str(out), "--eval-data", "nowhere")
+    assert rc == 2 and err.strip().endswith(
+        "--eval-data nowhere: no dataset at nowhere; "
+        "generate one with `v2xsim generate` or pass --eval-data DIR"
+    )
+    # per seed: each seed's reading and the summary go to the --eval-data folders
+    rc, _, err = _bench(
+        capsys, "lower-bound", *data, "--out", str(tmp_path / "seeds"), "--seeds", "0,1",
+        "--eval-data", str(held),
+    )  # fmt: skip
+    assert rc == 0, err
+    for where in ("seeds/seed-0", "seeds/seed-1", "seeds"):
+        assert len(list((tmp_path / where).glob(f"lower-bound-eval-{fp[:8]}"))) == 1, where
+    assert (tmp_path / "seeds" / f"lower-bound-eval-{fp[:8]}" / "seeds.md").is_file()
     for script, extra, message in (
         ("bootstrap_ap", ["--eval-data", tmp_path / "none"], f"--eval-data {tmp_path / 'none'}:"),
         ("bootstrap_ap", ["--eval-data", held, "--split", "val"], "its val split has no scenes"),
