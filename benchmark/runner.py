@@ -326,20 +326,18 @@ def eval_fingerprint(
     return None if scored == trained else scored
 
 
-def open_eval_dataset(eval_data: str | Path, version: str, data_fingerprint: str):
+def open_eval_dataset(eval_data: str | Path, version: str, dataroot: str | Path):
     """(reader, fingerprint) of the `--eval-data` dataset, or None where it is the training
     dataset itself (its test split is what is scored anyway); ValueError naming it where it
     is missing, invalid or has no test scenes."""
-    from benchmark.cache import dataset_fingerprint
-
     try:
         ds = open_dataset(Path(eval_data), version, flag="--eval-data")
     except ValueError as exc:
         raise ValueError(f"--eval-data {eval_data}: {exc}") from None
     if not ds.split_scenes("test"):
         raise ValueError(f"--eval-data {eval_data}: its test split has no scenes")
-    fingerprint = dataset_fingerprint(Path(eval_data), version)
-    return None if fingerprint == data_fingerprint else (ds, fingerprint)
+    fingerprint = eval_fingerprint(dataroot, version, eval_data)
+    return None if fingerprint is None else (ds, fingerprint)
 
 
 def run_bench(
@@ -414,7 +412,7 @@ def run_bench(
             "networks trained on another dataset on it with `v2xsim bench --eval-data`)"
         )
     fingerprint = dataset_fingerprint(dataroot, version)
-    held_out = None if eval_data is None else open_eval_dataset(eval_data, version, fingerprint)
+    held_out = None if eval_data is None else open_eval_dataset(eval_data, version, dataroot)
     asked = config
     if training_precision(config.train.autocast_bf16, info.device) == FLOAT32_CHANNELS_LAST:
         config = config.for_float32_fallback()  # the same budget in float32: fewer steps
