@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-#: targets that are not a single registered method
+#: targets that are not a single registered method (`models.registry.RESERVED_NAMES`)
 SUITES = ("all", "ablation-fusion", "ablation-kd", "compression")
 CONFIG_NAMES = ("smoke", "demo", "cpu", "paper")
 
@@ -28,6 +28,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--version", default=None, help="dataset version (default: v1.0-trainval)")
     parser.add_argument("--out", default=None, help="output folder (default: data/bench/<config>)")
+    parser.add_argument(
+        "--plugin",
+        dest="plugins",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="import this Python module (dotted name, or a .py file) first: it may register "
+        "methods of its own with models.registry.register_method (repeatable; docs/models.md)",
+    )
     parser.add_argument(
         "--eval-data",
         default=None,
@@ -102,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         keep_epochs=args.keep_epochs,
         eval_data=args.eval_data,
+        plugins=args.plugins,
     )
     if args.seeds is not None:
         if args.seed is not None:

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmark.configs import BenchConfig, EvalConfig, get_config, model_config_for
+from benchmark.plugins import load_plugins
 from benchmark.train import INPUT_OWN, INPUT_TEACHER, TrainJob
 from models.backbone import post_collaboration_maps
 from v2xsim.files import make_output_dir
@@ -355,9 +356,11 @@ def run_bench(
     cache_root: str | Path | None = None,
     keep_epochs: bool = False,
     eval_data: str | Path | None = None,
+    plugins: Sequence[str] = (),
 ) -> int:
     """Train what `target` needs (reusing finished checkpoints), score it, write results + plots.
 
+    `plugins`: modules imported first (`benchmark.plugins`), whose methods can be the target.
     `eval_data`: score on that dataset's test scenes (every `frame_stride`-th key frame, not
     capped by `max_test_frames`) instead of the training dataset's, into
     `results_folder(..., eval_fingerprint)`; the networks train on `dataroot` as always.
@@ -376,6 +379,7 @@ def run_bench(
     log = log or (lambda s: None)
     check_seed(seed)
     config = get_config(config_name, overrides)
+    added = load_plugins(plugins)
     if target not in METHODS and target not in SUITES:
         raise ValueError(f"unknown method {target!r}; allowed: {', '.join([*METHODS, *SUITES])}")
 
@@ -417,6 +421,8 @@ def run_bench(
     if training_precision(config.train.autocast_bf16, info.device) == FLOAT32_CHANNELS_LAST:
         config = config.for_float32_fallback()  # the same budget in float32: fewer steps
     say(f"bench {target}: config {config.name!r} ({config.description})")
+    if plugins:
+        say(f"plugins {', '.join(plugins)}: methods {', '.join(added) or 'none new'}")
     if line := float32_schedule_line(asked, config):
         say(line)
     say(f"config {config.name}:")

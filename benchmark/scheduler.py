@@ -23,6 +23,7 @@ from pathlib import Path
 
 from benchmark.configs import BenchConfig
 from benchmark.data import FrameDataset
+from benchmark.plugins import loaded_plugins
 from benchmark.train import DistInfo, TrainJob, TrainResult, is_finished, train_job
 
 
@@ -51,9 +52,12 @@ def check_jobs(jobs: int) -> int:
     return jobs
 
 
-def _init_worker(threads: int) -> None:
+def _init_worker(threads: int, plugins: Sequence[str] = ()) -> None:
     import torch
 
+    from benchmark.plugins import load_plugins
+
+    load_plugins(plugins)  # the methods of `bench --plugin`, which a spawned process lacks
     torch.set_num_threads(threads)
     torch.set_num_interop_threads(1)
     _exit_with_parent()
@@ -129,7 +133,7 @@ def train_all(
         # spawn, not fork: a forked child would inherit this process's torch threads and locks
         mp_context=mp.get_context("spawn"),
         initializer=_init_worker,
-        initargs=(threads_per_job(jobs),),
+        initargs=(threads_per_job(jobs), loaded_plugins()),
     )
     try:
         while waiting or running:

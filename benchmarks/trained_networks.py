@@ -32,6 +32,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--version", default="v1.0-trainval")
     parser.add_argument(
+        "--plugin",
+        dest="plugins",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="import this module (or .py file) first, as `v2xsim bench --plugin`: a ROW may "
+        "then be a method it registers",
+    )
+    parser.add_argument(
         "--eval-data",
         type=Path,
         default=None,
@@ -204,7 +213,12 @@ def load_network(row: Row, run: Path, trained_with: BenchConfig, epoch: int | No
 def resolve(args: argparse.Namespace) -> Networks:
     """The config, dataset and (row, run folder) of every ROW@RUN_DIR; SystemExit on a bad one."""
     from benchmark.cache import dataset_fingerprint
+    from benchmark.plugins import load_plugins
 
+    try:
+        load_plugins(getattr(args, "plugins", []))
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
     config = get_config(args.config)
     if getattr(args, "val_frame_stride", None) is not None:  # scoring only: no network changes
         stride = _val_frame_stride(args.val_frame_stride)

@@ -161,6 +161,24 @@ _SPECS = (
 
 METHODS: dict[str, MethodSpec] = {s.name: s for s in _SPECS}
 
+#: names a method may not take: `v2xsim bench`'s suites (`benchmark.command.SUITES`)
+RESERVED_NAMES = ("all", "ablation-fusion", "ablation-kd", "compression")
+
+
+def register_method(spec: MethodSpec) -> MethodSpec:
+    """Add a method of your own to `METHODS`, so that `build_model`, the bandwidth count and
+    `v2xsim bench NAME --plugin MODULE` know it (docs/models.md, "Your own method"); returns
+    `spec`. ValueError if the name is taken or not a plain lower-case name."""
+    name = spec.name
+    if not name or not all(c.isalnum() or c in "-_" for c in name) or name != name.lower():
+        raise ValueError(f"method name {name!r}: use lower-case letters, digits, '-' and '_'")
+    if name in METHODS or name in RESERVED_NAMES:
+        raise ValueError(
+            f"method name {name!r} is taken; taken: {', '.join([*METHODS, *RESERVED_NAMES])}"
+        )
+    METHODS[name] = spec
+    return spec
+
 
 def overridden_settings(name: str, config: ModelConfig) -> list[str]:
     """ "field='config value' -> 'used value'" for each setting method `name` pins to another

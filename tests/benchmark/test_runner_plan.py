@@ -145,7 +145,8 @@ def test_the_float32_line_names_lambda_kd_only_where_a_layer_is_distilled() -> N
 def test_the_command_line_knows_every_suite_the_runner_plans():
     """command.py keeps its own list (it must not import the runner's torch): the two agree."""
     from benchmark import command, runner
+    from models.registry import RESERVED_NAMES
 
-    assert command.SUITES == runner.SUITES
+    assert command.SUITES == runner.SUITES == RESERVED_NAMES  # no method may take a suite's name
     jobs = JobFactory(get_config("smoke"), "data")
     assert all(plan_rows(suite, jobs) for suite in runner.SUITES)

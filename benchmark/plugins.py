@@ -1,0 +1,63 @@
+"""`v2xsim bench --plugin MODULE`: import a module of the user's before the benchmark starts, so
+that the methods it registers (`models.registry.register_method`) can be benched like ours.
+
+A spawned training worker (`benchmark.scheduler`) starts with our registry alone, so it imports
+the same plugins first: `loaded_plugins()` is what it is handed.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+#: plugin reference as given -> the methods it registered (each is imported once per process)
+_LOADED: dict[str, list[str]] = {}
+
+
+def load_plugins(refs: Sequence[str]) -> list[str]:
+    """Import each plugin (a dotted module name, or the path of a .py file) once; the names of
+    the methods they registered. ValueError with one line naming the plugin that fails."""
+    from models.registry import METHODS
+
+    names: list[str] = []
+    for ref in refs:
+        if ref not in _LOADED:
+            before = set(METHODS)
+            _import(ref)
+            _LOADED[ref] = [name for name in METHODS if name not in before]
+        names += _LOADED[ref]
+    return names
+
+
+def loaded_plugins() -> tuple[str, ...]:
+    """The plugins this process has loaded, in order."""
+    return tuple(_LOADED)
+
+
+def _import(ref: str):
+    path = Path(ref)
+    try:
+        if ref.endswith(".py"):
+            if not path.is_file():
+                raise ValueError(f"--plugin {ref}: no such file")
+            name = f"v2xsim_plugin_{path.stem}_{len(_LOADED)}"
+            spec = importlib.util.spec_from_file_location(name, path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[name] = module
+            try:
+                spec.loader.exec_module(module)
+            except BaseException:
+                del sys.modules[name]
+                raise
+            return module
+        return importlib.import_module(ref)
+    except ValueError as exc:
+        message = str(exc)
+        raise ValueError(
+            message if message.startswith("--plugin") else f"--plugin {ref}: {message}"
+        ) from None
+    except Exception as exc:  # the plugin's own error: named, in one line
+        raise ValueError(f"--plugin {ref}: {type(exc).__name__}: {exc}") from None
