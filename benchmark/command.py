@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 
+from benchmark.plugins import add_plugin_argument
+
 #: targets that are not a single registered method (`models.registry.RESERVED_NAMES`)
 SUITES = ("all", "ablation-fusion", "ablation-kd", "compression")
 CONFIG_NAMES = ("smoke", "demo", "cpu", "paper")
@@ -28,15 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--version", default=None, help="dataset version (default: v1.0-trainval)")
     parser.add_argument("--out", default=None, help="output folder (default: data/bench/<config>)")
-    parser.add_argument(
-        "--plugin",
-        dest="plugins",
-        action="append",
-        default=[],
-        metavar="MODULE",
-        help="import this Python module (dotted name, or a .py file) first: it may register "
-        "methods of its own with models.registry.register_method (repeatable; docs/models.md)",
-    )
+    add_plugin_argument(parser, "repeatable (docs/models.md)")
     parser.add_argument(
         "--eval-data",
         default=None,

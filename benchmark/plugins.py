@@ -7,6 +7,7 @@ the same plugins first: `loaded_plugins()` is what it is handed.
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import importlib.util
 import sys
@@ -15,6 +16,19 @@ from pathlib import Path
 
 #: plugin reference as given -> the methods it registered (each is imported once per process)
 _LOADED: dict[str, list[str]] = {}
+
+
+def add_plugin_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    """`--plugin MODULE` (repeatable) into `args.plugins`; `what` ends its help."""
+    parser.add_argument(
+        "--plugin",
+        dest="plugins",
+        action="append",
+        default=[],
+        metavar="MODULE",
+        help="import this Python module (dotted name, or a .py file) first: it may register "
+        f"methods of its own with models.registry.register_method; {what}",
+    )
 
 
 def load_plugins(refs: Sequence[str]) -> list[str]:

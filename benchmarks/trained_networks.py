@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from benchmark.configs import BenchConfig, get_config, with_overrides
+from benchmark.plugins import add_plugin_argument
 from benchmark.report import signed
 from benchmark.runner import SUITES, JobFactory, Row, open_dataset, plan_rows
 from benchmark.visibility import GROUND_CLEARANCE_M
@@ -31,15 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--data", type=Path, default=Path("data/v2xsim"), help="the dataset the networks trained on"
     )
     parser.add_argument("--version", default="v1.0-trainval")
-    parser.add_argument(
-        "--plugin",
-        dest="plugins",
-        action="append",
-        default=[],
-        metavar="MODULE",
-        help="import this module (or .py file) first, as `v2xsim bench --plugin`: a ROW may "
-        "then be a method it registers",
-    )
+    add_plugin_argument(parser, "a ROW may then be one of them, as in `v2xsim bench --plugin`")
     parser.add_argument(
         "--eval-data",
         type=Path,
