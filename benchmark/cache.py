@@ -112,6 +112,8 @@ def cache_key(
         "data": data_fingerprint,
         "config": config.cache_fingerprint(splits),
     }
+    if tuple(splits) != CACHED_SPLITS:  # another set of splits is another cache (the default
+        payload["splits"] = list(splits)  # one's key is unchanged, so its caches stay valid)
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 
 

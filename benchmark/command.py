@@ -40,6 +40,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--data, and the results go to <out>/<target>-eval-<its fingerprint>",
     )
     parser.add_argument(
+        "--eval-split",
+        choices=("test", "val"),
+        default="test",
+        help="the split scored (default test); val, to choose a setting without looking at test, "
+        "writes <out>/<target>-val",
+    )
+    parser.add_argument(
         "--seed", type=int, default=None, help="seed for weights and data order (default 0)"
     )
     parser.add_argument(
@@ -105,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         keep_epochs=args.keep_epochs,
         eval_data=args.eval_data,
+        eval_split=args.eval_split,
         plugins=args.plugins,
     )
     if args.seeds is not None:

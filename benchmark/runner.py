@@ -26,6 +26,8 @@ from models.backbone import post_collaboration_maps
 from v2xsim.files import make_output_dir
 
 SUITES: tuple[str, ...] = ("all", "ablation-fusion", "ablation-kd", "compression")
+#: the splits `run_bench` can score (`--eval-split`); train is what it trains on
+EVAL_SPLITS: tuple[str, ...] = ("test", "val")
 DEFAULT_OUT_ROOT = Path("data/bench")
 #: Table 3's strategies ("no" = the lower-bound network)
 FUSION_STRATEGIES: tuple[str, ...] = (
@@ -300,14 +302,18 @@ def results_folder(
     config_name: str,
     overrides: Sequence[str] = (),
     eval_fingerprint: str | None = None,
+    eval_split: str = "test",
 ) -> Path:
     """Where a run writes its results: `<out>/<target>`, a variant `<out>/<target>-<fp>`; scored
-    on another dataset (`--eval-data`), `-eval-<its fingerprint>` after either."""
+    on another dataset (`--eval-data`), `-eval-<its fingerprint>` after either, and on the val
+    split (`--eval-split val`), `-val` last."""
     name = target
     if overrides:
         name += f"-{get_config(config_name, overrides).settings_fingerprint()[:8]}"
     if eval_fingerprint is not None:
         name += f"-eval-{eval_fingerprint[:8]}"
+    if eval_split != "test":
+        name += f"-{eval_split}"
     return Path(out) / name
 
 
@@ -327,16 +333,17 @@ def eval_fingerprint(
     return None if scored == trained else scored
 
 
-def open_eval_dataset(eval_data: str | Path, version: str, dataroot: str | Path):
+def open_eval_dataset(
+    eval_data: str | Path, version: str, dataroot: str | Path, split: str = "test"
+):
     """(reader, fingerprint) of the `--eval-data` dataset, or None where it is the training
-    dataset itself (its test split is what is scored anyway); ValueError naming it where it
-    is missing, invalid or has no test scenes."""
+    dataset itself; ValueError naming it where it is missing, invalid or has no `split` scenes."""
     try:
         ds = open_dataset(Path(eval_data), version, flag="--eval-data")
     except ValueError as exc:
         raise ValueError(f"--eval-data {eval_data}: {exc}") from None
-    if not ds.split_scenes("test"):
-        raise ValueError(f"--eval-data {eval_data}: its test split has no scenes")
+    if not ds.split_scenes(split):
+        raise ValueError(f"--eval-data {eval_data}: its {split} split has no scenes")
     fingerprint = eval_fingerprint(dataroot, version, eval_data)
     return None if fingerprint is None else (ds, fingerprint)
 
@@ -356,11 +363,14 @@ def run_bench(
     cache_root: str | Path | None = None,
     keep_epochs: bool = False,
     eval_data: str | Path | None = None,
+    eval_split: str = "test",
     plugins: Sequence[str] = (),
 ) -> int:
     """Train what `target` needs (reusing finished checkpoints), score it, write results + plots.
 
     `plugins`: modules imported first (`benchmark.plugins`), whose methods can be the target.
+    `eval_split`: "val" scores the val scenes (every `data.stride("val")`-th key frame), e.g. to
+    choose a setting without looking at test, into `results_folder(..., eval_split="val")`.
     `eval_data`: score on that dataset's test scenes (every `frame_stride`-th key frame, not
     capped by `max_test_frames`) instead of the training dataset's, into
     `results_folder(..., eval_fingerprint)`; the networks train on `dataroot` as always.
@@ -415,8 +425,14 @@ def run_bench(
             "both (a dataset from `v2xsim generate --split test` is a held-out set: score "
             "networks trained on another dataset on it with `v2xsim bench --eval-data`)"
         )
+    if eval_split not in EVAL_SPLITS:
+        raise ValueError(f"--eval-split {eval_split!r}; allowed: {', '.join(EVAL_SPLITS)}")
     fingerprint = dataset_fingerprint(dataroot, version)
-    held_out = None if eval_data is None else open_eval_dataset(eval_data, version, dataroot)
+    held_out = None
+    if eval_data is not None:
+        held_out = open_eval_dataset(eval_data, version, dataroot, eval_split)
+    if held_out is None and not ds.split_scenes(eval_split):
+        raise ValueError(f"dataset {dataroot} has no {eval_split} scenes to score")
     asked = config
     if training_precision(config.train.autocast_bf16, info.device) == FLOAT32_CHANNELS_LAST:
         config = config.for_float32_fallback()  # the same budget in float32: fewer steps
@@ -464,12 +480,13 @@ def run_bench(
             f"dataset {dataroot} has {len(train_set)} training and {len(test_set)} test frames; "
             "the benchmark needs both (generate more scenes)"
         )
-    scored_ds, scored_on = ds, "test frames"
-    if held_out is not None:  # its own cache key: the frames of its test scenes alone
-        scored_ds, eval_fp = held_out
-        eval_cache = cached(scored_ds, eval_fp, ("test",))
-        test_set = FrameDataset(eval_cache, "test", config.grid, anchors, config.data.max_agents)
-        scored_on = f"test frames of {eval_data}"
+    scored_ds, scored_fp = held_out if held_out is not None else (ds, fingerprint)
+    scored_on = f"{eval_split} frames" + (f" of {eval_data}" if held_out is not None else "")
+    if held_out is not None or eval_split != "test":  # a cache key of its own: that split alone
+        eval_cache = cached(scored_ds, scored_fp, (eval_split,))
+        test_set = FrameDataset(
+            eval_cache, eval_split, config.grid, anchors, config.data.max_agents
+        )
     say(_describe_budget(config, len(train_set), len(test_set), scored_on))
 
     at_once = effective_jobs(order, config, out, at_once)
@@ -511,7 +528,12 @@ def run_bench(
         return 0
 
     results_dir = results_folder(
-        out, target, config_name, overrides, held_out[1] if held_out is not None else None
+        out,
+        target,
+        config_name,
+        overrides,
+        held_out[1] if held_out is not None else None,
+        eval_split,
     )
     from benchmark.visibility import seen_by_self
 
@@ -538,6 +560,7 @@ def run_bench(
         # the dataset scored, where it is not the one trained on (--eval-data)
         "eval_dataset": None if held_out is None else str(eval_data),
         "eval_dataset_fingerprint": None if held_out is None else held_out[1],
+        "eval_split": eval_split,
         "cache": str(cache.folder),
         "seed": seed,
         "train_frames": len(train_set),
@@ -571,9 +594,11 @@ def run_bench(
     scored_line = ""
     if held_out is not None:
         scored_line = (
-            f"Scored on the {len(test_set)} test frames of `{eval_data}` (`--eval-data`, dataset "
-            f"{held_out[1]}); the networks trained on `{dataroot}` ({fingerprint})."
+            f"Scored on the {len(test_set)} {eval_split} frames of `{eval_data}` (`--eval-data`, "
+            f"dataset {held_out[1]}); the networks trained on `{dataroot}` ({fingerprint})."
         )
+    elif eval_split != "test":
+        scored_line = f"Scored on the {len(test_set)} {eval_split} frames, not on test."
 
     json_path, md_path = write_results(
         results,
@@ -639,12 +664,15 @@ def run_bench_seeds(
         scored = eval_fingerprint(
             options.get("dataroot"), options.get("version"), options.get("eval_data")
         )
-        folders.append(results_folder(out / f"seed-{seed}", target, config_name, overrides, scored))
+        split = options.get("eval_split", "test")
+        folders.append(
+            results_folder(out / f"seed-{seed}", target, config_name, overrides, scored, split)
+        )
     if not setup_distributed().is_main:
         return 0
     summary = summarize_seeds(folders)
     json_path, md_path = write_seed_summary(
-        summary, results_folder(out, target, config_name, overrides, scored)
+        summary, results_folder(out, target, config_name, overrides, scored, split)
     )
     log(summary_markdown(summary))
     log(f"wrote {json_path} and {md_path}")

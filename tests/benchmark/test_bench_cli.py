@@ -12,6 +12,7 @@ import pytest
 from bench_fixtures import TABLE1_NETWORKS
 
 from benchmark.report import signed
+from v2xsim import V2XSim
 from v2xsim.cli import main
 from v2xsim.generation import GenerateOptions, generate_dataset
 from v2xsim.sources import SyntheticSource
@@ -583,6 +584,19 @@ def test_eval_data_scores_new_scenes_of_the_same_town(
         "--eval-data nowhere: no dataset at nowhere; "
         "generate one with `v2xsim generate` or pass --eval-data DIR"
     )
+    # the val split: scored alone, into its own folder, the checkpoint still reused
+    rc, stdout, err = _bench(capsys, "lower-bound", *data, "--out", str(out), "--eval-split", "val")
+    assert rc == 0, err
+    val = json.loads((out / "lower-bound-val" / "results.json").read_text())["meta"]
+    val_scenes = len(V2XSim(version="v1.0-trainval", dataroot=tiny_dataset).split_scenes("val"))
+    assert val["eval_split"] == "val" and val["test_frames"] == 3 * val_scenes > 0
+    assert f"scoring on {3 * val_scenes} val frames" in stdout
+    assert checkpoint.stat().st_mtime_ns == before[0]
+    rc, _, err = _bench(
+        capsys, "lower-bound", *data, "--out", str(out), "--eval-data", str(held),
+        "--eval-split", "val",
+    )  # fmt: skip
+    assert rc == 2 and f"--eval-data {held}: its val split has no scenes" in err
     # per seed: each seed's reading and the summary go to the --eval-data folders
     rc, _, err = _bench(
         capsys, "lower-bound", *data, "--out", str(tmp_path / "seeds"), "--seeds", "0,1",

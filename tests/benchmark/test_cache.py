@@ -133,6 +133,16 @@ def test_a_val_stride_keeps_the_train_and_test_cache_and_thins_val(tmp_path: Pat
     assert (every.num_frames("val"), thinned.num_frames("val")) == (12, 6)
 
 
+def test_a_cache_of_other_splits_is_not_the_default_one(tmp_path: Path) -> None:
+    """`bench --eval-split val` caches val alone beside the train / test cache, in the same
+    folder: it had the same key, found that cache and scored its 0 val frames."""
+    reader = FakeReader(frames=6)
+    default = build_cache(reader, "fp", SMOKE, tmp_path, progress=False)
+    val = build_cache(reader, "fp", SMOKE, tmp_path, splits=("val",), progress=False)
+    assert val.folder != default.folder and val.num_frames("val") == 12
+    assert build_cache(reader, "fp", SMOKE, tmp_path).folder == default.folder  # reused
+
+
 def test_each_cached_frame_knows_its_scene(tmp_path: Path) -> None:
     """A scene bootstrap draws whole scenes: every frame must name the scene it came from."""
     cache = build_cache(FakeReader(frames=3), "fp", SMOKE, tmp_path, progress=False)
