@@ -13,6 +13,8 @@ from benchmark.plugins import add_plugin_argument
 #: targets that are not a single registered method (`models.registry.RESERVED_NAMES`)
 SUITES = ("all", "ablation-fusion", "ablation-kd", "compression")
 CONFIG_NAMES = ("smoke", "demo", "cpu", "paper")
+#: the splits `--eval-split` scores (`benchmark.runner.EVAL_SPLITS`)
+EVAL_SPLITS = ("test", "val")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--eval-split",
-        choices=("test", "val"),
+        choices=EVAL_SPLITS,
         default="test",
         help="the split scored (default test); val, to choose a setting without looking at test, "
         "writes <out>/<target>-val",

@@ -23,7 +23,7 @@ from pathlib import Path
 
 from benchmark.configs import BenchConfig
 from benchmark.data import FrameDataset
-from benchmark.plugins import loaded_plugins
+from benchmark.plugins import load_plugins, loaded_plugins
 from benchmark.train import DistInfo, TrainJob, TrainResult, is_finished, train_job
 
 
@@ -54,8 +54,6 @@ def check_jobs(jobs: int) -> int:
 
 def _init_worker(threads: int, plugins: Sequence[str] = ()) -> None:
     import torch
-
-    from benchmark.plugins import load_plugins
 
     load_plugins(plugins)  # the methods of `bench --plugin`, which a spawned process lacks
     torch.set_num_threads(threads)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from benchmark.configs import BenchConfig, get_config, with_overrides
-from benchmark.plugins import add_plugin_argument
+from benchmark.plugins import add_plugin_argument, load_plugins
 from benchmark.report import signed
 from benchmark.runner import SUITES, JobFactory, Row, open_dataset, plan_rows
 from benchmark.visibility import GROUND_CLEARANCE_M
@@ -206,7 +206,6 @@ def load_network(row: Row, run: Path, trained_with: BenchConfig, epoch: int | No
 def resolve(args: argparse.Namespace) -> Networks:
     """The config, dataset and (row, run folder) of every ROW@RUN_DIR; SystemExit on a bad one."""
     from benchmark.cache import dataset_fingerprint
-    from benchmark.plugins import load_plugins
 
     try:
         load_plugins(getattr(args, "plugins", []))

@@ -148,5 +148,6 @@ def test_the_command_line_knows_every_suite_the_runner_plans():
     from models.registry import RESERVED_NAMES
 
     assert command.SUITES == runner.SUITES == RESERVED_NAMES  # no method may take a suite's name
+    assert command.EVAL_SPLITS == runner.EVAL_SPLITS
     jobs = JobFactory(get_config("smoke"), "data")
     assert all(plan_rows(suite, jobs) for suite in runner.SUITES)
