@@ -318,23 +318,21 @@ def results_folder(
 
 
 def eval_fingerprint(
-    dataroot: str | Path | None, version: str | None, eval_data: str | Path | None
+    eval_data: str | Path | None, version: str | None, data_fingerprint: str
 ) -> str | None:
     """The fingerprint of the `--eval-data` dataset that names a run's results folder, or None
-    where there is none or it is the training dataset (datasets that `run_bench` checked)."""
+    where there is none or it is the training dataset (`data_fingerprint`)."""
     from benchmark.cache import dataset_fingerprint
-    from v2xsim.constants import DEFAULT_DATAROOT, DEFAULT_VERSION
+    from v2xsim.constants import DEFAULT_VERSION
 
     if eval_data is None:
         return None
-    version = version or DEFAULT_VERSION
-    scored = dataset_fingerprint(Path(eval_data), version)
-    trained = dataset_fingerprint(Path(dataroot or DEFAULT_DATAROOT), version)
-    return None if scored == trained else scored
+    scored = dataset_fingerprint(Path(eval_data), version or DEFAULT_VERSION)
+    return None if scored == data_fingerprint else scored
 
 
 def open_eval_dataset(
-    eval_data: str | Path, version: str, dataroot: str | Path, split: str = "test"
+    eval_data: str | Path, version: str, data_fingerprint: str, split: str = "test"
 ):
     """(reader, fingerprint) of the `--eval-data` dataset, or None where it is the training
     dataset itself; ValueError naming it where it is missing, invalid or has no `split` scenes."""
@@ -344,7 +342,7 @@ def open_eval_dataset(
         raise ValueError(f"--eval-data {eval_data}: {exc}") from None
     if not ds.split_scenes(split):
         raise ValueError(f"--eval-data {eval_data}: its {split} split has no scenes")
-    fingerprint = eval_fingerprint(dataroot, version, eval_data)
+    fingerprint = eval_fingerprint(eval_data, version, data_fingerprint)
     return None if fingerprint is None else (ds, fingerprint)
 
 
@@ -430,7 +428,7 @@ def run_bench(
     fingerprint = dataset_fingerprint(dataroot, version)
     held_out = None
     if eval_data is not None:
-        held_out = open_eval_dataset(eval_data, version, dataroot, eval_split)
+        held_out = open_eval_dataset(eval_data, version, fingerprint, eval_split)
     if held_out is None and not ds.split_scenes(eval_split):
         raise ValueError(f"dataset {dataroot} has no {eval_split} scenes to score")
     asked = config
@@ -527,14 +525,8 @@ def run_bench(
     if not info.is_main:
         return 0
 
-    results_dir = results_folder(
-        out,
-        target,
-        config_name,
-        overrides,
-        held_out[1] if held_out is not None else None,
-        eval_split,
-    )
+    eval_fp = held_out[1] if held_out is not None else None
+    results_dir = results_folder(out, target, config_name, overrides, eval_fp, eval_split)
     from benchmark.visibility import seen_by_self
 
     frames = [test_set.cached_frame(i) for i in range(len(test_set))]
@@ -559,7 +551,7 @@ def run_bench(
         "dataset_fingerprint": fingerprint,
         # the dataset scored, where it is not the one trained on (--eval-data)
         "eval_dataset": None if held_out is None else str(eval_data),
-        "eval_dataset_fingerprint": None if held_out is None else held_out[1],
+        "eval_dataset_fingerprint": eval_fp,
         "eval_split": eval_split,
         "cache": str(cache.folder),
         "seed": seed,
@@ -595,7 +587,7 @@ def run_bench(
     if held_out is not None:
         scored_line = (
             f"Scored on the {len(test_set)} {eval_split} frames of `{eval_data}` (`--eval-data`, "
-            f"dataset {held_out[1]}); the networks trained on `{dataroot}` ({fingerprint})."
+            f"dataset {eval_fp}); the networks trained on `{dataroot}` ({fingerprint})."
         )
     elif eval_split != "test":
         scored_line = f"Scored on the {len(test_set)} {eval_split} frames, not on test."
@@ -648,7 +640,11 @@ def run_bench_seeds(
     log = log or (lambda s: None)
     seeds = check_seeds(seeds)
     out = Path(out_dir) if out_dir is not None else default_out_dir(config_name, overrides)
+    from benchmark.cache import dataset_fingerprint
+    from v2xsim.constants import DEFAULT_DATAROOT, DEFAULT_VERSION
+
     folders = []
+    scored = None
     for k, seed in enumerate(seeds, 1):
         log(f"seed {seed} ({k} of {len(seeds)}): {out / f'seed-{seed}'}")
         run_bench(
@@ -661,9 +657,10 @@ def run_bench_seeds(
             cache_root=out / "cache",
             **options,
         )
-        scored = eval_fingerprint(
-            options.get("dataroot"), options.get("version"), options.get("eval_data")
-        )
+        if k == 1 and options.get("eval_data") is not None:  # checked by the first run
+            version = options.get("version") or DEFAULT_VERSION
+            trained = dataset_fingerprint(options.get("dataroot") or DEFAULT_DATAROOT, version)
+            scored = eval_fingerprint(options.get("eval_data"), version, trained)
         split = options.get("eval_split", "test")
         folders.append(
             results_folder(out / f"seed-{seed}", target, config_name, overrides, scored, split)
