@@ -6,6 +6,8 @@ overlap in BEV, which is why the reference code suppresses at an IoU as low as 0
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from benchmark.rotated_iou import as_boxes, rotated_iou_matrix, rotated_iou_pairs
@@ -30,6 +32,82 @@ def score_order(scores: np.ndarray) -> np.ndarray:
     return np.argsort(-np.asarray(scores, dtype=np.float64), kind="stable")
 
 
+_PAIR_BLOCK = 4_000_000  # box pairs a distance test looks at at once (bounds temporary memory)
+
+
+def _near_pairs(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(i, j) int64 arrays, i < j, ordered by i then j, of the pairs of (N, 5) boxes whose
+    circumscribed circles meet: the only pairs that can have an IoU above 0."""
+    n = boxes.shape[0]
+    radius = 0.5 * np.hypot(boxes[:, 2], boxes[:, 3])
+    rows_per_block = max(1, _PAIR_BLOCK // max(n, 1))
+    found_i, found_j = [], []
+    for start in range(0, n, rows_per_block):
+        rows = slice(start, min(n, start + rows_per_block))
+        dist = np.hypot(
+            boxes[rows, None, 0] - boxes[None, :, 0], boxes[rows, None, 1] - boxes[None, :, 1]
+        )
+        near = dist < radius[rows, None] + radius[None, :]
+        near &= np.arange(n)[None, :] > np.arange(rows.start, rows.stop)[:, None]
+        i, j = np.nonzero(near)
+        found_i.append(i + start)
+        found_j.append(j)
+    if not found_i:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    return np.concatenate(found_i).astype(np.int64), np.concatenate(found_j).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class _RankedOverlaps:
+    """Boxes in descending score order and the rotated IoU of every pair that may overlap."""
+
+    order: np.ndarray  #: (N,) indices of the input boxes, best score first
+    i: np.ndarray  #: (P,) rank of the higher-scored box of each pair
+    j: np.ndarray  #: (P,) rank of the lower-scored box, i < j
+    iou: np.ndarray  #: (P,) their IoU
+
+    @classmethod
+    def of(cls, boxes: np.ndarray, scores: np.ndarray) -> _RankedOverlaps:
+        order = score_order(scores)
+        ranked = boxes[order]
+        i, j = _near_pairs(ranked)
+        return cls(order, i, j, rotated_iou_pairs(ranked[i], ranked[j]))
+
+    def greedy(self, iou_threshold: float, max_kept: int | None) -> np.ndarray:
+        """Ranks kept by greedy NMS: a box goes when a kept higher-ranked box overlaps it at
+        IoU > `iou_threshold`. One IoU pass for all pairs, then a walk over the ranks."""
+        n = self.order.size
+        over = self.iou > iou_threshold
+        suppressor, suppressed = self.i[over], self.j[over]  # still ordered by suppressor
+        bounds = np.searchsorted(suppressor, np.arange(n + 1))
+        alive = np.ones(n, dtype=bool)
+        kept: list[int] = []
+        for rank in range(n):
+            if not alive[rank]:
+                continue
+            kept.append(rank)
+            if max_kept is not None and len(kept) >= max_kept:
+                break
+            alive[suppressed[bounds[rank] : bounds[rank + 1]]] = False
+        return np.array(kept, dtype=np.int64)
+
+    def iou_rows(self, ranks: np.ndarray) -> np.ndarray:
+        """(K, N) IoU of the boxes at `ranks` with every box, by rank (1 with themselves)."""
+        n = self.order.size
+        full = np.zeros((n, n), dtype=np.float64)
+        full[self.i, self.j] = self.iou
+        full[self.j, self.i] = self.iou
+        np.fill_diagonal(full, 1.0)
+        return full[ranks]
+
+
+def _check_nms_arguments(iou_threshold: float, max_kept: int | None) -> None:
+    if not 0.0 <= iou_threshold <= 1.0:
+        raise ValueError(f"iou_threshold must be in [0, 1], got {iou_threshold}")
+    if max_kept is not None and max_kept < 1:
+        raise ValueError(f"max_kept must be >= 1 or None, got {max_kept}")
+
+
 def rotated_nms(
     boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max_kept: int | None = None
 ) -> np.ndarray:
@@ -38,34 +116,19 @@ def rotated_nms(
     A box is dropped when its rotated IoU with an already kept, higher-ranked box is strictly
     greater than `iou_threshold`. Ties in score are broken by the lower index first. With
     `max_kept`, the pass stops once that many boxes are kept (same result as truncating).
-    IoUs are computed lazily, kept box against the boxes still alive, so a dense cluster of
-    boxes costs one sweep, not all pairs.
+    The IoUs of every pair whose circumscribed circles meet are computed in one vectorised
+    pass (a per-kept-box pass paid numpy's call overhead once per kept box).
     """
     b = as_boxes(boxes)
     s = _as_scores(scores, b.shape[0])
-    if not 0.0 <= iou_threshold <= 1.0:
-        raise ValueError(f"iou_threshold must be in [0, 1], got {iou_threshold}")
-    if max_kept is not None and max_kept < 1:
-        raise ValueError(f"max_kept must be >= 1 or None, got {max_kept}")
-    order = score_order(s)
-    n = order.size
-    ranked = b[order]
-    radius = 0.5 * np.hypot(ranked[:, 2], ranked[:, 3])
-    alive = np.ones(n, dtype=bool)
-    kept: list[int] = []
-    for rank in range(n):
-        if not alive[rank]:
-            continue
-        kept.append(rank)
-        if max_kept is not None and len(kept) >= max_kept:
-            break
-        rest = rank + 1 + np.flatnonzero(alive[rank + 1 :])
-        dist = np.hypot(ranked[rest, 0] - ranked[rank, 0], ranked[rest, 1] - ranked[rank, 1])
-        near = rest[dist < radius[rank] + radius[rest]]
-        if near.size:
-            iou = rotated_iou_pairs(np.broadcast_to(ranked[rank], (near.size, 5)), ranked[near])
-            alive[near[iou > iou_threshold]] = False
-    return order[np.array(kept, dtype=np.int64)].astype(np.int64)
+    _check_nms_arguments(iou_threshold, max_kept)
+    overlaps = _RankedOverlaps.of(b, s)
+    return overlaps.order[overlaps.greedy(iou_threshold, max_kept)]
+
+
+def _check_merge_iou(merge_iou: float) -> None:
+    if not 0.0 < merge_iou <= 1.0:
+        raise ValueError(f"merge_iou must be in (0, 1], got {merge_iou}")
 
 
 def merge_boxes(
@@ -82,11 +145,17 @@ def merge_boxes(
     w = np.asarray(weights, dtype=np.float64).reshape(-1)
     if w.shape[0] != c.shape[0]:
         raise ValueError(f"weights must have one value per candidate ({c.shape[0]}), got {len(w)}")
-    if not 0.0 < merge_iou <= 1.0:
-        raise ValueError(f"merge_iou must be in (0, 1], got {merge_iou}")
+    _check_merge_iou(merge_iou)
     if not len(k) or not len(c):
         return k.copy()
-    vote = np.where(rotated_iou_matrix(k, c) >= merge_iou, w[None, :], 0.0)  # (K, C)
+    return _vote(k, c, w, rotated_iou_matrix(k, c), merge_iou)
+
+
+def _vote(
+    k: np.ndarray, c: np.ndarray, w: np.ndarray, iou: np.ndarray, merge_iou: float
+) -> np.ndarray:
+    """`merge_boxes` given the (K, C) IoU of the kept boxes with the candidates."""
+    vote = np.where(iou >= merge_iou, w[None, :], 0.0)  # (K, C)
     total = vote.sum(axis=1)
     out = k.copy()
     has = total > 0
@@ -125,11 +194,17 @@ def postprocess_detections(
     for name, value in (("max_detections", max_detections), ("pre_nms_max", pre_nms_max)):
         if value is not None and value < 1:
             raise ValueError(f"{name} must be >= 1 or None, got {value}")
+    _check_nms_arguments(nms_iou, max_detections)
+    if merge_iou is not None:
+        _check_merge_iou(merge_iou)
     idx = np.flatnonzero(s > score_threshold)
     idx = idx[score_order(s[idx])]
     if pre_nms_max is not None:
         idx = idx[:pre_nms_max]
-    keep = idx[rotated_nms(b[idx], s[idx], nms_iou, max_kept=max_detections)]
-    if merge_iou is not None:
-        return merge_boxes(b[keep], b[idx], s[idx], merge_iou), s[keep]
+    overlaps = _RankedOverlaps.of(b[idx], s[idx])  # idx is sorted, so ranks are positions
+    kept_ranks = overlaps.greedy(nms_iou, max_detections)
+    keep = idx[kept_ranks]
+    if merge_iou is not None and keep.size:
+        iou = overlaps.iou_rows(kept_ranks)  # the NMS pass's IoUs, reused for the votes
+        return _vote(b[keep], b[idx], s[idx], iou, merge_iou), s[keep]
     return b[keep], s[keep]
