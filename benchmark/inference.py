@@ -1,7 +1,7 @@
 """Run a trained network over the test frames and score it.
 
 Per agent of every test frame: sigmoid scores of every anchor, the best candidates decoded
-(`models.anchors.decode_boxes`), then `benchmark.nms.postprocess_detections` (score threshold,
+(`models.anchors.decode_boxes`), then `benchmark.nms.postprocess_many` (score threshold,
 rotated NMS). Late-fusion variants move every agent's final boxes into each ego agent's frame
 (`benchmark.late_fusion.late_fuse`, one more NMS) and keep those whose centre is in the ego's
 crop. AP is pooled over every (frame, agent) entry (`benchmark.evaluate.evaluate_detections`).
@@ -19,7 +19,7 @@ from tqdm import tqdm
 from benchmark.data import FrameDataset, collate_frames
 from benchmark.evaluate import FrameDetections, evaluate_detections, subset_matches
 from benchmark.late_fusion import late_fuse
-from benchmark.nms import postprocess_detections
+from benchmark.nms import postprocess_many
 from benchmark.train import INPUT_TEACHER
 from models.anchors import decode_boxes
 from models.bev_geometry import BevGridSpec
@@ -46,15 +46,18 @@ class Scores:
     extra: dict = field(default_factory=dict)
 
 
-def _decode_agent(
+#: frames whose crops go through NMS together (`benchmark.nms.postprocess_many`)
+POSTPROCESS_FRAMES = 16
+
+
+def _candidates(
     cls_logits: torch.Tensor,
     box_deltas: torch.Tensor,
     anchors_flat: torch.Tensor,
     threshold: float,
-    nms_iou: float,
-    merge_iou: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """cls_logits [K, H, W], box_deltas [K, 6, H, W] of one agent -> final (boxes, scores)."""
+    """cls_logits [K, H, W], box_deltas [K, 6, H, W] of one agent -> the decoded boxes and
+    scores of its best anchors above `threshold` (at most PRE_DECODE_MAX), before NMS."""
     scores = torch.sigmoid(cls_logits.float()).reshape(-1)
     cand = torch.nonzero(scores > threshold).reshape(-1)
     if cand.numel() > PRE_DECODE_MAX:
@@ -65,13 +68,7 @@ def _decode_agent(
     deltas = box_deltas.float().permute(0, 2, 3, 1).reshape(-1, six)[cand]
     boxes = decode_boxes(deltas.double(), anchors_flat[cand]).cpu().numpy()
     ok = np.isfinite(boxes).all(axis=1)
-    return postprocess_detections(
-        boxes[ok],
-        scores[cand].cpu().numpy().astype(np.float64)[ok],
-        threshold,
-        nms_iou,
-        merge_iou=merge_iou,
-    )
+    return boxes[ok], scores[cand].cpu().numpy().astype(np.float64)[ok]
 
 
 @torch.no_grad()
@@ -91,6 +88,8 @@ def predict(
     """Final detections of every agent of every frame of `dataset` (dataset order).
 
     `merge_iou`: weighted NMS (`benchmark.nms.postprocess_detections`); None = plain NMS.
+    The crops of POSTPROCESS_FRAMES frames at a time go through NMS together (same results
+    as one by one, fewer numpy calls).
     """
     device = device or torch.device("cpu")
     model = model.to(device).eval()
@@ -98,28 +97,36 @@ def predict(
     anchors_flat = torch.as_tensor(dataset.anchors_flat, dtype=torch.float64, device=device)
     loader = DataLoader(dataset, batch_size=batch_frames, shuffle=False, collate_fn=collate_frames)
     preds: list[FramePredictions] = []
+    pending: list[tuple[int, list[tuple[np.ndarray, np.ndarray]], np.ndarray | None]] = []
+
+    def flush() -> None:
+        crops = [crop for _, frame_crops, _ in pending for crop in frame_crops]
+        final = iter(postprocess_many(crops, score_threshold, nms_iou, merge_iou=merge_iou))
+        for frame_index, frame_crops, ew in pending:
+            kept = [next(final) for _ in frame_crops]
+            boxes, scores = [b for b, _ in kept], [s for _, s in kept]
+            preds.append(FramePredictions(frame_index, boxes, scores, ew))
+        pending.clear()
+
     for batch in tqdm(loader, desc=desc, unit="batch", disable=not progress, leave=False):
         batch = batch.to(device)
         bev = batch.teacher_bev if input_grid == INPUT_TEACHER else batch.bev
         out = model(bev, batch.agent_mask, batch.lidar_i_SE3_lidar_j)
         for b in range(batch.batch_size):
             n = int(batch.agent_mask[b].sum())
-            boxes, scores = [], []
-            for a in range(n):
-                bx, sc = _decode_agent(
-                    out.cls_logits[b, a],
-                    out.box_deltas[b, a],
-                    anchors_flat,
-                    score_threshold,
-                    nms_iou,
-                    merge_iou,
+            crops = [
+                _candidates(
+                    out.cls_logits[b, a], out.box_deltas[b, a], anchors_flat, score_threshold
                 )
-                boxes.append(bx)
-                scores.append(sc)
+                for a in range(n)
+            ]
             ew = None
-            if out.edge_weights is not None and len(preds) < keep_edge_weights:
+            if out.edge_weights is not None and len(preds) + len(pending) < keep_edge_weights:
                 ew = out.edge_weights[b, :n, :n].float().cpu().numpy()
-            preds.append(FramePredictions(int(batch.frame_index[b]), boxes, scores, ew))
+            pending.append((int(batch.frame_index[b]), crops, ew))
+        if len(pending) >= POSTPROCESS_FRAMES:
+            flush()
+    flush()
     return preds
 
 

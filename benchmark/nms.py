@@ -6,11 +6,16 @@ overlap in BEV, which is why the reference code suppresses at an IoU as low as 0
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
 
 import numpy as np
 
-from benchmark.rotated_iou import as_boxes, rotated_iou_matrix, rotated_iou_pairs
+from benchmark.rotated_iou import (
+    as_boxes,
+    rotated_iou_matrices,
+    rotated_iou_matrix,
+    rotated_iou_pairs,
+)
 
 SCORE_THRESHOLD = 0.7  # reference post-processing: keep scores strictly above this
 NMS_IOU = 0.01  # reference post-processing: suppress a box whose IoU with a kept one exceeds this
@@ -32,80 +37,62 @@ def score_order(scores: np.ndarray) -> np.ndarray:
     return np.argsort(-np.asarray(scores, dtype=np.float64), kind="stable")
 
 
-_PAIR_BLOCK = 4_000_000  # box pairs a distance test looks at at once (bounds temporary memory)
-
-
-def _near_pairs(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(i, j) int64 arrays, i < j, ordered by i then j, of the pairs of (N, 5) boxes whose
-    circumscribed circles meet: the only pairs that can have an IoU above 0."""
-    n = boxes.shape[0]
-    radius = 0.5 * np.hypot(boxes[:, 2], boxes[:, 3])
-    rows_per_block = max(1, _PAIR_BLOCK // max(n, 1))
-    found_i, found_j = [], []
-    for start in range(0, n, rows_per_block):
-        rows = slice(start, min(n, start + rows_per_block))
-        dist = np.hypot(
-            boxes[rows, None, 0] - boxes[None, :, 0], boxes[rows, None, 1] - boxes[None, :, 1]
-        )
-        near = dist < radius[rows, None] + radius[None, :]
-        near &= np.arange(n)[None, :] > np.arange(rows.start, rows.stop)[:, None]
-        i, j = np.nonzero(near)
-        found_i.append(i + start)
-        found_j.append(j)
-    if not found_i:
-        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    return np.concatenate(found_i).astype(np.int64), np.concatenate(found_j).astype(np.int64)
-
-
-@dataclass(frozen=True)
-class _RankedOverlaps:
-    """Boxes in descending score order and the rotated IoU of every pair that may overlap."""
-
-    order: np.ndarray  #: (N,) indices of the input boxes, best score first
-    i: np.ndarray  #: (P,) rank of the higher-scored box of each pair
-    j: np.ndarray  #: (P,) rank of the lower-scored box, i < j
-    iou: np.ndarray  #: (P,) their IoU
-
-    @classmethod
-    def of(cls, boxes: np.ndarray, scores: np.ndarray) -> _RankedOverlaps:
-        order = score_order(scores)
-        ranked = boxes[order]
-        i, j = _near_pairs(ranked)
-        return cls(order, i, j, rotated_iou_pairs(ranked[i], ranked[j]))
-
-    def greedy(self, iou_threshold: float, max_kept: int | None) -> np.ndarray:
-        """Ranks kept by greedy NMS: a box goes when a kept higher-ranked box overlaps it at
-        IoU > `iou_threshold`. One IoU pass for all pairs, then a walk over the ranks."""
-        n = self.order.size
-        over = self.iou > iou_threshold
-        suppressor, suppressed = self.i[over], self.j[over]  # still ordered by suppressor
-        bounds = np.searchsorted(suppressor, np.arange(n + 1))
-        alive = np.ones(n, dtype=bool)
-        kept: list[int] = []
-        for rank in range(n):
-            if not alive[rank]:
-                continue
-            kept.append(rank)
-            if max_kept is not None and len(kept) >= max_kept:
-                break
-            alive[suppressed[bounds[rank] : bounds[rank + 1]]] = False
-        return np.array(kept, dtype=np.int64)
-
-    def iou_rows(self, ranks: np.ndarray) -> np.ndarray:
-        """(K, N) IoU of the boxes at `ranks` with every box, by rank (1 with themselves)."""
-        n = self.order.size
-        full = np.zeros((n, n), dtype=np.float64)
-        full[self.i, self.j] = self.iou
-        full[self.j, self.i] = self.iou
-        np.fill_diagonal(full, 1.0)
-        return full[ranks]
-
-
 def _check_nms_arguments(iou_threshold: float, max_kept: int | None) -> None:
     if not 0.0 <= iou_threshold <= 1.0:
         raise ValueError(f"iou_threshold must be in [0, 1], got {iou_threshold}")
     if max_kept is not None and max_kept < 1:
         raise ValueError(f"max_kept must be >= 1 or None, got {max_kept}")
+
+
+def _greedy_nms_many(
+    ranked: list[np.ndarray], iou_threshold: float, max_kept: int | None
+) -> list[np.ndarray]:
+    """Greedy NMS of several independent sets of boxes at once, each in descending score order:
+    (K_c,) int64 kept positions per set.
+
+    Round r keeps every set's r-th box: its best box not yet kept or suppressed (everything
+    above it is settled, so nothing can suppress it any more), then suppresses, in one IoU call
+    for all sets, the open boxes of its set that it overlaps at IoU > `iou_threshold`. Only pairs
+    whose circumscribed circles meet are computed. The rounds are as many as the most boxes a
+    set keeps, not the sum over sets: numpy's per-call cost is paid per round.
+    """
+    sizes = np.array([len(r) for r in ranked], dtype=np.int64)
+    total = int(sizes.sum())
+    kept: list[list[int]] = [[] for _ in ranked]
+    if total == 0:
+        return [np.zeros(0, dtype=np.int64) for _ in ranked]
+    boxes = np.concatenate([r for r in ranked if len(r)])
+    set_of = np.repeat(np.arange(len(ranked)), sizes)
+    start_of = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    radius = 0.5 * np.hypot(boxes[:, 2], boxes[:, 3])
+    open_ = np.ones(total, dtype=bool)  # neither kept nor suppressed yet
+    counts = np.zeros(len(ranked), dtype=np.int64)
+    while True:
+        idx = np.flatnonzero(open_)
+        if idx.size == 0:
+            break
+        sets = set_of[idx]
+        first = np.ones(idx.size, dtype=bool)
+        first[1:] = sets[1:] != sets[:-1]
+        heads = idx[first]  # each set's best open box: kept
+        open_[heads] = False
+        for head, c in zip(heads.tolist(), set_of[heads].tolist(), strict=True):
+            kept[c].append(head - int(start_of[c]))
+        counts[set_of[heads]] += 1
+        if max_kept is not None:
+            open_ &= counts[set_of] < max_kept  # a full set keeps nothing more
+        head_of_set = np.full(len(ranked), -1, dtype=np.int64)
+        head_of_set[set_of[heads]] = heads
+        rest = idx[~first]
+        rest = rest[open_[rest]]
+        head = head_of_set[set_of[rest]]
+        dist = np.hypot(boxes[rest, 0] - boxes[head, 0], boxes[rest, 1] - boxes[head, 1])
+        near = dist < radius[rest] + radius[head]
+        rest, head = rest[near], head[near]
+        if rest.size:
+            iou = rotated_iou_pairs(boxes[head], boxes[rest])
+            open_[rest[iou > iou_threshold]] = False
+    return [np.array(k, dtype=np.int64) for k in kept]
 
 
 def rotated_nms(
@@ -116,14 +103,14 @@ def rotated_nms(
     A box is dropped when its rotated IoU with an already kept, higher-ranked box is strictly
     greater than `iou_threshold`. Ties in score are broken by the lower index first. With
     `max_kept`, the pass stops once that many boxes are kept (same result as truncating).
-    The IoUs of every pair whose circumscribed circles meet are computed in one vectorised
-    pass (a per-kept-box pass paid numpy's call overhead once per kept box).
+    IoUs are computed lazily, kept box against the boxes still open, so a dense cluster of
+    boxes costs one sweep, not all pairs.
     """
     b = as_boxes(boxes)
     s = _as_scores(scores, b.shape[0])
     _check_nms_arguments(iou_threshold, max_kept)
-    overlaps = _RankedOverlaps.of(b, s)
-    return overlaps.order[overlaps.greedy(iou_threshold, max_kept)]
+    order = score_order(s)
+    return order[_greedy_nms_many([b[order]], iou_threshold, max_kept)[0]]
 
 
 def _check_merge_iou(merge_iou: float) -> None:
@@ -189,22 +176,43 @@ def postprocess_detections(
     overlapping it at IoU >= `merge_iou`; its score stays the highest. Returns ((K, 5) float64
     boxes, (K,) float64 scores) in descending score order.
     """
-    b = as_boxes(boxes)
-    s = _as_scores(scores, b.shape[0])
+    return postprocess_many(
+        [(boxes, scores)], score_threshold, nms_iou, max_detections, pre_nms_max, merge_iou
+    )[0]
+
+
+def postprocess_many(
+    crops: Sequence[tuple[np.ndarray, np.ndarray]],
+    score_threshold: float = SCORE_THRESHOLD,
+    nms_iou: float = NMS_IOU,
+    max_detections: int | None = MAX_DETECTIONS,
+    pre_nms_max: int | None = PRE_NMS_MAX,
+    merge_iou: float | None = None,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """`postprocess_detections` of every (boxes, scores) crop of `crops`, each on its own (the
+    same results), with the IoU work of all of them batched: one call per NMS round and one for
+    the votes, where crop by crop paid numpy's per-call cost once per kept box."""
     for name, value in (("max_detections", max_detections), ("pre_nms_max", pre_nms_max)):
         if value is not None and value < 1:
             raise ValueError(f"{name} must be >= 1 or None, got {value}")
     _check_nms_arguments(nms_iou, max_detections)
     if merge_iou is not None:
         _check_merge_iou(merge_iou)
-    idx = np.flatnonzero(s > score_threshold)
-    idx = idx[score_order(s[idx])]
-    if pre_nms_max is not None:
-        idx = idx[:pre_nms_max]
-    overlaps = _RankedOverlaps.of(b[idx], s[idx])  # idx is sorted, so ranks are positions
-    kept_ranks = overlaps.greedy(nms_iou, max_detections)
-    keep = idx[kept_ranks]
-    if merge_iou is not None and keep.size:
-        iou = overlaps.iou_rows(kept_ranks)  # the NMS pass's IoUs, reused for the votes
-        return _vote(b[keep], b[idx], s[idx], iou, merge_iou), s[keep]
-    return b[keep], s[keep]
+    prepared = []
+    for boxes, scores in crops:
+        b = as_boxes(boxes)
+        s = _as_scores(scores, b.shape[0])
+        idx = np.flatnonzero(s > score_threshold)
+        idx = idx[score_order(s[idx])][:pre_nms_max]
+        prepared.append((b, s, idx))
+    kept = _greedy_nms_many([b[idx] for b, _, idx in prepared], nms_iou, max_detections)
+    keeps = [idx[k] for (_, _, idx), k in zip(prepared, kept, strict=True)]
+    if merge_iou is None:
+        return [(b[keep], s[keep]) for (b, s, _), keep in zip(prepared, keeps, strict=True)]
+    ious = rotated_iou_matrices(  # only IoU >= merge_iou votes: the rest need not be exact
+        [(b[keep], b[idx]) for (b, _, idx), keep in zip(prepared, keeps, strict=True)], merge_iou
+    )
+    return [
+        (_vote(b[keep], b[idx], s[idx], iou, merge_iou), s[keep])
+        for (b, s, idx), keep, iou in zip(prepared, keeps, ious, strict=True)
+    ]

@@ -13,12 +13,15 @@ radians; any frame, as long as both arguments share it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from sim.geometry import bev_box_corners
 
 _INSIDE_TOL_M = 1e-9  # corners this close to an edge count as inside
 _PARALLEL_TOL = 1e-12  # |edge x edge| below this (m^2) treats two edges as parallel
+_BOUND_MARGIN = 1e-9  # slack of the IoU bound's test against rounding
 _CHUNK_PAIRS = 65_536  # pairs a polygon step works on at once (bounds temporary memory)
 
 
@@ -42,6 +45,28 @@ def may_overlap(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
     radius_b = 0.5 * np.hypot(boxes_b[:, 2], boxes_b[:, 3])
     dist = np.hypot(boxes_a[:, 0] - boxes_b[:, 0], boxes_a[:, 1] - boxes_b[:, 1])
     return dist < radius_a + radius_b
+
+
+def iou_upper_bound(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
+    """(P,) an upper bound of the IoU of (P, 5) box pairs from their axis-aligned bounding
+    boxes: the intersection is at most theirs, so IoU <= I / (area_a + area_b - I)."""
+
+    def extents(boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c, s = np.abs(np.cos(boxes[:, 4])), np.abs(np.sin(boxes[:, 4]))
+        half_l, half_w = boxes[:, 3] / 2, boxes[:, 2] / 2
+        return half_l * c + half_w * s, half_l * s + half_w * c
+
+    (ax, ay), (bx, by) = extents(boxes_a), extents(boxes_b)
+    overlap_x = np.minimum(boxes_a[:, 0] + ax, boxes_b[:, 0] + bx) - np.maximum(
+        boxes_a[:, 0] - ax, boxes_b[:, 0] - bx
+    )
+    overlap_y = np.minimum(boxes_a[:, 1] + ay, boxes_b[:, 1] + by) - np.maximum(
+        boxes_a[:, 1] - ay, boxes_b[:, 1] - by
+    )
+    inter = np.clip(overlap_x, 0.0, None) * np.clip(overlap_y, 0.0, None)
+    union = boxes_a[:, 2] * boxes_a[:, 3] + boxes_b[:, 2] * boxes_b[:, 3] - inter
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(union > 0, inter / union, np.where(inter > 0, np.inf, 0.0))
 
 
 def _inside(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:
@@ -126,14 +151,35 @@ def rotated_iou_pairs(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
 
 def rotated_iou_matrix(boxes_a: np.ndarray, boxes_b: np.ndarray) -> np.ndarray:
     """(N, M) float64 BEV IoU of every (N, 5) box in `boxes_a` with every (M, 5) box in `boxes_b`."""
-    a = as_boxes(boxes_a, "boxes_a")
-    b = as_boxes(boxes_b, "boxes_b")
-    n, m = a.shape[0], b.shape[0]
-    out = np.zeros((n, m), dtype=np.float64)
-    if n == 0 or m == 0:
-        return out
-    rows, cols = np.divmod(np.arange(n * m), m)
-    near = may_overlap(a[rows], b[cols])
-    rows, cols = rows[near], cols[near]
-    out[rows, cols] = rotated_iou_pairs(a[rows], b[cols])
-    return out
+    return rotated_iou_matrices([(boxes_a, boxes_b)])[0]
+
+
+def rotated_iou_matrices(
+    pairs: Sequence[tuple[np.ndarray, np.ndarray]], at_least: float = 0.0
+) -> list[np.ndarray]:
+    """`rotated_iou_matrix(a, b)` of every (a, b) of `pairs`, the polygon work of all of them in
+    one vectorised pass (many small matrices cost numpy's per-call overhead once, not each).
+
+    With `at_least` > 0 an entry whose IoU cannot reach it (`iou_upper_bound`, with a margin
+    for rounding) is 0 without polygon work: for callers that only compare with `at_least`.
+    """
+    checked = [(as_boxes(a, "boxes_a"), as_boxes(b, "boxes_b")) for a, b in pairs]
+    sizes = [len(a) * len(b) for a, b in checked]
+    flat = np.zeros(sum(sizes), dtype=np.float64)
+    if flat.size:
+        rows, cols = [], []
+        for a, b in checked:
+            r, c = np.divmod(np.arange(len(a) * len(b)), len(b))
+            rows.append(a[r])
+            cols.append(b[c])
+        all_a, all_b = np.concatenate(rows), np.concatenate(cols)
+        maybe = may_overlap(all_a, all_b)
+        if at_least > 0:
+            maybe &= iou_upper_bound(all_a, all_b) >= at_least - _BOUND_MARGIN
+        near = np.flatnonzero(maybe)
+        flat[near] = rotated_iou_pairs(all_a[near], all_b[near])
+    ends = np.cumsum(sizes)
+    return [
+        flat[end - size : end].reshape(len(a), len(b))
+        for (a, b), size, end in zip(checked, sizes, ends, strict=True)
+    ]

@@ -149,3 +149,59 @@ def test_weighted_nms_rejects_a_bad_merge_iou():
 
     with pytest.raises(ValueError, match="merge_iou must be in"):
         merge_boxes(np.stack([car(0, 0)]), np.stack([car(0, 0)]), np.ones(1), 0.0)
+
+
+def _cluster_crop(rng: np.random.Generator, cars: int) -> tuple[np.ndarray, np.ndarray]:
+    """Candidates as a detector gives them: a jittered cluster around each car, plus clutter."""
+    centres = rng.uniform(-25, 25, (cars, 2))
+    size = rng.integers(1, 12, cars)
+    boxes = [
+        np.column_stack(
+            [
+                c + rng.normal(0, 0.3, (k, 2)),
+                rng.normal(2.0, 0.1, k),
+                rng.normal(4.5, 0.2, k),
+                yaw + rng.normal(0, 0.1, k),
+            ]
+        )
+        for c, k, yaw in zip(centres, size, rng.uniform(-np.pi, np.pi, cars), strict=True)
+    ]
+    clutter = np.column_stack(
+        [rng.uniform(-25, 25, (5, 2)), np.full(5, 2.0), np.full(5, 4.5), rng.uniform(-3, 3, 5)]
+    )
+    boxes = np.concatenate([*boxes, clutter]) if cars else clutter
+    return boxes, np.round(rng.uniform(0.0, 1.0, len(boxes)), 2)  # rounded: tied scores too
+
+
+def test_postprocess_many_is_each_crop_on_its_own():
+    from benchmark.nms import postprocess_many
+
+    rng = np.random.default_rng(7)
+    crops = [_cluster_crop(rng, cars) for cars in (0, 1, 6, 12, 3)]
+    crops.insert(2, (np.zeros((0, 5)), np.zeros(0)))  # an agent with no candidates
+    for merge_iou in (None, 0.5):
+        for max_detections in (None, 3):
+            together = postprocess_many(
+                crops, 0.3, 0.01, max_detections=max_detections, merge_iou=merge_iou
+            )
+            assert len(together) == len(crops)
+            for (boxes, scores), (got_boxes, got_scores) in zip(crops, together, strict=True):
+                alone = postprocess_detections(
+                    boxes, scores, 0.3, 0.01, max_detections=max_detections, merge_iou=merge_iou
+                )
+                np.testing.assert_array_equal(got_boxes, alone[0])
+                np.testing.assert_array_equal(got_scores, alone[1])
+    # and the plain NMS of each crop is the plain greedy loop's
+    for boxes, scores in crops:
+        kept = rotated_nms(boxes, scores, 0.01)
+        np.testing.assert_array_equal(kept, greedy_reference(boxes, scores, 0.01))
+
+
+def test_postprocess_many_of_no_crops_and_bad_settings():
+    from benchmark.nms import postprocess_many
+
+    assert postprocess_many([]) == []
+    with pytest.raises(ValueError, match="max_detections must be >= 1"):
+        postprocess_many([(np.zeros((0, 5)), np.zeros(0))], max_detections=0)
+    with pytest.raises(ValueError, match="merge_iou must be in"):
+        postprocess_many([(np.zeros((0, 5)), np.zeros(0))], merge_iou=0.0)

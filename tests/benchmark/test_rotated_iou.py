@@ -113,3 +113,39 @@ def test_pairs_agree_with_matrix_diagonal():
 def test_bad_input_is_a_value_error(bad):
     with pytest.raises(ValueError, match="boxes_a"):
         rotated_iou_matrix(bad, np.zeros((1, 5)))
+
+
+def test_upper_bound_is_never_below_the_iou():
+    from benchmark.rotated_iou import iou_upper_bound
+
+    rng = np.random.default_rng(5)
+    a, b = random_boxes(rng, 4000, 3.0), random_boxes(rng, 4000, 3.0)
+    exact = rotated_iou_pairs(a, b)
+    bound = iou_upper_bound(a, b)
+    assert (bound >= exact - 1e-12).all()
+    assert (bound < 1.0).mean() > 0.5  # it is a real bound, not everything 1
+    aligned = a.copy()
+    aligned[:, 4] = 0.0  # axis-aligned pairs: the bound is the IoU itself
+    same = aligned + np.array([0.3, -0.2, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(
+        iou_upper_bound(aligned, same), rotated_iou_pairs(aligned, same), atol=1e-12
+    )
+
+
+def test_matrices_are_each_matrix_and_at_least_drops_only_what_cannot_reach_it():
+    from benchmark.rotated_iou import rotated_iou_matrices
+
+    rng = np.random.default_rng(6)
+    pairs = [
+        (random_boxes(rng, n, 3.0), random_boxes(rng, m, 3.0))
+        for n, m in ((5, 7), (0, 3), (9, 1), (4, 0))
+    ]
+    for got, (a, b) in zip(rotated_iou_matrices(pairs), pairs, strict=True):
+        np.testing.assert_array_equal(got, rotated_iou_matrix(a, b))
+    dropped = 0
+    for got, (a, b) in zip(rotated_iou_matrices(pairs, at_least=0.3), pairs, strict=True):
+        full = rotated_iou_matrix(a, b)
+        np.testing.assert_array_equal(got[full >= 0.3], full[full >= 0.3])
+        assert ((got == full) | (got == 0)).all()
+        dropped += int(((got == 0) & (full > 0)).sum())
+    assert dropped > 0  # the bound did skip overlapping pairs below 0.3
