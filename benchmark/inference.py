@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from benchmark.data import FrameDataset, collate_frames
 from benchmark.evaluate import FrameDetections, evaluate_detections, subset_matches
-from benchmark.late_fusion import late_fuse
+from benchmark.late_fusion import late_fuse_many
 from benchmark.nms import postprocess_many
 from benchmark.train import INPUT_TEACHER
 from models.anchors import decode_boxes
@@ -142,22 +142,27 @@ def _in_crop(boxes: np.ndarray, grid: BevGridSpec) -> np.ndarray:
 def entries(
     preds: list[FramePredictions], dataset: FrameDataset, late: bool, nms_iou: float
 ) -> tuple[list[FrameDetections], list[np.ndarray]]:
-    """(detections, ground truths), one entry per agent of every frame; late = late fusion."""
-    dets: list[FrameDetections] = []
-    gts: list[np.ndarray] = []
-    for p in preds:
-        frame = dataset.cached_frame(p.dataset_index)
-        n = len(p.boxes)
-        for i in range(n):
-            if late:
-                transforms = [frame.lidar_i_SE3_lidar_j[i, k].astype(np.float64) for k in range(n)]
-                boxes, scores = late_fuse(p.boxes, p.scores, transforms, nms_iou)
-                keep = _in_crop(boxes, dataset.grid)
-                boxes, scores = boxes[keep], scores[keep]
-            else:
-                boxes, scores = p.boxes[i], p.scores[i]
-            dets.append(FrameDetections(boxes, scores))
-            gts.append(frame.boxes_of(i).astype(np.float64))
+    """(detections, ground truths), one entry per agent of every frame; late = late fusion
+    (every ego of every frame fused at once: `benchmark.late_fusion.late_fuse_many`)."""
+    frames = [dataset.cached_frame(p.dataset_index) for p in preds]
+    slots = [
+        (p, frame, i) for p, frame in zip(preds, frames, strict=True) for i in range(len(p.boxes))
+    ]
+    gts = [frame.boxes_of(i).astype(np.float64) for _, frame, i in slots]
+    if not late:
+        return [FrameDetections(p.boxes[i], p.scores[i]) for p, _, i in slots], gts
+    fusions = [
+        (
+            p.boxes,
+            p.scores,
+            [frame.lidar_i_SE3_lidar_j[i, k].astype(np.float64) for k in range(len(p.boxes))],
+        )
+        for p, frame, i in slots
+    ]
+    dets = []
+    for boxes, scores in late_fuse_many(fusions, nms_iou):
+        keep = _in_crop(boxes, dataset.grid)
+        dets.append(FrameDetections(boxes[keep], scores[keep]))
     return dets, gts
 
 

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from benchmark.nms import NMS_IOU, rotated_nms
+from benchmark.nms import NMS_IOU, rotated_nms_many
 from benchmark.rotated_iou import as_boxes
 
 
@@ -49,6 +49,27 @@ def late_fuse(
     ((K, 5) boxes in agent i's frame, (K,) scores), best score first, after one rotated NMS at
     `nms_iou` over all agents' boxes together.
     """
+    return late_fuse_many([(boxes_per_agent, scores_per_agent, lidar_i_SE3_lidar_k)], nms_iou)[0]
+
+
+def late_fuse_many(
+    fusions: Sequence[tuple[Sequence[np.ndarray], Sequence[np.ndarray], Sequence[np.ndarray]]],
+    nms_iou: float = NMS_IOU,
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """`late_fuse(*fusion, nms_iou)` of every (boxes_per_agent, scores_per_agent,
+    lidar_i_SE3_lidar_k) of `fusions`, e.g. every ego of every test frame, with their NMS
+    batched (`benchmark.nms.rotated_nms_many`): the same boxes, far fewer numpy calls."""
+    gathered = [_in_ego_frame(*fusion) for fusion in fusions]
+    keeps = rotated_nms_many(gathered, nms_iou)
+    return [(b[keep], s[keep]) for (b, s), keep in zip(gathered, keeps, strict=True)]
+
+
+def _in_ego_frame(
+    boxes_per_agent: Sequence[np.ndarray],
+    scores_per_agent: Sequence[np.ndarray],
+    lidar_i_SE3_lidar_k: Sequence[np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every agent's boxes moved into the ego frame and concatenated, with their scores."""
     if not len(boxes_per_agent) == len(scores_per_agent) == len(lidar_i_SE3_lidar_k):
         raise ValueError(
             "boxes_per_agent, scores_per_agent and lidar_i_SE3_lidar_k need one entry per agent, "
@@ -64,7 +85,4 @@ def late_fuse(
             raise ValueError(f"agent {k} has {b.shape[0]} boxes but {s.shape[0]} scores")
         moved.append(b)
         scores.append(s)
-    all_boxes = np.concatenate(moved)
-    all_scores = np.concatenate(scores)
-    keep = rotated_nms(all_boxes, all_scores, nms_iou)
-    return all_boxes[keep], all_scores[keep]
+    return np.concatenate(moved), np.concatenate(scores)

@@ -106,11 +106,22 @@ def rotated_nms(
     IoUs are computed lazily, kept box against the boxes still open, so a dense cluster of
     boxes costs one sweep, not all pairs.
     """
-    b = as_boxes(boxes)
-    s = _as_scores(scores, b.shape[0])
+    return rotated_nms_many([(boxes, scores)], iou_threshold, max_kept)[0]
+
+
+def rotated_nms_many(
+    sets: Sequence[tuple[np.ndarray, np.ndarray]],
+    iou_threshold: float,
+    max_kept: int | None = None,
+) -> list[np.ndarray]:
+    """`rotated_nms(boxes, scores, ...)` of every (boxes, scores) of `sets`, each on its own
+    (the same indices), with the IoU work of all of them batched (`_greedy_nms_many`)."""
     _check_nms_arguments(iou_threshold, max_kept)
-    order = score_order(s)
-    return order[_greedy_nms_many([b[order]], iou_threshold, max_kept)[0]]
+    checked = [(as_boxes(b), s) for b, s in sets]
+    orders = [score_order(_as_scores(s, b.shape[0])) for b, s in checked]
+    ranked = [b[order] for (b, _), order in zip(checked, orders, strict=True)]
+    kept = _greedy_nms_many(ranked, iou_threshold, max_kept)
+    return [order[k] for order, k in zip(orders, kept, strict=True)]
 
 
 def _check_merge_iou(merge_iou: float) -> None:

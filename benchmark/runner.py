@@ -807,7 +807,7 @@ def score_rows(
                 test_set,
                 config,
                 device=device,
-                keep_edge_weights=len(test_set),
+                keep_edge_weights=showcase + 1,  # the pictures show that frame's weights
                 progress=progress,
                 desc=f"scoring {row.key}",
             )

@@ -64,3 +64,35 @@ def test_no_boxes_and_bad_input():
         late_fuse([np.zeros((0, 5))], [], [np.eye(4)])
     with pytest.raises(ValueError, match=r"\(4, 4\)"):
         late_fuse([np.zeros((0, 5))], [np.zeros(0)], [np.eye(3)])
+
+
+def test_late_fuse_many_is_each_ego_on_its_own():
+    from benchmark.late_fusion import late_fuse_many
+
+    rng = np.random.default_rng(11)
+    fusions = []
+    for agents in (1, 3, 2, 4):
+        transforms = [np.eye(4)] + [
+            se3_from_yaw(rng.uniform(-np.pi, np.pi), np.r_[rng.uniform(-20, 20, 2), 0.0])
+            for _ in range(agents - 1)
+        ]
+        boxes = [
+            np.column_stack(
+                [
+                    rng.uniform(-15, 15, (n, 2)),
+                    np.full(n, 2.0),
+                    np.full(n, 4.5),
+                    rng.uniform(-3, 3, n),
+                ]
+            )
+            for n in rng.integers(0, 12, agents)
+        ]
+        scores = [np.round(rng.uniform(0, 1, len(b)), 1) for b in boxes]  # ties too
+        fusions.append((boxes, scores, transforms))
+    together = late_fuse_many(fusions, 0.01)
+    assert len(together) == len(fusions)
+    for fusion, (boxes, scores) in zip(fusions, together, strict=True):
+        alone_boxes, alone_scores = late_fuse(*fusion, nms_iou=0.01)
+        np.testing.assert_array_equal(boxes, alone_boxes)
+        np.testing.assert_array_equal(scores, alone_scores)
+    assert late_fuse_many([], 0.01) == []

@@ -205,3 +205,16 @@ def test_postprocess_many_of_no_crops_and_bad_settings():
         postprocess_many([(np.zeros((0, 5)), np.zeros(0))], max_detections=0)
     with pytest.raises(ValueError, match="merge_iou must be in"):
         postprocess_many([(np.zeros((0, 5)), np.zeros(0))], merge_iou=0.0)
+
+
+def test_rotated_nms_many_is_each_set_on_its_own():
+    from benchmark.nms import rotated_nms_many
+
+    rng = np.random.default_rng(8)
+    sets = [_cluster_crop(rng, cars) for cars in (4, 0, 9)]
+    for max_kept in (None, 2):
+        together = rotated_nms_many(sets, 0.01, max_kept)
+        for (boxes, scores), kept in zip(sets, together, strict=True):
+            np.testing.assert_array_equal(kept, rotated_nms(boxes, scores, 0.01, max_kept))
+            full = greedy_reference(boxes, scores, 0.01)
+            np.testing.assert_array_equal(kept, full if max_kept is None else full[:max_kept])
