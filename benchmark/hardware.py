@@ -68,6 +68,13 @@ def uses_channels_last(precision: str, channels_last_asked: bool) -> bool:
     return channels_last_asked or precision in (FLOAT32_CHANNELS_LAST, BFLOAT16_CHANNELS_LAST)
 
 
+def scoring_memory_format(device: torch.device) -> torch.memory_format:
+    """The layout a trained network is scored in: scoring runs in float32, where oneDNN's CPU
+    convolutions are faster in channels_last (1.2x for `cpu`'s DiscoNet on a Zen 3, session 51;
+    the AP moves in the 8th digit); NCHW on a GPU."""
+    return torch.channels_last if device.type == "cpu" else torch.contiguous_format
+
+
 def uses_autocast(precision: str) -> bool:
     """Whether a step of this precision runs under bfloat16 autocast."""
     return precision in (BFLOAT16, BFLOAT16_CHANNELS_LAST)

@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from benchmark.data import FrameDataset, collate_frames
 from benchmark.evaluate import FrameDetections, evaluate_detections, subset_matches
+from benchmark.hardware import scoring_memory_format
 from benchmark.late_fusion import late_fuse_many
 from benchmark.nms import postprocess_many
 from benchmark.train import INPUT_TEACHER
@@ -89,10 +90,11 @@ def predict(
 
     `merge_iou`: weighted NMS (`benchmark.nms.postprocess_detections`); None = plain NMS.
     The crops of POSTPROCESS_FRAMES frames at a time go through NMS together (same results
-    as one by one, fewer numpy calls).
+    as one by one, fewer numpy calls). The model is moved to `device` in the layout scoring
+    runs fastest in there (`benchmark.hardware.scoring_memory_format`).
     """
     device = device or torch.device("cpu")
-    model = model.to(device).eval()
+    model = model.to(device, memory_format=scoring_memory_format(device)).eval()
     dataset.with_teacher = input_grid == INPUT_TEACHER
     anchors_flat = torch.as_tensor(dataset.anchors_flat, dtype=torch.float64, device=device)
     loader = DataLoader(dataset, batch_size=batch_frames, shuffle=False, collate_fn=collate_frames)

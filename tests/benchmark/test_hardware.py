@@ -114,3 +114,10 @@ def test_the_log_says_why_bf16_without_amx_trains_channels_last(monkeypatch) -> 
     assert describe_precision(True, CPU) == (
         "precision: bfloat16 autocast on Intel(R) Xeon(R) Processor @ 2.00GHz"
     )
+
+
+def test_scoring_layout_is_channels_last_on_a_cpu_only():
+    from benchmark.hardware import scoring_memory_format
+
+    assert scoring_memory_format(torch.device("cpu")) == torch.channels_last
+    assert scoring_memory_format(torch.device("cuda")) == torch.contiguous_format
