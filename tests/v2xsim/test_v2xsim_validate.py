@@ -72,6 +72,30 @@ def test_nan_box(dataset_copy):
     assert any(token in p and "non-finite" in p for p in problems)
 
 
+def test_bad_boxes_and_poses_are_named(dataset_copy):
+    ann_path = dataset_copy / VERSION / "sample_annotation.json"
+    anns = json.loads(ann_path.read_text())
+    anns[3]["size"][0] = 0.0
+    anns[4]["rotation"] = [1.0, 1.0, 0.0, 0.0]
+    ann_path.write_text(json.dumps(anns))
+
+    def edit(table):
+        table[1]["translation"][0] = float("inf")
+
+    _edit_table(dataset_copy, "ego_pose", edit)
+    ego_token = json.loads((dataset_copy / VERSION / "ego_pose.json").read_text())[1]["token"]
+    problems = validate_dataset(dataset_copy, VERSION, check_points=False)
+    bad = [p for p in problems if "non-positive size or non-unit rotation" in p]
+    assert [anns[3]["token"] in bad[0], anns[4]["token"] in bad[1]] == [True, True]
+    assert any(ego_token in p and "malformed pose" in p for p in problems)
+    # a box that is not three numbers: the record-by-record checks name it and still the others
+    anns[6]["translation"] = [1.0, 2.0]
+    ann_path.write_text(json.dumps(anns))
+    again = validate_dataset(dataset_copy, VERSION, check_points=False)
+    assert any(anns[6]["token"] in p and "malformed box" in p for p in again)
+    assert [p for p in again if "non-unit" in p] == bad
+
+
 def test_bad_points_broken_chain_and_split(dataset_copy):
     import numpy as np
 
