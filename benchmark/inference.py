@@ -146,23 +146,20 @@ def entries(
 ) -> tuple[list[FrameDetections], list[np.ndarray]]:
     """(detections, ground truths), one entry per agent of every frame; late = late fusion
     (every ego of every frame fused at once: `benchmark.late_fusion.late_fuse_many`)."""
-    frames = [dataset.cached_frame(p.dataset_index) for p in preds]
-    slots = [
-        (p, frame, i) for p, frame in zip(preds, frames, strict=True) for i in range(len(p.boxes))
-    ]
-    gts = [frame.boxes_of(i).astype(np.float64) for _, frame, i in slots]
-    if not late:
-        return [FrameDetections(p.boxes[i], p.scores[i]) for p, _, i in slots], gts
-    fusions = [
-        (
-            p.boxes,
-            p.scores,
-            [frame.lidar_i_SE3_lidar_j[i, k].astype(np.float64) for k in range(len(p.boxes))],
-        )
-        for p, frame, i in slots
-    ]
-    dets = []
-    for boxes, scores in late_fuse_many(fusions, nms_iou):
+    dets: list[FrameDetections] = []
+    gts: list[np.ndarray] = []
+    fusions = []  # late: (boxes, scores, T(k -> i)) of every ego i of every frame
+    for p in preds:
+        frame = dataset.cached_frame(p.dataset_index)  # read one at a time: only its labels stay
+        n = len(p.boxes)
+        for i in range(n):
+            gts.append(frame.boxes_of(i).astype(np.float64))
+            if late:
+                transforms = [frame.lidar_i_SE3_lidar_j[i, k].astype(np.float64) for k in range(n)]
+                fusions.append((p.boxes, p.scores, transforms))
+            else:
+                dets.append(FrameDetections(p.boxes[i], p.scores[i]))
+    for boxes, scores in late_fuse_many(fusions, nms_iou) if late else ():
         keep = _in_crop(boxes, dataset.grid)
         dets.append(FrameDetections(boxes[keep], scores[keep]))
     return dets, gts
