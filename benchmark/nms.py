@@ -61,7 +61,7 @@ def _greedy_nms_many(
     kept: list[list[int]] = [[] for _ in ranked]
     if total == 0:
         return [np.zeros(0, dtype=np.int64) for _ in ranked]
-    boxes = np.concatenate([r for r in ranked if len(r)])
+    boxes = np.concatenate(ranked)
     set_of = np.repeat(np.arange(len(ranked)), sizes)
     start_of = np.concatenate([[0], np.cumsum(sizes)[:-1]])
     radius = 0.5 * np.hypot(boxes[:, 2], boxes[:, 3])
@@ -206,7 +206,7 @@ def postprocess_many(
     for name, value in (("max_detections", max_detections), ("pre_nms_max", pre_nms_max)):
         if value is not None and value < 1:
             raise ValueError(f"{name} must be >= 1 or None, got {value}")
-    _check_nms_arguments(nms_iou, max_detections)
+    _check_nms_arguments(nms_iou, None)  # max_detections: checked above, under its own name
     if merge_iou is not None:
         _check_merge_iou(merge_iou)
     prepared = []

@@ -23,9 +23,11 @@ from benchmark.configs import BenchConfig, EvalConfig, get_config, model_config_
 from benchmark.plugins import load_plugins
 from benchmark.train import INPUT_OWN, INPUT_TEACHER, TrainJob
 from models.backbone import post_collaboration_maps
+from models.registry import RESERVED_NAMES
 from v2xsim.files import make_output_dir
 
-SUITES: tuple[str, ...] = ("all", "ablation-fusion", "ablation-kd", "compression")
+#: the targets that are not a single method (no method may take their names)
+SUITES: tuple[str, ...] = RESERVED_NAMES
 #: the splits `run_bench` can score (`--eval-split`); train is what it trains on
 EVAL_SPLITS: tuple[str, ...] = ("test", "val")
 DEFAULT_OUT_ROOT = Path("data/bench")

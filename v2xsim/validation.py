@@ -264,53 +264,46 @@ def _numeric_columns(records: list[dict], field: str, width: int) -> np.ndarray 
 
 
 def _check_geometry(tables: dict, p: _Problems) -> None:
-    """Boxes finite with positive sizes and unit rotations, poses finite: as arrays, with the
-    record-by-record checks only where a table does not parse as numbers."""
+    """Boxes finite with positive sizes and unit rotations, poses finite. The tables are tested as
+    arrays first; only the records that fail there (all of them where a table does not parse as
+    numbers) go through the record-by-record checks that word the problem."""
     anns = tables["sample_annotation"]
     columns = [
         _numeric_columns(anns, f, w) for f, w in (("translation", 3), ("size", 3), ("rotation", 4))
     ]
+    suspects = anns
     if all(c is not None for c in columns):
         translation, size, rotation = columns
         finite = np.isfinite(translation).all(1) & np.isfinite(size).all(1)
         finite &= np.isfinite(rotation).all(1)
         with np.errstate(invalid="ignore"):
-            bad_box = finite & (
-                (size.min(axis=1, initial=np.inf) <= 0)
-                | (np.abs(np.linalg.norm(rotation, axis=1) - 1.0) > 1e-3)
+            bad = (size.min(axis=1, initial=np.inf) <= 0) | (
+                np.abs(np.linalg.norm(rotation, axis=1) - 1.0) > 1e-3
             )
-        for i in np.flatnonzero(~finite | bad_box):
-            _box_problem(anns[i], bool(finite[i]), p)
-    else:
-        for ann in anns:
-            size = ann.get("size")
-            if not (
-                _finite(ann.get("translation"), 3)
-                and _finite(size, 3)
-                and _finite(ann.get("rotation"), 4)
-            ):
-                _box_problem(ann, False, p)
-            elif min(size) <= 0 or abs(np.linalg.norm(ann["rotation"]) - 1.0) > 1e-3:
-                _box_problem(ann, True, p)
+        suspects = [anns[i] for i in np.flatnonzero(~finite | bad)]
+    for ann in suspects:
+        size = ann.get("size")
+        if not (
+            _finite(ann.get("translation"), 3)
+            and _finite(size, 3)
+            and _finite(ann.get("rotation"), 4)
+        ):
+            p.add("box", f"sample_annotation {ann['token']}: non-finite or malformed box")
+        elif min(size) <= 0 or abs(np.linalg.norm(ann["rotation"]) - 1.0) > 1e-3:
+            p.add(
+                "box", f"sample_annotation {ann['token']}: non-positive size or non-unit rotation"
+            )
     for name in ("ego_pose", "calibrated_sensor"):
         records = tables[name]
         translation = _numeric_columns(records, "translation", 3)
         rotation = _numeric_columns(records, "rotation", 4)
+        suspects = records
         if translation is not None and rotation is not None:
             bad = ~(np.isfinite(translation).all(1) & np.isfinite(rotation).all(1))
             suspects = [records[i] for i in np.flatnonzero(bad)]
-        else:
-            suspects = records
         for rec in suspects:
             if not (_finite(rec.get("translation"), 3) and _finite(rec.get("rotation"), 4)):
                 p.add("pose", f"{name} {rec['token']}: non-finite or malformed pose")
-
-
-def _box_problem(ann: dict, finite: bool, p: _Problems) -> None:
-    if not finite:
-        p.add("box", f"sample_annotation {ann['token']}: non-finite or malformed box")
-    else:
-        p.add("box", f"sample_annotation {ann['token']}: non-positive size or non-unit rotation")
 
 
 def _check_files(
