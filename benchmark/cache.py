@@ -23,6 +23,7 @@ import io
 import json
 import os
 import tempfile
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,19 +55,16 @@ class DatasetReader(Protocol):
 
 
 @dataclass(frozen=True)
-class CachedFrame:
-    """One key frame as the cache holds it; n agents, slots 0..n-1 in sorted agent order."""
+class FrameLabels:
+    """The labels of one cached key frame without its grids: all that scoring, the visibility
+    masks and the pictures' boxes read (a few KB, where the two grids of a 4-agent frame take
+    about 850 KB on the paper grid). n agents, slots 0..n-1 in sorted agent order."""
 
     sample_token: str
     agent_indices: np.ndarray  #: (n,) int agent k of each slot
     lidar_i_SE3_lidar_j: np.ndarray  #: (n, n, 4, 4) float32, T(j -> i)
-    occupancy_packed: np.ndarray  #: (n, nbytes) uint8, own scan
-    teacher_packed: np.ndarray  #: (n, nbytes) uint8, all agents' points in slot i's frame
     gt_boxes: np.ndarray  #: (G, 5) float32 (x, y, w, l, yaw), each in its agent's frame
     gt_agent: np.ndarray  #: (G,) int slot of each box
-    positive_flat: np.ndarray  #: (P,) int32 anchor index into K * H * W
-    positive_agent: np.ndarray  #: (P,) int slot
-    positive_box: np.ndarray  #: (P,) int index into gt_boxes
     num_points: np.ndarray  #: (n,) int points in each agent's scan (early fusion's payload)
 
     @property
@@ -76,6 +74,18 @@ class CachedFrame:
     def boxes_of(self, slot: int) -> np.ndarray:
         """(G_i, 5) ground-truth boxes of one agent slot."""
         return self.gt_boxes[self.gt_agent == slot]
+
+
+@dataclass(frozen=True)
+class CachedFrame(FrameLabels):
+    """One key frame as the cache holds it: its labels, grids and positive anchors."""
+
+    occupancy_packed: np.ndarray  #: (n, nbytes) uint8, own scan
+    teacher_packed: np.ndarray | None  #: (n, nbytes) uint8, all agents' points in slot i's
+    #: frame; None when the frame was read without it (`BevCache.frame(..., teacher=False)`)
+    positive_flat: np.ndarray  #: (P,) int32 anchor index into K * H * W
+    positive_agent: np.ndarray  #: (P,) int slot
+    positive_box: np.ndarray  #: (P,) int index into gt_boxes
 
 
 def dataset_fingerprint(dataroot: str | os.PathLike, version: str) -> str:
@@ -190,8 +200,18 @@ def build_frame_arrays(
     }
 
 
+#: scene files a `BevCache` keeps open: opening one re-reads its zip directory (about 1.5 ms of
+#: the 4.3 ms a frame took), and training draws frames from every scene in random order
+MAX_OPEN_SCENES = 128
+
+
 class BevCache:
-    """Read side of a finished cache folder: frames by split, decoded lazily per frame."""
+    """Read side of a finished cache folder: frames by split, decoded lazily per frame.
+
+    Scene files stay open (up to MAX_OPEN_SCENES, least recently used closed first); a forked
+    process (a DataLoader worker) opens its own, because the handles share file offsets with
+    the parent's.
+    """
 
     def __init__(self, folder: Path) -> None:
         self.folder = Path(folder)
@@ -204,6 +224,8 @@ class BevCache:
                 for pos, token in enumerate(scene["sample_tokens"]):
                     rows.append((scene["file"], pos, token))
             self._frames[split] = rows
+        self._open: OrderedDict[str, Any] = OrderedDict()
+        self._pid = os.getpid()
 
     @property
     def key(self) -> str:
@@ -217,37 +239,68 @@ class BevCache:
         (`benchmarks/bootstrap_ap.py --resample scenes`)."""
         return self._frames[split][index][0]
 
-    def frame(self, split: str, index: int) -> CachedFrame:
+    def _scene(self, file: str) -> Any:
+        """The open `NpzFile` of a scene file."""
+        if self._pid != os.getpid():  # forked: the inherited handles are the parent's
+            self._open = OrderedDict()
+            self._pid = os.getpid()
+        z = self._open.get(file)
+        if z is None:
+            z = self._open[file] = np.load(self.folder / file, allow_pickle=False)
+            while len(self._open) > MAX_OPEN_SCENES:
+                self._open.popitem(last=False)[1].close()
+        else:
+            self._open.move_to_end(file)
+        return z
+
+    def _arrays(self, split: str, index: int, names: Sequence[str]) -> tuple[str, dict]:
         file, pos, token = self._frames[split][index]
-        with np.load(self.folder / file, allow_pickle=False) as z:
-            a = {name: z[f"{name}_{pos}"] for name in _ARRAY_NAMES}
+        z = self._scene(file)
+        return token, {name: z[f"{name}_{pos}"] for name in names}
+
+    def labels(self, split: str, index: int) -> FrameLabels:
+        """A frame's labels alone (no grids read)."""
+        token, a = self._arrays(split, index, _LABEL_ARRAYS)
+        return FrameLabels(sample_token=token, **_label_fields(a))
+
+    def frame(self, split: str, index: int, teacher: bool = True) -> CachedFrame:
+        """A frame's labels, grids and positives; `teacher=False` skips reading the teacher's
+        grid (`teacher_packed` is then None)."""
+        names = _LABEL_ARRAYS + _GRID_ARRAYS[: None if teacher else 1] + _POSITIVE_ARRAYS
+        token, a = self._arrays(split, index, names)
         return CachedFrame(
             sample_token=token,
-            agent_indices=a["agents"].astype(np.int64),
-            lidar_i_SE3_lidar_j=a["T"],
+            **_label_fields(a),
             occupancy_packed=a["occ"],
-            teacher_packed=a["teacher"],
-            gt_boxes=a["gt"],
-            gt_agent=a["gt_agent"].astype(np.int64),
+            teacher_packed=a["teacher"] if teacher else None,
             positive_flat=a["pos_flat"],
             positive_agent=a["pos_agent"].astype(np.int64),
             positive_box=a["pos_box"].astype(np.int64),
-            num_points=a["npts"].astype(np.int64),
         )
 
+    def __getstate__(self) -> dict:
+        """Pickled (for a spawned training worker) without the open files: they reopen."""
+        return {**self.__dict__, "_open": OrderedDict()}
 
-_ARRAY_NAMES = (
-    "agents",
-    "npts",
-    "T",
-    "occ",
-    "teacher",
-    "gt",
-    "gt_agent",
-    "pos_flat",
-    "pos_agent",
-    "pos_box",
-)
+    def close(self) -> None:
+        """Close the open scene files (they reopen on the next read)."""
+        while self._open:
+            self._open.popitem()[1].close()
+
+
+def _label_fields(a: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    return dict(
+        agent_indices=a["agents"].astype(np.int64),
+        lidar_i_SE3_lidar_j=a["T"],
+        gt_boxes=a["gt"],
+        gt_agent=a["gt_agent"].astype(np.int64),
+        num_points=a["npts"].astype(np.int64),
+    )
+
+
+_LABEL_ARRAYS = ("agents", "npts", "T", "gt", "gt_agent")
+_GRID_ARRAYS = ("occ", "teacher")
+_POSITIVE_ARRAYS = ("pos_flat", "pos_agent", "pos_box")
 
 
 def _scene_file(scene: dict) -> str:

@@ -17,7 +17,7 @@ import torch
 from torch.utils.data import Dataset
 
 from benchmark.bev import unpack_dense
-from benchmark.cache import BevCache, CachedFrame
+from benchmark.cache import BevCache, CachedFrame, FrameLabels
 from models.anchors import encode_boxes
 from models.bev_geometry import BevGridSpec
 
@@ -78,8 +78,15 @@ class FrameDataset(Dataset):
     def __len__(self) -> int:
         return len(self.frame_ids)
 
-    def cached_frame(self, index: int) -> CachedFrame:
-        return self.cache.frame(self.split, int(self.frame_ids[index]))
+    def cached_frame(self, index: int, teacher: bool | None = None) -> CachedFrame:
+        """Frame `index` with its grids; the teacher's grid read when `teacher` (default:
+        `with_teacher`), else its `teacher_packed` is None."""
+        with_teacher = self.with_teacher if teacher is None else teacher
+        return self.cache.frame(self.split, int(self.frame_ids[index]), teacher=with_teacher)
+
+    def frame_labels(self, index: int) -> FrameLabels:
+        """Frame `index`'s labels alone (boxes, transforms, point counts: no grids read)."""
+        return self.cache.labels(self.split, int(self.frame_ids[index]))
 
     def scene_of(self, index: int) -> str:
         """The scene (its cache file) that frame `index` belongs to."""

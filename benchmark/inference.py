@@ -150,7 +150,7 @@ def entries(
     gts: list[np.ndarray] = []
     fusions = []  # late: (boxes, scores, T(k -> i)) of every ego i of every frame
     for p in preds:
-        frame = dataset.cached_frame(p.dataset_index)  # read one at a time: only its labels stay
+        frame = dataset.frame_labels(p.dataset_index)
         n = len(p.boxes)
         for i in range(n):
             gts.append(frame.boxes_of(i).astype(np.float64))

@@ -23,7 +23,7 @@ from benchmark.visibility import GROUND_CLEARANCE_M
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     trained_networks.add_arguments(parser)
     args = parser.parse_args()
     nets = trained_networks.resolve(args)
@@ -44,7 +44,7 @@ def main() -> None:
                 raise SystemExit(
                     f"{row.key}: the network gives no edge weights (DiscoNet rows only)"
                 )
-            frame, n = test.cached_frame(p.dataset_index), len(p.boxes)
+            frame, n = test.frame_labels(p.dataset_index), len(p.boxes)
             h, w = p.edge_weights.shape[-2:]
             for i in range(n):
                 boxes, vis = frame.boxes_of(i), seen[entry]

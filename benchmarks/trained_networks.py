@@ -251,7 +251,7 @@ def visibility_subsets(
 
     from benchmark.visibility import seen_by_self
 
-    frames = [test.cached_frame(i) for i in range(len(test))]
+    frames = [test.frame_labels(i) for i in range(len(test))]
     seen = seen_by_self(nets.dataset, frames, nets.config, min_points, ground_clearance_m)
     return {
         "all": [np.ones_like(m) for m in seen],

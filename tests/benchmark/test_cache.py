@@ -148,3 +148,91 @@ def test_each_cached_frame_knows_its_scene(tmp_path: Path) -> None:
     cache = build_cache(FakeReader(frames=3), "fp", SMOKE, tmp_path, progress=False)
     scenes = [cache.scene_of("test", i) for i in range(cache.num_frames("test"))]
     assert scenes == ["scene_scene_test00_test00.npz"] * 3 + ["scene_scene_test01_test01.npz"] * 3
+
+
+def test_labels_and_a_frame_without_the_teacher_read_the_same_arrays(
+    tmp_path: Path, fake_reader: FakeReader
+) -> None:
+    cache = build_cache(fake_reader, "fp-a", SMOKE, tmp_path, progress=False)
+    for split in ("train", "test"):
+        for i in range(cache.num_frames(split)):
+            full = cache.frame(split, i)
+            labels = cache.labels(split, i)
+            lean = cache.frame(split, i, teacher=False)
+            assert lean.teacher_packed is None and full.teacher_packed is not None
+            for field in dataclasses.fields(full):
+                value = getattr(full, field.name)
+                if field.name != "teacher_packed":
+                    np.testing.assert_array_equal(getattr(lean, field.name), value)
+                if hasattr(labels, field.name):
+                    np.testing.assert_array_equal(getattr(labels, field.name), value)
+            assert not hasattr(labels, "occupancy_packed")
+            assert labels.num_agents == full.num_agents
+            for slot in range(full.num_agents):
+                np.testing.assert_array_equal(labels.boxes_of(slot), full.boxes_of(slot))
+
+
+def test_the_cache_keeps_at_most_max_open_scenes_open(
+    tmp_path: Path, fake_reader: FakeReader, monkeypatch
+) -> None:
+    cache = build_cache(fake_reader, "fp-a", SMOKE, tmp_path, progress=False)
+    files = {cache.scene_of("train", i) for i in range(cache.num_frames("train"))}
+    assert len(files) >= 2
+    monkeypatch.setattr(cache_mod, "MAX_OPEN_SCENES", 1)
+    first = [cache.frame("train", i) for i in range(cache.num_frames("train"))]
+    assert len(cache._open) == 1
+    again = [cache.frame("train", i) for i in reversed(range(cache.num_frames("train")))][::-1]
+    for a, b in zip(first, again, strict=True):
+        np.testing.assert_array_equal(a.occupancy_packed, b.occupancy_packed)
+        np.testing.assert_array_equal(a.gt_boxes, b.gt_boxes)
+    cache.close()
+    assert not cache._open
+    np.testing.assert_array_equal(cache.frame("train", 0).gt_boxes, first[0].gt_boxes)
+
+
+def _read_all(cache, rounds: int) -> list[np.ndarray]:
+    n = cache.num_frames("train")
+    return [cache.frame("train", i % n).occupancy_packed for i in range(rounds * n)]
+
+
+def _read_in_child(cache, out: str) -> None:
+    arrays = _read_all(cache, 40)  # a read that shared the parent's offsets fails or garbles
+    np.savez(out, *arrays)
+
+
+def test_a_forked_process_reads_its_own_handles(tmp_path: Path, fake_reader: FakeReader) -> None:
+    """DataLoader workers fork with the parent's open scene files; sharing their offsets
+    would interleave the two processes' reads, so a child opens the files again."""
+    import multiprocessing as mp
+
+    cache = build_cache(fake_reader, "fp-a", SMOKE, tmp_path / "cache", progress=False)
+    expected = [cache.frame("train", i).occupancy_packed for i in range(cache.num_frames("train"))]
+    parent_handles = dict(cache._open)
+    out = tmp_path / "child.npz"
+    child = mp.get_context("fork").Process(target=_read_in_child, args=(cache, str(out)))
+    child.start()
+    mine = _read_all(cache, 40)  # at the same time as the child
+    child.join(timeout=60)
+    if child.is_alive():
+        child.kill()
+    assert child.exitcode == 0, "the child's reads failed"
+    with np.load(out) as z:
+        got = [z[f"arr_{i}"] for i in range(len(z.files))]
+    n = len(expected)
+    assert len(got) == len(mine) == 40 * n
+    for i, (a, b) in enumerate(zip(mine, got, strict=True)):
+        np.testing.assert_array_equal(a, expected[i % n])
+        np.testing.assert_array_equal(b, expected[i % n])
+    assert cache._open == parent_handles  # the parent's handles are untouched and still read
+
+
+def test_a_cache_with_open_files_pickles(tmp_path: Path, fake_reader: FakeReader) -> None:
+    """Training workers are spawned with the datasets pickled; the open scene files could not
+    be ("cannot pickle '_io.BufferedReader' object")."""
+    import pickle
+
+    cache = build_cache(fake_reader, "fp-a", SMOKE, tmp_path, progress=False)
+    before = cache.frame("train", 0)
+    copy = pickle.loads(pickle.dumps(cache))
+    assert cache._open and not copy._open
+    np.testing.assert_array_equal(copy.frame("train", 0).occupancy_packed, before.occupancy_packed)
