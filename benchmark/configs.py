@@ -539,6 +539,23 @@ def with_overrides(config: BenchConfig, assignments: Sequence[str]) -> BenchConf
     )
 
 
+def _check_elements(current: tuple, value: tuple, raw: str) -> None:
+    """ValueError unless every element of `value` is of the kind of `current`'s (a whole
+    number passes for a float); tuples of mixed or nested elements are left to the config."""
+    kinds = {type(v) for v in current}
+    if len(kinds) != 1 or next(iter(kinds)) not in (int, float, str):
+        return
+    kind = kinds.pop()
+    allowed = (int, float) if kind is float else (kind,)
+    if all(isinstance(v, allowed) and not isinstance(v, bool) for v in value):
+        return
+    names = {int: "whole numbers", float: "numbers", str: "names"}
+    raise ValueError(
+        f"expected {names[kind]} separated by commas, like {','.join(map(str, current))}, "
+        f"got {raw!r}"
+    )
+
+
 def _parse_value(current: object, raw: str) -> object:
     """`raw` as the type of the field's `current` value (None fields take any literal)."""
     if isinstance(current, tuple):
@@ -547,7 +564,9 @@ def _parse_value(current: object, raw: str) -> object:
         except (ValueError, SyntaxError):
             value = tuple(p.strip() for p in raw.split(",") if p.strip())
         value = value if isinstance(value, (tuple, list)) else (value,)
-        return tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+        _check_elements(current, value, raw)
+        return value
     if isinstance(current, str):  # bare or quoted: corner, 'corner', "corner"
         if len(raw) >= 2 and raw[0] == raw[-1] and raw[0] in "'\"":
             return raw[1:-1]

@@ -310,8 +310,9 @@ def results_folder(
     on another dataset (`--eval-data`), `-eval-<its fingerprint>` after either, and on the val
     split (`--eval-split val`), `-val` last."""
     name = target
-    if overrides:
-        name += f"-{get_config(config_name, overrides).settings_fingerprint()[:8]}"
+    changed = get_config(config_name, overrides).settings_fingerprint()
+    if overrides and changed != get_config(config_name).settings_fingerprint():
+        name += f"-{changed[:8]}"  # (an override that repeats the config's value is none)
     if eval_fingerprint is not None:
         name += f"-eval-{eval_fingerprint[:8]}"
     if eval_split != "test":
@@ -433,8 +434,11 @@ def run_bench(
         held_out = open_eval_dataset(eval_data, version, fingerprint, eval_split)
     if held_out is None and not ds.split_scenes(eval_split):
         raise ValueError(f"dataset {dataroot} has no {eval_split} scenes to score")
+    if Path(out).exists() and not Path(out).is_dir():
+        raise ValueError(f"--out {out} is a file; give a folder for the results")
     asked = config
-    if training_precision(config.train.autocast_bf16, info.device) == FLOAT32_CHANNELS_LAST:
+    precision = training_precision(config.train.autocast_bf16, info.device)
+    if precision == FLOAT32_CHANNELS_LAST:
         config = config.for_float32_fallback()  # the same budget in float32: fewer steps
     say(f"bench {target}: config {config.name!r} ({config.description})")
     if plugins:
@@ -444,6 +448,10 @@ def run_bench(
     say(f"config {config.name}:")
     for line in config.settings_lines():
         say(line)
+    layout = (
+        ", channels_last" if config.train.channels_last and "channels_last" not in precision else ""
+    )
+    say(f"  (the train fields are what the config asks; here it trains in {precision}{layout})")
     make_output_dir(out)  # after the user's input is checked: a mistake leaves no empty folder
     jobs = JobFactory(config, fingerprint)
     rows = plan_rows(target, jobs)
@@ -531,7 +539,7 @@ def run_bench(
     results_dir = results_folder(out, target, config_name, overrides, eval_fp, eval_split)
     from benchmark.visibility import seen_by_self
 
-    frames = [test_set.cached_frame(i) for i in range(len(test_set))]
+    frames = [test_set.frame_labels(i) for i in range(len(test_set))]
     others_only = [~seen for seen in seen_by_self(scored_ds, frames, config)]
     results = score_rows(
         rows,
@@ -712,7 +720,7 @@ def open_dataset(dataroot: Path, version: str, flag: str = "--data"):
         if validate_dataset is not None:
             problems = validate_dataset(Path(dataroot), version, check_points=False)
             if problems:
-                more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+                more = f" (and {problems.total - 1} more)" if problems.total > 1 else ""
                 raise ValueError(f"dataset {dataroot} fails validation: {problems[0]}{more}")
         return V2XSim(version=version, dataroot=dataroot)
     except UserError as exc:
@@ -753,7 +761,7 @@ def _showcase_frame(test_set, limit: int = 50) -> int:
     """Index of the early test frame whose first agent has the most ground-truth boxes."""
     best, best_n = 0, -1
     for i in range(min(limit, len(test_set))):
-        n = len(test_set.cached_frame(i).boxes_of(0))
+        n = len(test_set.frame_labels(i).boxes_of(0))
         if n > best_n:
             best, best_n = i, n
     return best
@@ -793,7 +801,7 @@ def score_rows(
     log = log or (lambda s: None)
     ec = config.eval
     device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    points = [test_set.cached_frame(i).num_points for i in range(len(test_set))]
+    points = [test_set.frame_labels(i).num_points for i in range(len(test_set))]
     mean_points = float(np.mean(np.concatenate(points))) if points else 0.0
     preds_by_net: dict[tuple[str, str], list] = {}
     results = []
@@ -867,10 +875,9 @@ def score_rows(
         )
         if not row.late and len(preds) > showcase:
             p = preds[showcase]
-            frame = test_set.cached_frame(p.dataset_index)
-            packed = (
-                frame.teacher_packed if row.job.input_grid == "teacher" else frame.occupancy_packed
-            )
+            on_teacher = row.job.input_grid == "teacher"
+            frame = test_set.cached_frame(p.dataset_index, teacher=on_teacher)
+            packed = frame.teacher_packed if on_teacher else frame.occupancy_packed
             render_bev_detections(
                 results_dir / f"bev_{row.key}.png",
                 gt_boxes=frame.boxes_of(0),

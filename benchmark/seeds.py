@@ -162,7 +162,7 @@ def _merge_methods(folder: Path, parts: list[Path]) -> _Run:
         if what:
             raise ValueError(
                 f"{run.path} has another {what} than {first.path}; a seed's folder must hold "
-                "one draw of one config"
+                "one draw of one config scored on one split; pass the results folders you mean"
             )
         for key, row in run.rows.items():
             if key in rows and not _same_ap(rows[key], row):
@@ -187,10 +187,19 @@ def _merge_methods(folder: Path, parts: list[Path]) -> _Run:
     return _Run(folder, doc, rows, first.table)
 
 
+def _scored(run: _Run) -> tuple[str, object]:
+    """The split and the dataset (its fingerprint; None: the training dataset's) a run scored;
+    results from before `--eval-split` / `--eval-data` scored the training dataset's test split."""
+    meta = run.doc.get("meta", {})
+    return str(meta.get("eval_split") or "test"), meta.get("eval_dataset_fingerprint")
+
+
 def _mismatch(run: _Run, first: _Run) -> str | None:
     """What `run` does not share with `first` among what every run of a summary must share:
-    its table ("target"), config and dataset; None when it fits."""
+    its table ("target"), config, dataset and what it scored; None when it fits."""
     for what, value, expected in (
+        ("split scored (--eval-split)", _scored(run)[0], _scored(first)[0]),
+        ("dataset scored (--eval-data)", _scored(run)[1], _scored(first)[1]),
         ("target", run.table, first.table),
         (
             "config",

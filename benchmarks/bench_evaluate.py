@@ -54,7 +54,7 @@ def synthetic_entries(
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--frames", type=int, default=1100)
     parser.add_argument("--agents", type=int, default=4)
     parser.add_argument("--gt", type=int, default=10, help="mean ground-truth cars an entry")

@@ -61,7 +61,7 @@ def build_synthetic_tables(out: Path, scenes: int, frames: int, vehicles: int) -
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     generate_cmd.add_arguments(parser)
     parser.add_argument("--keep", action="store_true", help="keep the generated dataset")
     parser.add_argument("--skip-generate", action="store_true")

@@ -46,7 +46,7 @@ def synthetic_crops(crops: int, cars: int, per_car: int, seed: int) -> list[tupl
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--crops", type=int, default=800, help="about 220 test frames' agents")
     parser.add_argument("--cars", type=int, default=10, help="mean cars a crop")
     parser.add_argument("--per-car", type=int, default=11, help="mean candidates a car")

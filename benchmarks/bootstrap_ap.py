@@ -31,7 +31,7 @@ from benchmark.significance import bootstrap_ap
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     trained_networks.add_arguments(parser)
     trained_networks.add_val_arguments(parser)
     parser.add_argument("--split", choices=("test", "val"), default="test", help="frames scored")

@@ -47,7 +47,7 @@ def best_fits(dets: list[FrameDetections], gts: list[np.ndarray]) -> tuple[np.nd
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     trained_networks.add_arguments(parser)
     nets = trained_networks.resolve(parser.parse_args())
     config = nets.config

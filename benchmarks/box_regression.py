@@ -55,7 +55,7 @@ def positive_codes(model, input_grid: str, test) -> tuple[np.ndarray, np.ndarray
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     trained_networks.add_arguments(parser)
     nets = trained_networks.resolve(parser.parse_args())
     test = nets.test_set()

@@ -184,7 +184,7 @@ def measures_markdown(
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folders", nargs="+", type=Path, help="val_curve.py --out folders")
     parser.add_argument("--student", default="disconet", help="the network asked about")
     parser.add_argument("--baseline", default="v2vnet", help="the network it is read against")

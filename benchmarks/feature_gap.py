@@ -150,7 +150,7 @@ def feature_gap(
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     trained_networks.add_arguments(parser)
     trained_networks.add_val_arguments(parser)
     nets = trained_networks.resolve(parser.parse_args())

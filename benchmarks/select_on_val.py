@@ -21,7 +21,7 @@ import trained_networks
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     trained_networks.add_arguments(parser)
     trained_networks.add_val_arguments(parser)
     parser.add_argument("--merge", default="none,0.5", help="comma list of merge IoUs or none")

@@ -19,7 +19,7 @@ from benchmark.report import signed
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     trained_networks.add_arguments(parser)
     trained_networks.add_val_arguments(parser)
     parser.add_argument("--frames", type=int, default=180, help="training frames to score")

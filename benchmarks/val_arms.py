@@ -165,7 +165,7 @@ def reading_markdown(
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--network", default="disconet", help="the row every arm trains")
     parser.add_argument("--epoch", type=int, default=12, help="the epoch compared (the last)")
     parser.add_argument(

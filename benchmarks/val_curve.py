@@ -121,7 +121,7 @@ def plot_curves(curves: Curves, path: Path, title: str) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     trained_networks.add_arguments(parser)
     trained_networks.add_val_arguments(parser)
     parser.add_argument("--epochs", default=None, help="comma list of epochs (default: all kept)")

@@ -82,7 +82,7 @@ class KeptPartners:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     trained_networks.add_arguments(parser)
     parser.add_argument("--thresholds", default="0.2,0.1,0", help="comma-separated, in [0, 1)")
     parser.add_argument("--samples", type=int, default=1000)

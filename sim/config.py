@@ -325,6 +325,11 @@ class SimConfig:
             "lidar": LidarConfig,
             "scene": SceneConfig,
         }
+        if not isinstance(data, dict):
+            raise ValueError(
+                f"a SimConfig is a JSON object of sections ({', '.join(sections)}), "
+                f"got a {type(data).__name__}"
+            )
         kwargs: dict = {}
         for key, value in data.items():
             if key in sections:
@@ -340,6 +345,11 @@ class SimConfig:
 
 def _build_section(kind: type, values: dict) -> object:
     allowed = set(kind.__dataclass_fields__)
+    if not isinstance(values, dict):
+        raise ValueError(
+            f"{kind.__name__} is a JSON object of its fields ({', '.join(sorted(allowed))}), "
+            f"got {values!r}"
+        )
     unknown = sorted(set(values) - allowed)
     if unknown:
         raise ValueError(

@@ -101,7 +101,9 @@ def _diff(a: Any, b: Any, prefix: str = "") -> list[str]:
 def _same_job(previous: Any, job: dict[str, Any], what: str) -> None:
     if previous != job:
         raise UserError(
-            f"--resume with options that differ from {what}: " + "; ".join(_diff(previous, job)[:5])
+            f"--resume with options that differ from {what}: "
+            + "; ".join(_diff(previous, job)[:5])
+            + " (resume with the same options, or start again with --overwrite)"
         )
 
 
@@ -117,6 +119,11 @@ def prepare_output(source: SceneJobSource, options: GenerateOptions) -> set[int]
         )
     if options.workers < 1:
         raise UserError(f"--workers must be at least 1, got {options.workers}")
+    if not options.annotation_range_m > 0:  # also NaN
+        raise UserError(
+            f"--annotation-range-m must be > 0 (metres from an agent), got "
+            f"{options.annotation_range_m}"
+        )
     if options.backend not in BACKENDS:
         raise UserError(f"--backend must be one of {', '.join(BACKENDS)}, got {options.backend!r}")
     if options.resume and options.overwrite:

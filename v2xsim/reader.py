@@ -104,9 +104,15 @@ class V2XSim:
                 )
             raise UserError(f"no dataset version {version} at {self.dataroot} (missing {root})")
         if not (root / COMPLETE_MARKER).exists():
+            again = (
+                "rerun `v2xsim generate --resume`"
+                if (self.dataroot / WORK_DIR).exists()
+                else "no interrupted generation to resume there: write it again with "
+                "`v2xsim generate --overwrite`"
+            )
             raise UserError(
                 f"dataset at {self.dataroot} is incomplete (missing {root / COMPLETE_MARKER}); "
-                "rerun `v2xsim generate --resume`"
+                + again
             )
         self.generation: dict[str, Any] = read_json(root / COMPLETE_MARKER)
         with _gc_paused():  # ~1M small dicts: the cyclic GC would rescan them again and again

@@ -74,6 +74,13 @@ def _find_int(config: Any, wanted: str) -> int | None:
     return None
 
 
+class ProblemList(list):
+    """The problem lines `validate_dataset` gives: at most `limit_per_kind` lines of a kind,
+    then one "... and N more" line; `total` counts every problem found, those lines cut too."""
+
+    total: int = 0
+
+
 class _Problems:
     def __init__(self, limit_per_kind: int = 20) -> None:
         self.lines: list[str] = []
@@ -85,24 +92,31 @@ class _Problems:
         if self._kinds[kind] <= self.limit:
             self.lines.append(message)
 
-    def finish(self) -> list[str]:
+    def finish(self) -> ProblemList:
+        lines = ProblemList(self.lines)
         for kind, n in self._kinds.items():
             if n > self.limit:
-                self.lines.append(f"... and {n - self.limit} more {kind} problems")
-        return self.lines
+                lines.append(f"... and {n - self.limit} more {kind} problems")
+        lines.total = sum(self._kinds.values())
+        return lines
 
 
-def validate_dataset(dataroot: Path, version: str, check_points: bool = True) -> list[str]:
-    """Every problem of the dataset at `dataroot`/`version` as a one-line message."""
+def validate_dataset(dataroot: Path, version: str, check_points: bool = True) -> ProblemList:
+    """Every problem of the dataset at `dataroot`/`version` as a one-line message (of many of
+    one kind, the first few and a count: `ProblemList.total` counts them all)."""
     dataroot = Path(dataroot)
     root = dataroot / version
     if not dataroot.is_dir():
-        raise UserError(f"no dataset at {dataroot} (directory does not exist)")
+        what = "not a folder" if dataroot.exists() else "directory does not exist"
+        raise UserError(f"no dataset at {dataroot} ({what})")
     if not root.is_dir():
         if (dataroot / WORK_DIR).exists():
-            return [
-                f"incomplete dataset: generation did not finish (no {root}); rerun with --resume"
-            ]
+            p = _Problems()
+            p.add(
+                "marker",
+                f"incomplete dataset: generation did not finish (no {root}); rerun with --resume",
+            )
+            return p.finish()
         raise UserError(f"no dataset version {version} at {dataroot} (missing {root})")
     p = _Problems()
     if not (root / COMPLETE_MARKER).exists():

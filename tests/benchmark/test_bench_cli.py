@@ -240,6 +240,30 @@ def test_out_under_a_dangling_link_is_one_line(tiny_dataset: Path, tmp_path: Pat
     assert rc == 2 and "which does not exist" in err and len(err.strip().splitlines()) == 1
 
 
+def test_out_at_a_file_is_refused_before_the_config_is_printed(
+    tiny_dataset: Path, tmp_path: Path, capsys
+) -> None:
+    out = tmp_path / "r1.png"
+    out.write_bytes(b"png")
+    rc, stdout, err = _bench(
+        capsys, "lower-bound", "--config", "smoke", "--data", str(tiny_dataset), "--out", str(out)
+    )
+    assert rc == 2 and f"--out {out} is a file" in err and len(err.strip().splitlines()) == 1
+    assert "config smoke:" not in stdout
+
+
+def test_an_override_that_repeats_the_config_is_no_variant() -> None:
+    """`--set eval.merge_iou=None` on smoke (its own value) wrote `disconet-39cdbf27/`."""
+    from benchmark.runner import results_folder
+
+    assert results_folder(Path("o"), "disconet", "smoke", ["eval.merge_iou=None"]).name == (
+        "disconet"
+    )
+    assert results_folder(Path("o"), "disconet", "smoke", ["eval.merge_iou=0.3"]).name.startswith(
+        "disconet-"
+    )
+
+
 def test_a_missing_dataset_leaves_no_output_folder(tmp_path: Path, capsys) -> None:
     out = tmp_path / "runs" / "x"
     rc, _, err = _bench(
@@ -434,6 +458,9 @@ def test_a_cpu_without_bf16_trains_the_float32_schedule_and_says_so(
     assert line in stdout
     assert "--set train.steps_per_epoch=4 --set train.lambda_kd=100000 trains the" in stdout
     assert "1 epochs x 2 steps x 2 frames" in stdout and "lambda_kd 2;" in stdout
+    # the settings printout shows autocast_bf16=True as asked; the line after it, what runs
+    assert "autocast_bf16=True" in stdout
+    assert "what the config asks; here it trains in float32, channels_last)" in stdout
     (results,) = out.glob("lower-bound-*/results.json")
     stored = json.loads(results.read_text())["config"]["train"]
     assert (stored["steps_per_epoch"], stored["lambda_kd"]) == (2, 2.0)

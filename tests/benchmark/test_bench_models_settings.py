@@ -54,5 +54,5 @@ def test_set_is_refused_where_it_cannot_apply(script):
         script.parse_overrides(["model.collab_level=3"], ["bench-cpu", "bench-smoke"])
     with pytest.raises(ValueError, match="apply to the bench-\\* settings"):
         script.model_config("cpu", ("model.collab_level=3",))
-    with pytest.raises(ValueError, match="widths=\\(.eight.,\\)"):
+    with pytest.raises(ValueError, match="model.widths=eight.*whole numbers .*got 'eight'"):
         script.model_config("bench-cpu", ("model.widths=eight",))

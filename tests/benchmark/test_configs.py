@@ -142,6 +142,11 @@ def test_a_bool_setting_takes_true_and_false_in_any_case() -> None:
         ("model.compression_ratio_disconet16=3", "compression_ratio_disconet16=3: compression_ra"),
         ("model.compression_ratio_disconet16=64", "does not divide the 32 message channels"),
         ("model.widths=(1,2)", "widths=(1, 2): need 5 positive channel counts"),
+        # a tuple of another kind leaked "'>=' not supported between 'str' and 'int'" (s52)
+        ("train.milestones=abc", "expected whole numbers separated by commas, like 9, got 'abc'"),
+        ("train.milestones=1.5", "expected whole numbers separated by commas, like 9"),
+        ("train.kd_layers=1,2", "expected names separated by commas, like H,M1,M2,M3"),
+        ("eval.iou_thresholds=a,b", "expected numbers separated by commas, like 0.5,0.7"),
     ],
 )
 def test_bad_overrides_name_the_bad_part(assignment: str, message: str) -> None:

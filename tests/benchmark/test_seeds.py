@@ -134,6 +134,11 @@ def test_rows_common_to_every_run(tmp_path: Path) -> None:
         (dict(config={"name": "cpu", "train": {"epochs": 8}}), "has another config than"),
         (dict(dataset="d2"), "has another dataset than"),
         (dict(seed=0), "is seed 0 again"),
+        (dict(meta={"eval_split": "val"}), r"has another split scored \(--eval-split\)"),
+        (
+            dict(meta={"eval_dataset": "ho", "eval_dataset_fingerprint": "e2"}),
+            r"has another dataset scored \(--eval-data\)",
+        ),
     ],
 )
 def test_runs_that_do_not_fit_together(tmp_path: Path, second: dict, message: str) -> None:
@@ -142,6 +147,17 @@ def test_runs_that_do_not_fit_together(tmp_path: Path, second: dict, message: st
     other = _run(tmp_path / "b", seed, {"disconet": 0.8}, **second)
     with pytest.raises(ValueError, match=message):
         summarize_seeds([first, other])
+
+
+def test_results_from_before_eval_split_fit_with_test_split_runs(tmp_path: Path) -> None:
+    old = _run(tmp_path / "a", 0, {"disconet": 0.9})  # no eval_split / eval_dataset in meta
+    new = _run(
+        tmp_path / "b",
+        1,
+        {"disconet": 0.8},
+        meta={"eval_split": "test", "eval_dataset": None, "eval_dataset_fingerprint": None},
+    )
+    assert summarize_seeds([old, new]).seeds == (0, 1)
 
 
 def test_results_from_before_the_float32_schedule_field_fit_with_those_after(

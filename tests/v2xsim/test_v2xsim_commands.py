@@ -61,6 +61,29 @@ def test_render_refuses_a_picture_of_no_width(dataset_dir, tmp_path, range_m):
     assert not out.exists()
 
 
+def test_render_refuses_a_folder_or_another_format_and_leaves_nothing(dataset_dir, tmp_path):
+    """--out at a folder raised IsADirectoryError and left a `.NAME.tmp-PID` beside it; a
+    .jpg name got PNG bytes."""
+    folder = tmp_path / "pictures"
+    folder.mkdir()
+    with pytest.raises(UserError, match=f"--out {folder} is a folder"):
+        _run(render_cmd, str(dataset_dir), "--out", str(folder))
+    for name in ("bev.jpg", "bev"):
+        with pytest.raises(UserError, match="the picture is a PNG; give a name ending in .png"):
+            _run(render_cmd, str(dataset_dir), "--out", str(tmp_path / name))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pictures"]
+
+
+def test_a_failed_atomic_write_leaves_no_temporary_file(tmp_path):
+    from v2xsim.files import write_bytes_atomic
+
+    target = tmp_path / "taken"
+    target.mkdir()  # os.replace cannot put a file over a folder
+    with pytest.raises(OSError):
+        write_bytes_atomic(target, b"data")
+    assert [p.name for p in tmp_path.iterdir()] == ["taken"]
+
+
 def test_corrupt_table_is_one_clear_error(dataset_copy):
     (dataset_copy / "v1.0-trainval" / "scene.json").write_text("[{]")
     with pytest.raises(UserError, match=r"corrupt JSON in .*scene\.json"):

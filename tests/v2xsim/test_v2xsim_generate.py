@@ -171,6 +171,35 @@ def test_flags_map_onto_sim_config(tmp_path):
         generate_cmd.sim_config_from_args(_parse("--config", str(path)))
 
 
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[1, 2]", "a SimConfig is a JSON object of sections .*, got a list"),
+        ('{"town": 5}', "TownConfig is a JSON object of its fields .*, got 5"),
+        ('{"weather": 1}', "unknown config key 'weather'"),
+    ],
+)
+def test_a_config_file_of_the_wrong_shape_is_one_line(tmp_path, text, message):
+    """A list, or a number for a section, raised AttributeError / TypeError tracebacks."""
+    path = tmp_path / "cfg.json"
+    path.write_text(text)
+    with pytest.raises(UserError, match=f"--config {path}: {message}"):
+        generate_cmd.sim_config_from_args(_parse("--config", str(path)))
+
+
+@pytest.mark.parametrize("value", ["0", "-5", "nan"])
+def test_annotation_range_must_be_positive(tmp_path, value):
+    """-5 wrote a dataset with no annotations at all, and `validate` called it valid."""
+    out = tmp_path / "ds"
+    with pytest.raises(UserError, match=f"--annotation-range-m must be > 0 .*got {float(value)}"):
+        generate_cmd.run(
+            _parse(
+                "--scenes", "1", "--frames", "2", "--out", str(out), "--annotation-range-m", value
+            )
+        )
+    assert not out.exists()
+
+
 def test_ray_code_path_with_a_stand_in_ray(dataset_dir, tmp_path, monkeypatch):
     """The Ray backend's orchestration (remote jobs, wait, get) gives the local bytes.
 

@@ -7,6 +7,7 @@ import json
 import pytest
 
 from v2xsim.commands import validate as validate_cmd
+from v2xsim.errors import UserError
 from v2xsim.validation import validate_dataset
 
 VERSION = "v1.0-trainval"
@@ -40,6 +41,27 @@ def test_missing_point_file(dataset_copy, capsys):
     assert any("missing file" in p and victim.name in p for p in problems)
     assert _run(dataset_copy) == 1
     assert victim.name in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("deleted", [1, 22, 30])
+def test_the_count_covers_the_problems_the_list_cuts(dataset_copy, capsys, deleted):
+    """With 22 or 30 point files gone it said "21 problems": 20 lines and the "... and N more"
+    line counted as one."""
+    files = sorted((dataset_copy / "samples").glob("*/*.pcd.bin"))[:deleted]
+    for f in files:
+        f.unlink()
+    problems = validate_dataset(dataset_copy, VERSION)
+    assert problems.total == deleted and len(problems) == min(deleted, 20) + (deleted > 20)
+    assert _run(dataset_copy) == 1
+    noun = "problem" if deleted == 1 else "problems"
+    assert f"{dataset_copy}: {deleted} {noun}\n" in capsys.readouterr().err
+
+
+def test_a_file_is_not_a_dataset_folder(tmp_path):
+    path = tmp_path / "bev.png"
+    path.write_bytes(b"png")
+    with pytest.raises(UserError, match=f"no dataset at {path} \\(not a folder\\)"):
+        validate_dataset(path, VERSION)
 
 
 def test_truncated_point_file(dataset_copy):
@@ -142,6 +164,16 @@ def test_corrupt_json_names_the_file(dataset_copy):
 def test_incomplete_dataset(dataset_copy):
     (dataset_copy / VERSION / "generation.json").unlink()
     assert any("incomplete" in p for p in validate_dataset(dataset_copy, VERSION))
+
+
+def test_an_incomplete_dataset_with_nothing_to_resume_says_overwrite(dataset_copy):
+    """Without a work folder there is no generation to resume, yet the reader said --resume."""
+    from v2xsim import V2XSim
+
+    (dataset_copy / VERSION / "generation.json").unlink()
+    assert not (dataset_copy / ".v2xsim-work").exists()
+    with pytest.raises(UserError, match="no interrupted generation to resume there: .*--overwrite"):
+        V2XSim(VERSION, dataset_copy)
 
 
 def test_missing_dataset(tmp_path):

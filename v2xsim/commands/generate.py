@@ -117,7 +117,12 @@ def sim_config_from_args(args: argparse.Namespace) -> SimConfig:
     """The SimConfig the flags describe (ValueError from sim names any bad value)."""
     from sim.config import SimConfig
 
-    base = SimConfig.from_dict(read_json(args.config)) if args.config else SimConfig()
+    base = SimConfig()
+    if args.config:
+        try:
+            base = SimConfig.from_dict(read_json(args.config))
+        except (TypeError, ValueError) as exc:
+            raise UserError(f"--config {args.config}: {exc}") from None
     changes: dict[str, dict[str, object]] = {"town": {}, "traffic": {}, "lidar": {}, "scene": {}}
     for flag, section, name, _, _ in SIM_FLAGS:
         value = getattr(args, flag.lstrip("-").replace("-", "_"))

@@ -25,6 +25,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     if not args.range_m > 0:
         raise UserError(f"--range-m {args.range_m}: must be > 0 (metres from the agent to an edge)")
+    if args.out.is_dir():
+        raise UserError(f"--out {args.out} is a folder; give the PNG file to write, e.g. bev.png")
+    if args.out.suffix.lower() != ".png":
+        raise UserError(f"--out {args.out}: the picture is a PNG; give a name ending in .png")
     ds = V2XSim(version=args.version, dataroot=args.dataroot)
     token = args.sample or ds.sample[0]["token"]
     if not ds.has_token("sample", token):

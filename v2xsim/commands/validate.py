@@ -23,7 +23,8 @@ def run(args: argparse.Namespace) -> int:
     for line in problems:
         print(line)
     if problems:
-        print(f"{args.dataroot}: {len(problems)} problems", file=sys.stderr)
+        n = problems.total
+        print(f"{args.dataroot}: {n} problem{'' if n == 1 else 's'}", file=sys.stderr)
         return 1
     print(f"{args.dataroot}: valid")
     return 0
