@@ -50,6 +50,14 @@ def test_render(dataset_dir, tmp_path):
     assert len(pixels) > 10  # points in several colours, boxes, axes
     with pytest.raises(UserError, match="no sample"):
         _run(render_cmd, str(dataset_dir), "--sample", "f" * 32, "--out", str(out))
+    by_index = tmp_path / "bev3.png"
+    assert _run(render_cmd, str(dataset_dir), "--sample", "3", "--out", str(by_index)) == 0
+    assert by_index.read_bytes() == out.read_bytes()  # index 3 is the token drawn above
+    n = len(ds.sample)
+    with pytest.raises(
+        UserError, match=f"--sample {n}: .* has {n} samples \\(indices 0-{n - 1}\\)"
+    ):
+        _run(render_cmd, str(dataset_dir), "--sample", str(n), "--out", str(out))
 
 
 @pytest.mark.parametrize("range_m", ["0", "-5"])

@@ -14,7 +14,11 @@ from v2xsim.rendering import render_sample_bev
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("dataroot", type=Path, nargs="?", default=DEFAULT_DATAROOT)
     parser.add_argument("--version", default=DEFAULT_VERSION)
-    parser.add_argument("--sample", default=None, help="sample token (default: the first sample)")
+    parser.add_argument(
+        "--sample",
+        default=None,
+        help="sample token, or the sample's index in sample.json (default: 0, the first sample)",
+    )
     parser.add_argument("--out", type=Path, required=True, help="PNG to write")
     parser.add_argument(
         "--agent", type=int, default=None, help="frame of this agent (default lowest)"
@@ -30,7 +34,14 @@ def run(args: argparse.Namespace) -> int:
     if args.out.suffix.lower() != ".png":
         raise UserError(f"--out {args.out}: the picture is a PNG; give a name ending in .png")
     ds = V2XSim(version=args.version, dataroot=args.dataroot)
-    token = args.sample or ds.sample[0]["token"]
+    token = args.sample or "0"
+    if token.isdigit():  # an index: tokens are 32 hex digits
+        if int(token) >= len(ds.sample):
+            raise UserError(
+                f"--sample {token}: {args.dataroot} has {len(ds.sample)} samples "
+                f"(indices 0-{len(ds.sample) - 1})"
+            )
+        token = ds.sample[int(token)]["token"]
     if not ds.has_token("sample", token):
         raise UserError(f"no sample with token {token!r} in {args.dataroot}")
     out = render_sample_bev(ds, token, args.out, reference_agent=args.agent, range_m=args.range_m)
