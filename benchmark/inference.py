@@ -45,6 +45,9 @@ class Scores:
     boxes_sent_per_agent: float  #: mean detections an agent has per frame (late-fusion payload)
     entries: int
     extra: dict = field(default_factory=dict)
+    #: what the AP pooled, one per (frame, agent) entry (`entries` order)
+    detections: list[FrameDetections] = field(default_factory=list)
+    ground_truths: list[np.ndarray] = field(default_factory=list)
 
 
 #: frames whose crops go through NMS together (`benchmark.nms.postprocess_many`)
@@ -165,6 +168,15 @@ def entries(
     return dets, gts
 
 
+def entry_keys(preds: list[FramePredictions], dataset: FrameDataset) -> list[tuple[str, int]]:
+    """(sample token, agent k) of every entry, in `entries` order."""
+    keys = []
+    for p in preds:
+        labels = dataset.frame_labels(p.dataset_index)
+        keys += [(labels.sample_token, int(labels.agent_indices[i])) for i in range(len(p.boxes))]
+    return keys
+
+
 def score(
     preds: list[FramePredictions],
     dataset: FrameDataset,
@@ -192,4 +204,6 @@ def score(
         boxes_sent_per_agent=float(np.mean(sent)) if sent else 0.0,
         entries=len(dets),
         extra=extra,
+        detections=dets,
+        ground_truths=gts,
     )

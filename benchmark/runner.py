@@ -787,7 +787,8 @@ def score_rows(
     import torch
 
     from benchmark.bev import unpack_dense
-    from benchmark.inference import score
+    from benchmark.detections_file import detections_path, write_detections
+    from benchmark.inference import entry_keys, score
     from benchmark.plots import (
         plot_ap_vs_bandwidth,
         plot_edge_weights,
@@ -823,6 +824,16 @@ def score_rows(
             )
         preds = preds_by_net[key]
         s = score(preds, test_set, tuple(ec.iou_thresholds), row.late, ec.nms_iou, others_only)
+        write_detections(
+            detections_path(results_dir, row.key),
+            row=row.key,
+            label=row.label,
+            keys=entry_keys(preds, test_set),
+            detections=s.detections,
+            ground_truths=s.ground_truths,
+            others_only=others_only,
+            meta={"seed": seed, "network": row.job.describe(), "config": config.name},
+        )
         spec = METHODS[row.method]
         mc = row.job.model_config
         # early fusion sends points; "+ late" adds its boxes on top (upper-bound + late sends

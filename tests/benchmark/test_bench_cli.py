@@ -11,6 +11,8 @@ from pathlib import Path
 import pytest
 from bench_fixtures import TABLE1_NETWORKS
 
+from benchmark.detections_file import read_detections
+from benchmark.evaluate import evaluate_detections, subset_matches
 from benchmark.report import signed
 from v2xsim import V2XSim
 from v2xsim.cli import main
@@ -99,6 +101,16 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
         assert "of the lower-bound → upper-bound gap at AP@0.5 (the paper: 83 %)" in text
     for picture in ("ap_vs_bandwidth.png", "bev_disconet.png", "edge_weights_disconet.png"):
         assert (out / "all" / picture).stat().st_size > 1000
+    # every row's detections file, re-scored without the networks, gives the row's AP exactly
+    for r in doc["results"]:
+        run = read_detections(out / "all" / f"detections_{r['extra']['row']}.json")
+        assert run.row == r["extra"]["row"] and len(run.entries) == r["extra"]["entries"]
+        ap = evaluate_detections(run.detections, run.ground_truths, (0.5, 0.7))
+        assert ap == {0.5: r["extra"]["ap"]["0.5"], 0.7: r["extra"]["ap"]["0.7"]}
+        masks = [e.others_only for e in run.entries]
+        hidden_ap = subset_matches(run.detections, run.ground_truths, masks, (0.5, 0.7))
+        assert {str(t): c.ap for t, (_, c) in hidden_ap.items()} == r["extra"]["ap_others_only"]
+        assert all(e.agent >= 1 and len(e.sample_token) == 32 for e in run.entries)
     # who2com shares when2com's trained weights: no separate checkpoint
     ckpts = sorted(p.stem for p in (out / "checkpoints").glob("*.pt"))
     assert ckpts == sorted(TABLE1_NETWORKS)
