@@ -201,16 +201,29 @@ def build_frame_arrays(
 
 
 #: scene files a `BevCache` keeps open: opening one re-reads its zip directory (about 1.5 ms of
-#: the 4.3 ms a frame took), and training draws frames from every scene in random order
+#: the 4.3 ms a frame took), and training draws frames from every scene in random order; at
+#: most an eighth of the process's open-file limit (macOS's default soft limit is 256)
 MAX_OPEN_SCENES = 128
+
+
+def _max_open_scenes() -> int:
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_NOFILE)
+    except (ImportError, OSError, ValueError):  # no `resource` (Windows)
+        return min(MAX_OPEN_SCENES, 32)
+    if soft == resource.RLIM_INFINITY:
+        return MAX_OPEN_SCENES
+    return max(1, min(MAX_OPEN_SCENES, soft // 8))
 
 
 class BevCache:
     """Read side of a finished cache folder: frames by split, decoded lazily per frame.
 
-    Scene files stay open (up to MAX_OPEN_SCENES, least recently used closed first); a forked
-    process (a DataLoader worker) opens its own, because the handles share file offsets with
-    the parent's.
+    Scene files stay open (up to MAX_OPEN_SCENES, fewer under a low open-file limit; least
+    recently used closed first); a forked process (a DataLoader worker) opens its own, because
+    the handles share file offsets with the parent's.
     """
 
     def __init__(self, folder: Path) -> None:
@@ -247,7 +260,7 @@ class BevCache:
         z = self._open.get(file)
         if z is None:
             z = self._open[file] = np.load(self.folder / file, allow_pickle=False)
-            while len(self._open) > MAX_OPEN_SCENES:
+            while len(self._open) > _max_open_scenes():
                 self._open.popitem(last=False)[1].close()
         else:
             self._open.move_to_end(file)

@@ -187,6 +187,15 @@ def test_the_cache_keeps_at_most_max_open_scenes_open(
         np.testing.assert_array_equal(a.gt_boxes, b.gt_boxes)
     cache.close()
     assert not cache._open
+    monkeypatch.setattr(cache_mod, "MAX_OPEN_SCENES", 128)
+    import resource
+
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    try:  # a low open-file limit (macOS's default is 256) keeps fewer open
+        resource.setrlimit(resource.RLIMIT_NOFILE, (64, hard))
+        assert cache_mod._max_open_scenes() == 8
+    finally:
+        resource.setrlimit(resource.RLIMIT_NOFILE, (soft, hard))
     np.testing.assert_array_equal(cache.frame("train", 0).gt_boxes, first[0].gt_boxes)
 
 
