@@ -22,7 +22,6 @@ import hashlib
 import io
 import json
 import os
-import tempfile
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -35,6 +34,7 @@ from tqdm import tqdm
 from benchmark.bev import occupied_flat_indices, pack_indices, points_in_frame
 from benchmark.configs import BenchConfig
 from benchmark.targets import assign_targets, ground_truth_mask
+from v2xsim.files import write_bytes_atomic
 
 #: bump when the file layout or the meaning of a cached array changes
 CACHE_FORMAT = 1
@@ -127,21 +127,10 @@ def cache_key(
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _atomic_savez(path: Path, arrays: dict[str, np.ndarray]) -> None:
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
-    _atomic_write_bytes(path, buf.getvalue())
+    write_bytes_atomic(path, buf.getvalue())
 
 
 def _box_array(boxes: Sequence[Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -370,5 +359,5 @@ def build_cache(
         "grid_shape": list(config.grid.shape),
         "splits": plan,
     }
-    _atomic_write_bytes(folder / INDEX_FILE, json.dumps(index, indent=1).encode())
+    write_bytes_atomic(folder / INDEX_FILE, json.dumps(index, indent=1).encode())
     return BevCache(folder)

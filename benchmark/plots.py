@@ -9,8 +9,6 @@ needed); every PNG is written atomically. BEV pictures follow the grid conventio
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -24,6 +22,7 @@ from benchmark.evaluate import PrecisionRecall
 from benchmark.report import MethodResult, kd_pairs, signed
 from benchmark.rotated_iou import as_boxes
 from sim.geometry import bev_box_corners
+from v2xsim.files import atomic_output
 
 GT_COLOUR = "#1a9e3a"  # green
 PRED_COLOUR = "#d62728"  # red
@@ -32,16 +31,9 @@ DPI = 120
 
 def _save(fig: Figure, out_path: Path) -> Path:
     out = Path(out_path)
-    out.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)
-    fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, 0o644)
-        with os.fdopen(fd, "wb") as f:
-            fig.savefig(f, format="png", dpi=DPI, bbox_inches="tight")
-        os.replace(tmp, out)
-    finally:
-        Path(tmp).unlink(missing_ok=True)  # only left behind when writing failed
+    with atomic_output(out) as f:
+        fig.savefig(f, format="png", dpi=DPI, bbox_inches="tight")
     return out
 
 

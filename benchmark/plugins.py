@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -37,7 +38,7 @@ def load_plugins(refs: Sequence[str]) -> list[str]:
     from models.registry import METHODS
 
     names: list[str] = []
-    for ref in refs:
+    for ref in dict.fromkeys(refs):  # a plugin given twice is loaded (and named) once
         if ref not in _LOADED:
             before = set(METHODS)
             _import(ref)
@@ -67,7 +68,16 @@ def _import(ref: str):
                 del sys.modules[name]
                 raise
             return module
-        return importlib.import_module(ref)
+        # as `python -m` would: a dotted name is looked up from the working folder too (the
+        # `v2xsim` script's own folder is what sys.path starts with, not the working one)
+        added = os.getcwd() not in sys.path
+        if added:
+            sys.path.insert(0, os.getcwd())
+        try:
+            return importlib.import_module(ref)
+        finally:
+            if added:
+                sys.path.remove(os.getcwd())
     except ValueError as exc:
         message = str(exc)
         raise ValueError(

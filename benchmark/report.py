@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
+
+from v2xsim.files import write_bytes_atomic
 
 RESULTS_JSON = "results.json"
 RESULTS_MD = "results.md"
@@ -113,15 +113,9 @@ def json_safe(value: Any) -> Any:
 
 
 def write_text_atomic(path: Path, text: str) -> None:
-    """Write `text` to a temp file beside `path`, then rename: a killed run never leaves half a file."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        os.fchmod(fd, 0o644)  # mkstemp makes 0600; results are for everyone to read
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    finally:
-        Path(tmp).unlink(missing_ok=True)  # only left behind when writing failed
+    """Write `text` through a temp file beside `path`, then rename: a killed run never leaves
+    half a file (`v2xsim.files.atomic_output`)."""
+    write_bytes_atomic(path, text.encode("utf-8"))
 
 
 def others_only_ap(result: MethodResult, threshold: float) -> float:

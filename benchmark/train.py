@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -32,6 +31,7 @@ from benchmark.hardware import (
     uses_channels_last,
 )
 from models.config import ModelConfig
+from v2xsim.files import atomic_output
 
 CHECKPOINT_FORMAT = 1
 #: which occupancy grid a network reads
@@ -148,15 +148,8 @@ def kept_epochs(out_dir: Path, run_name: str) -> list[int]:
 
 
 def _atomic_torch_save(obj: dict, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(obj, tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_output(path) as f:
+        torch.save(obj, f)
 
 
 def load_checkpoint(

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +29,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "networks", nargs="+", help="ROW@RUN_DIR[@SECTION.FIELD=VALUE...] (train/model only)"
     )
     parser.add_argument("--config", default="cpu")
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=VALUE",
+        help="change the config for every network, as `v2xsim bench --set` does (e.g. "
+        "eval.merge_iou=None: the post-processing of a bench variant); repeatable",
+    )
     parser.add_argument(
         "--data", type=Path, default=Path("data/v2xsim"), help="the dataset the networks trained on"
     )
@@ -203,6 +213,15 @@ def load_network(row: Row, run: Path, trained_with: BenchConfig, epoch: int | No
         raise SystemExit(f"{row.key}@{run}: {exc}") from None
 
 
+def shared_config(name: str, overrides: Sequence[str] = ()) -> BenchConfig:
+    """The config every network is scored (and, unless it names its own, trained) with: `name`
+    with the `--set` assignments; SystemExit with one line on a bad one."""
+    try:
+        return get_config(name, overrides)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
+
+
 def resolve(args: argparse.Namespace) -> Networks:
     """The config, dataset and (row, run folder) of every ROW@RUN_DIR; SystemExit on a bad one."""
     from benchmark.cache import dataset_fingerprint
@@ -211,7 +230,7 @@ def resolve(args: argparse.Namespace) -> Networks:
         load_plugins(getattr(args, "plugins", []))
     except ValueError as exc:
         raise SystemExit(str(exc)) from None
-    config = get_config(args.config)
+    config = shared_config(args.config, getattr(args, "overrides", []))
     if getattr(args, "val_frame_stride", None) is not None:  # scoring only: no network changes
         stride = _val_frame_stride(args.val_frame_stride)
         data = dataclasses.replace(config.data, val_frame_stride=stride)

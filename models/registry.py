@@ -165,12 +165,15 @@ METHODS: dict[str, MethodSpec] = {s.name: s for s in _SPECS}
 RESERVED_NAMES = ("all", "ablation-fusion", "ablation-kd", "compression")
 
 
+_NAME_CHARACTERS = frozenset("abcdefghijklmnopqrstuvwxyz0123456789-_")  # ASCII: 'café' is not
+
+
 def register_method(spec: MethodSpec) -> MethodSpec:
     """Add a method of your own to `METHODS`, so that `build_model`, the bandwidth count and
     `v2xsim bench NAME --plugin MODULE` know it (docs/models.md, "Your own method"); returns
     `spec`. ValueError if the name is taken or not a plain lower-case name."""
     name = spec.name
-    if not name or not all(c.isalnum() or c in "-_" for c in name) or name != name.lower():
+    if not name or not all(c in _NAME_CHARACTERS for c in name):
         raise ValueError(f"method name {name!r}: use lower-case letters, digits, '-' and '_'")
     if name in METHODS or name in RESERVED_NAMES:
         raise ValueError(

@@ -51,5 +51,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"v2xsim {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"v2xsim {args.command}: interrupted (resume with --resume)", file=sys.stderr)
+        # on a terminal a progress bar may hold the line: start a new one
+        start = "\n" if sys.stderr.isatty() else ""
+        print(f"{start}v2xsim {args.command}: interrupted (resume with --resume)", file=sys.stderr)
         return 130

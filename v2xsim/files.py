@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -22,17 +24,29 @@ def _temp_path(path: Path) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
-def write_bytes_atomic(path: Path, data: bytes) -> None:
-    """Write `data` to `path` through a temporary file and `os.replace`, creating parents."""
+@contextmanager
+def atomic_output(path: Path) -> Iterator[BinaryIO]:
+    """A binary file to write `path` through: a temporary beside it (`.<name>.tmp-<pid>`),
+    renamed over `path` only when the block ends without error, so a killed or failed writer
+    leaves the old file or none, never half of one (and no temporary). Created as `open` does,
+    readable by everyone the umask allows: the `tempfile.mkstemp` this replaced made 0600
+    files, so nobody else could reuse a shared run's checkpoints or cache."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _temp_path(path)
     try:
         with open(tmp, "wb") as f:
-            f.write(data)
+            yield f
         os.replace(tmp, path)
     except BaseException:
-        tmp.unlink(missing_ok=True)  # a failed or interrupted write leaves nothing behind
+        tmp.unlink(missing_ok=True)
         raise
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """Write `data` to `path` through `atomic_output`, creating parents."""
+    with atomic_output(path) as f:
+        f.write(data)
 
 
 def make_output_dir(out: Path) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -111,6 +112,13 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
         hidden_ap = subset_matches(run.detections, run.ground_truths, masks, (0.5, 0.7))
         assert {str(t): c.ap for t, (_, c) in hidden_ap.items()} == r["extra"]["ap_others_only"]
         assert all(e.agent >= 1 and len(e.sample_token) == 32 for e in run.entries)
+    # every file is as readable as the umask allows: the checkpoints and cache were 0600
+    # (tempfile.mkstemp), so no one else could reuse a shared run's networks (session 52)
+    umask = os.umask(0)
+    os.umask(umask)
+    modes = {p.relative_to(out).parts[0]: p.stat().st_mode & 0o777 for p in out.rglob("*.*")}
+    assert set(modes) == {"all", "cache", "checkpoints"}
+    assert set(modes.values()) == {0o666 & ~umask}
     # who2com shares when2com's trained weights: no separate checkpoint
     ckpts = sorted(p.stem for p in (out / "checkpoints").glob("*.pt"))
     assert ckpts == sorted(TABLE1_NETWORKS)

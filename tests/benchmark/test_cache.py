@@ -90,7 +90,7 @@ def test_reuse_and_invalidation(tmp_path: Path, fake_reader: FakeReader, monkeyp
     calls.clear()
     rebuilt = build_cache(fake_reader, "fp-a", SMOKE, tmp_path, progress=False)
     assert rebuilt.folder == first.folder and len(calls) == 3  # one scene of 3 frames
-    assert not list(first.folder.glob("*.tmp"))
+    assert not list(first.folder.glob(".*.tmp*"))
 
 
 def test_dataset_fingerprint_follows_tables(tmp_path: Path) -> None:

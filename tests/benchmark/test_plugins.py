@@ -60,6 +60,8 @@ def test_a_registered_method_is_built_and_counted_like_ours() -> None:
         ("all", "method name 'all' is taken"),
         ("My Net", "method name 'My Net': use lower-case letters"),
         ("", "method name '': use lower-case letters"),
+        ("café", "method name 'café': use lower-case letters"),  # str.isalnum took these
+        ("net²", "method name 'net²': use lower-case letters"),
     ],
 )
 def test_a_name_that_is_taken_or_odd_is_refused(name: str, message: str) -> None:
@@ -71,6 +73,7 @@ def test_a_plugin_loads_once_and_its_errors_are_one_line(tmp_path: Path) -> None
     assert plugins.load_plugins([str(EXAMPLE)]) == ["gated-mean"]
     assert plugins.load_plugins([str(EXAMPLE)]) == ["gated-mean"]  # not registered twice
     assert plugins.loaded_plugins() == (str(EXAMPLE),)
+    assert plugins.load_plugins([str(EXAMPLE), str(EXAMPLE)]) == ["gated-mean"]  # named once
     broken = tmp_path / "broken.py"
     broken.write_text("raise RuntimeError('no GPU here')\n")
     for ref, message in (
@@ -81,6 +84,20 @@ def test_a_plugin_loads_once_and_its_errors_are_one_line(tmp_path: Path) -> None
         with pytest.raises(ValueError) as info:
             plugins.load_plugins([ref])
         assert str(info.value).startswith(message) and "\n" not in str(info.value)
+
+
+def test_a_dotted_plugin_name_is_found_from_the_working_folder(tmp_path: Path, monkeypatch) -> None:
+    """`v2xsim bench --plugin examples.gated_mean_plugin` from the repository root said "No
+    module named 'examples'": the console script's sys.path does not hold the working folder."""
+    package = tmp_path / "mine"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "fusion_plugin.py").write_text("LOADED = True\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
+    assert plugins.load_plugins(["mine.fusion_plugin"]) == []
+    assert sys.modules["mine.fusion_plugin"].LOADED
+    assert str(tmp_path) not in sys.path  # looked up there, not left there
 
 
 @pytest.mark.slow

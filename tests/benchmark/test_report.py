@@ -43,7 +43,7 @@ def test_round_trip(tmp_path):
     assert doc["config"] == {"epochs": 1, "sizes": [2, 3]}
     assert "all-point" in doc["scoring"]["interpolation"]
     assert doc["results"][3]["ap_70"] is None  # strict JSON, no NaN literal
-    assert not list((tmp_path / "out").glob("*.tmp"))
+    assert not list((tmp_path / "out").glob(".*.tmp*"))
     whole, rows = read_results_document(tmp_path / "out")
     assert whole == doc and rows[:3] == ROWS[:3]
 

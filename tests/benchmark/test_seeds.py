@@ -115,7 +115,7 @@ def test_written_summary_is_strict_json(tmp_path: Path) -> None:
     rows = {r["key"]: r for r in doc["rows"]}
     assert rows["disconet"]["ap_50_mean"] == 0.9 and rows["disconet"]["ap_50_std"] is None
     assert rows["lower-bound"]["ap_50_mean"] is None
-    assert "n/a" in md_path.read_text() and not list((tmp_path / "out").glob("*.tmp"))
+    assert "n/a" in md_path.read_text() and not list((tmp_path / "out").glob(".*.tmp*"))
     assert math.isnan(summary.rows[0].std("ap_50"))
 
 

@@ -136,6 +136,18 @@ def test_load_network_refuses_with_one_line(script, smoke_run, spec, message):
     assert message in text and "\n" not in text and row.key in text
 
 
+def test_set_scores_every_network_with_a_variant_of_the_config(script, smoke_run):
+    """`--set eval.merge_iou=...` (a `bench --set` variant's post-processing) was refused per
+    network and had no shared form, so such a variant's AP got no intervals."""
+    config = script.shared_config("smoke", ["eval.merge_iou=0.3", "eval.nms_iou=0.2"])
+    assert (config.eval.merge_iou, config.eval.nms_iou) == (0.3, 0.2)
+    row, run, trained_with = script.parse_network(f"lower-bound@{smoke_run}", config, "fake")
+    assert not script.load_network(row, run, trained_with).training  # the same network
+    with pytest.raises(SystemExit, match="--set 'eval.merge_iou=2'") as err:
+        script.shared_config("smoke", ["eval.merge_iou=2"])
+    assert "\n" not in str(err.value)
+
+
 def test_load_network_takes_a_network_trained_on_the_float32_schedule(script, tmp_path):
     """A network trained where the CPU had no bfloat16 (`BenchConfig.for_float32_fallback`) is
     the named config's network too; one trained on another schedule is still refused."""
