@@ -199,7 +199,7 @@ def ordering_section(results: Sequence[MethodResult], chain: Sequence[str] = PAP
     for upper, lower in zip(present, present[1:], strict=False):
         cells = []
         for a, b in ((upper.ap_50, lower.ap_50), (upper.ap_70, lower.ap_70)):
-            cells += [_points(_gain(a, b)), _mark(a >= b) if not math.isnan(a - b) else "n/a"]
+            cells += [signed_points(_gain(a, b)), _mark(a >= b) if not math.isnan(a - b) else "n/a"]
         lines.append(f"| {upper.label} ≥ {lower.label} | " + " | ".join(cells) + " |")
     ends = [by_key.get(k) for k in ("disconet", "lower-bound", "upper-bound")]
     if all(ends):
@@ -250,16 +250,16 @@ def compression_section(results: Sequence[MethodResult]) -> str:
             cells.append(
                 "—"
                 if r is plain
-                else f"{_points(_gain(r.ap_50, plain.ap_50))} / "
-                f"{_points(_gain(r.ap_70, plain.ap_70))}"
+                else f"{signed_points(_gain(r.ap_50, plain.ap_50))} / "
+                f"{signed_points(_gain(r.ap_70, plain.ap_70))}"
             )
         if v2v is not None:
             ratio = v2v.bytes_per_frame / r.bytes_per_frame if r.bytes_per_frame else math.nan
             held = [a >= b for a, b in ((r.ap_50, v2v.ap_50), (r.ap_70, v2v.ap_70))]
             cells += [
                 f"{ratio:.0f}x",
-                f"{_points(_gain(r.ap_50, v2v.ap_50))} {_mark(held[0])} / "
-                f"{_points(_gain(r.ap_70, v2v.ap_70))} {_mark(held[1])}",
+                f"{signed_points(_gain(r.ap_50, v2v.ap_50))} {_mark(held[0])} / "
+                f"{signed_points(_gain(r.ap_70, v2v.ap_70))} {_mark(held[1])}",
             ]
         lines.append("| " + " | ".join(cells) + " |")
     lines += [
@@ -270,8 +270,9 @@ def compression_section(results: Sequence[MethodResult]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _points(diff: float) -> str:
-    """A difference in points to 0.1, or to 0.01 where 0.1 would hide its sign beside a ✗."""
+def signed_points(diff: float) -> str:
+    """A difference in points to 0.1, or to 0.01 where 0.1 would hide its sign ("+0.0" beside a
+    link that does not hold)."""
     return signed(diff, 2) if abs(diff) < 0.05 and diff != 0 else signed(diff)
 
 

@@ -34,6 +34,7 @@ from benchmark.report import (
     read_results_document,
     row_key,
     signed,
+    signed_points,
     write_text_atomic,
 )
 from v2xsim.files import make_output_dir
@@ -360,8 +361,8 @@ def _chain_table(summary: SeedSummary, thresholds: tuple[str, str]) -> list[str]
             low, high = link.interval(t)
             bracket = "" if math.isnan(low) else f" [{_signed(low)}, {_signed(high)}]"
             cells += [
-                ", ".join(map(_signed, diffs)),
-                _signed(float(np.mean(diffs))) + bracket,
+                ", ".join(signed_points(100.0 * d) for d in diffs),
+                signed_points(100.0 * float(np.mean(diffs))) + bracket,
                 f"{link.holds(t)}/{n}",
             ]
         lines.append(f"| {link.upper_label} ≥ {link.lower_label} | " + " | ".join(cells) + " |")

@@ -90,6 +90,16 @@ def test_means_spread_and_chain_per_seed(tmp_path: Path) -> None:
     assert "| DiscoNet ≥ V2VNet | +1.0, -1.0, -1.0 | -0.3 [-3.2, +2.5] | 1/3 |" in md
 
 
+def test_a_difference_too_small_for_its_decimal_keeps_its_sign(tmp_path: Path) -> None:
+    """-0.0113 and -0.0485 points printed "+0.0, +0.0" beside "holds 0/2"."""
+    runs = [
+        _run(tmp_path / f"s{s}", s, {"upper-bound": 0.9, "disconet": 0.9 + d})
+        for s, d in ((0, 0.000113), (1, 0.000485))
+    ]
+    md = summary_markdown(summarize_seeds(runs))
+    assert "| Upper-bound ≥ DiscoNet | -0.01, -0.05 | -0.03 [" in md and "| 0/2 |" in md
+
+
 def test_interval_over_seeds_is_student_t() -> None:
     """mean ± t(n-1, 0.975) sd / sqrt(n): 0.02 ± 4.3027 x 0.01 / sqrt(3) for (0.01, 0.02, 0.03)."""
     from benchmark.seeds import ChainLink
