@@ -94,6 +94,15 @@ def static_tables() -> Tables:
     }
 
 
+def seen_share(hits: np.ndarray, is_own: np.ndarray) -> float:
+    """The share of a vehicle's observers whose sweep hits it: `hits` (A,) points of each agent
+    on it, `is_own` (A,) which agent rides in it. An agent vehicle's own LiDAR never hits it, so
+    it is left out of its observers (0 without any)."""
+    observers = ~np.asarray(is_own, dtype=bool)
+    n = int(observers.sum())
+    return float((np.asarray(hits)[observers] > 0).sum() / n) if n else 0.0
+
+
 def visibility_token(share_of_agents: float) -> str:
     """Visibility level token of the share (0..1) of agents whose sweep hits a vehicle."""
     token = VISIBILITY_LEVELS[0][0]
@@ -242,9 +251,7 @@ class SceneTables:
         scene, f = self.scene_name, frame.frame_index
         for v in np.flatnonzero(keep):
             veh = vehicles[v]
-            others = [a for a, vid in enumerate(agent_vehicles) if vid != veh.vehicle_id]
-            seen = sum(1 for a in others if hits[a, v] > 0)
-            share = seen / len(others) if others else 0.0
+            share = seen_share(hits[:, v], np.array(agent_vehicles) == veh.vehicle_id)
             instance = self._instances.get(veh.vehicle_id)
             ann_token = make_token("sample_annotation", scene, f, veh.vehicle_id)
             if instance is None:

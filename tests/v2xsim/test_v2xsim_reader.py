@@ -145,3 +145,18 @@ def test_bad_arguments(ds, tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(UserError, match="no dataset version"):
         V2XSim("v1.0-trainval", tmp_path / "empty")
+
+
+def test_an_agent_vehicle_is_seen_by_the_share_of_the_other_agents():
+    """docs/schema.md said an agent's own car counts as not seen by itself; the data left it
+    out of the observers, which the page now says (an audit found the two apart)."""
+    import numpy as np
+
+    from v2xsim.tables import seen_share, visibility_token
+
+    own = np.array([True, False])
+    assert seen_share(np.array([0, 7]), own) == 1.0 and visibility_token(1.0) == "4"
+    assert seen_share(np.array([0, 0]), own) == 0.0
+    assert seen_share(np.array([3, 0]), np.array([False, False])) == 0.5
+    assert visibility_token(0.5) == "2"
+    assert seen_share(np.array([0]), np.array([True])) == 0.0  # a lone agent's own car
