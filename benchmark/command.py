@@ -59,13 +59,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="train and score once per seed (e.g. 0,1,2) into <out>/seed-<n>, then write the "
         "mean, spread and the paper's ordering per seed to <out>/<target>/seeds.md",
     )
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="SECTION.FIELD=VALUE",
-        help="change one field of the config, e.g. --set train.lambda_kd=1 --set "
+    add_set_argument(
+        parser,
+        "change one field of the config, e.g. --set train.lambda_kd=1 --set "
         "train.kd_layers=M1,M2 (repeatable; the variant's checkpoints need their own --out, "
         "which defaults to data/bench/<config>-<fingerprint>)",
     )
@@ -87,6 +83,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="keep each epoch's weights of the networks trained here, under "
         "<out>/checkpoints/epochs/ (for a learning curve: benchmarks/val_curve.py)",
+    )
+
+
+def add_set_argument(parser: argparse.ArgumentParser, help_text: str) -> None:
+    """`--set SECTION.FIELD=VALUE` (repeatable) into `args.overrides`, as `v2xsim bench` takes
+    it (`benchmark.configs.with_overrides`)."""
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.FIELD=VALUE",
+        help=help_text,
     )
 
 

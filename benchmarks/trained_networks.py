@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from benchmark.command import add_set_argument
 from benchmark.configs import BenchConfig, get_config, with_overrides
 from benchmark.plugins import add_plugin_argument, load_plugins
 from benchmark.report import signed
@@ -29,13 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "networks", nargs="+", help="ROW@RUN_DIR[@SECTION.FIELD=VALUE...] (train/model only)"
     )
     parser.add_argument("--config", default="cpu")
-    parser.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="SECTION.FIELD=VALUE",
-        help="change the config for every network, as `v2xsim bench --set` does (e.g. "
+    add_set_argument(
+        parser,
+        "change the config for every network, as `v2xsim bench --set` does (e.g. "
         "eval.merge_iou=None: the post-processing of a bench variant); repeatable",
     )
     parser.add_argument(
