@@ -37,7 +37,7 @@ from benchmark.targets import assign_targets, ground_truth_mask
 from v2xsim.files import write_bytes_atomic
 
 #: bump when the file layout or the meaning of a cached array changes
-CACHE_FORMAT = 1
+CACHE_FORMAT = 2  # 2: each agent's own vehicle box (`own`), for late fusion
 INDEX_FILE = "index.json"
 #: splits the benchmark reads (val is not used for model selection here)
 CACHED_SPLITS: tuple[str, ...] = ("train", "test")
@@ -52,6 +52,7 @@ class DatasetReader(Protocol):
     def agent_points(self, sample_token: str, k: int, frame: str = "sensor") -> np.ndarray: ...
     def lidar_i_SE3_lidar_j(self, sample_token: str, i: int, j: int) -> np.ndarray: ...
     def agent_boxes(self, sample_token: str, k: int) -> list[Any]: ...
+    def own_box(self, sample_token: str, k: int) -> Any | None: ...
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,8 @@ class FrameLabels:
     gt_boxes: np.ndarray  #: (G, 5) float32 (x, y, w, l, yaw), each in its agent's frame
     gt_agent: np.ndarray  #: (G,) int slot of each box
     num_points: np.ndarray  #: (n,) int points in each agent's scan (early fusion's payload)
+    #: (n, 5) float32 each agent's own vehicle in its own frame (NaN where it is not annotated)
+    own_boxes: np.ndarray
 
     @property
     def num_agents(self) -> int:
@@ -172,6 +175,11 @@ def build_frame_arrays(
         pos_box.append(t.positive_box + offset)
         gt.append(boxes.astype(np.float32))
         gt_agent.append(np.full(len(boxes), a, dtype=np.int8))
+    own = np.full((n, 5), np.nan)
+    for a, k in enumerate(agents):
+        box = ds.own_box(sample_token, k)
+        if box is not None:
+            own[a] = _box_array([box])[0][0]
     nbytes = int(np.ceil(np.prod(grid.shape) / 8))
     return {
         "agents": np.asarray(agents, dtype=np.int8),
@@ -181,6 +189,7 @@ def build_frame_arrays(
         "teacher": np.stack(teacher) if teacher else np.zeros((0, nbytes), np.uint8),
         "gt": np.concatenate(gt) if gt else np.zeros((0, 5), np.float32),
         "gt_agent": np.concatenate(gt_agent) if gt_agent else np.zeros(0, np.int8),
+        "own": own.astype(np.float32),
         "pos_flat": np.concatenate(pos_flat).astype(np.int32)
         if pos_flat
         else np.zeros(0, np.int32),
@@ -297,10 +306,11 @@ def _label_fields(a: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         gt_boxes=a["gt"],
         gt_agent=a["gt_agent"].astype(np.int64),
         num_points=a["npts"].astype(np.int64),
+        own_boxes=a["own"],
     )
 
 
-_LABEL_ARRAYS = ("agents", "npts", "T", "gt", "gt_agent")
+_LABEL_ARRAYS = ("agents", "npts", "T", "gt", "gt_agent", "own")
 _GRID_ARRAYS = ("occ", "teacher")
 _POSITIVE_ARRAYS = ("pos_flat", "pos_agent", "pos_box")
 

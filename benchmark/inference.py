@@ -2,9 +2,9 @@
 
 Per agent of every test frame: sigmoid scores of every anchor, the best candidates decoded
 (`models.anchors.decode_boxes`), then `benchmark.nms.postprocess_many` (score threshold,
-rotated NMS). Late-fusion variants move every agent's final boxes into each ego agent's frame
-(`benchmark.late_fusion.late_fuse`, one more NMS) and keep those whose centre is in the ego's
-crop. AP is pooled over every (frame, agent) entry (`benchmark.evaluate.evaluate_detections`).
+rotated NMS). Late-fusion variants move every agent's final boxes into each ego agent's frame,
+drop those on the ego's own vehicle or with their centre outside its crop, and run one more NMS
+(`benchmark.late_fusion.late_fuse`). AP is pooled over every (frame, agent) entry (`benchmark.evaluate.evaluate_detections`).
 """
 
 from __future__ import annotations
@@ -23,7 +23,6 @@ from benchmark.late_fusion import late_fuse_many
 from benchmark.nms import postprocess_many
 from benchmark.train import INPUT_TEACHER
 from models.anchors import decode_boxes
-from models.bev_geometry import BevGridSpec
 
 #: anchors a (frame, agent) decodes at most before NMS (the best-scoring ones above threshold)
 PRE_DECODE_MAX = 1000
@@ -135,15 +134,6 @@ def predict(
     return preds
 
 
-def _in_crop(boxes: np.ndarray, grid: BevGridSpec) -> np.ndarray:
-    return (
-        (boxes[:, 0] >= grid.x_range_m[0])
-        & (boxes[:, 0] < grid.x_range_m[1])
-        & (boxes[:, 1] >= grid.y_range_m[0])
-        & (boxes[:, 1] < grid.y_range_m[1])
-    )
-
-
 def entries(
     preds: list[FramePredictions], dataset: FrameDataset, late: bool, nms_iou: float
 ) -> tuple[list[FrameDetections], list[np.ndarray]]:
@@ -152,6 +142,7 @@ def entries(
     dets: list[FrameDetections] = []
     gts: list[np.ndarray] = []
     fusions = []  # late: (boxes, scores, T(k -> i)) of every ego i of every frame
+    own_boxes = []  # late: the ego's own vehicle, which partners' boxes of are dropped
     for p in preds:
         frame = dataset.frame_labels(p.dataset_index)
         n = len(p.boxes)
@@ -160,11 +151,13 @@ def entries(
             if late:
                 transforms = [frame.lidar_i_SE3_lidar_j[i, k].astype(np.float64) for k in range(n)]
                 fusions.append((p.boxes, p.scores, transforms))
+                own_boxes.append(frame.own_boxes[i].astype(np.float64))
             else:
                 dets.append(FrameDetections(p.boxes[i], p.scores[i]))
-    for boxes, scores in late_fuse_many(fusions, nms_iou) if late else ():
-        keep = _in_crop(boxes, dataset.grid)
-        dets.append(FrameDetections(boxes[keep], scores[keep]))
+    if late:
+        region = (dataset.grid.x_range_m, dataset.grid.y_range_m)
+        for boxes, scores in late_fuse_many(fusions, nms_iou, own_boxes, region):
+            dets.append(FrameDetections(boxes, scores))
     return dets, gts
 
 

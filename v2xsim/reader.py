@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -288,16 +288,29 @@ class V2XSim:
 
         Agent k's own vehicle is left out unless `include_self` (it cannot see itself).
         """
+        own = self.agent_vehicle_id(sample_token, k)
+        return self._boxes_in_lidar_frame(
+            sample_token, k, lambda vehicle_id: include_self or vehicle_id != own
+        )
+
+    def own_box(self, sample_token: str, k: int) -> AgentBox | None:
+        """The vehicle carrying agent k as a box in its own LiDAR frame (None if it is not
+        annotated): late fusion drops partners' boxes of it (`benchmark.late_fusion`)."""
+        own = self.agent_vehicle_id(sample_token, k)
+        boxes = self._boxes_in_lidar_frame(sample_token, k, lambda vehicle_id: vehicle_id == own)
+        return boxes[0] if boxes else None
+
+    def _boxes_in_lidar_frame(
+        self, sample_token: str, k: int, keep: Callable[[str | None], bool]
+    ) -> list[AgentBox]:
+        """The sample's annotations whose instance's vehicle id `keep` accepts, in agent k's
+        LiDAR frame."""
         lidar_SE3_global = inverse_se3(self.global_SE3_lidar(sample_token, k))
         rot = lidar_SE3_global[:3, :3]
-        own = None if include_self else self.agent_vehicle_id(sample_token, k)
         boxes = []
         for ann_token in self.get("sample", sample_token)["anns"]:
             ann = self.get("sample_annotation", ann_token)
-            if (
-                own is not None
-                and self.get("instance", ann["instance_token"]).get("vehicle_id") == own
-            ):
+            if not keep(self.get("instance", ann["instance_token"]).get("vehicle_id")):
                 continue
             r = rot @ rotation_from_quaternion(ann["rotation"])
             boxes.append(

@@ -144,6 +144,9 @@ class FakeReader:
             )
         return out
 
+    def own_box(self, sample_token: str, k: int) -> FakeBox:
+        return self.agent_boxes(sample_token, k)[k - 1]  # car k - 1 carries agent k
+
 
 def random_cars(rng: np.random.Generator, n: int) -> np.ndarray:
     """(n, 5) car boxes (x, y, w, l, yaw): 2 x 4.5 m, anywhere in a 20 m square, any heading."""

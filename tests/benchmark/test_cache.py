@@ -52,6 +52,12 @@ def test_cache_contents_match_direct_computation(tmp_path: Path, fake_reader: Fa
             if b.num_lidar_pts > 0 and np.all(np.abs(b.center_m[:2]) < 32)
         ]
         assert len(boxes) == len(expected)
+        own = fake_reader.own_box(token, k)
+        np.testing.assert_allclose(
+            frame.own_boxes[slot],
+            [*own.center_m[:2], *own.size_wlh_m[:2], own.yaw_rad],
+            atol=1e-5,
+        )
     # every ground-truth box has a positive anchor
     assert set(frame.positive_box.tolist()) == set(range(len(frame.gt_boxes)))
     assert np.all(frame.gt_agent[frame.positive_box] == frame.positive_agent)

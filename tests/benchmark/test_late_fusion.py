@@ -96,3 +96,46 @@ def test_late_fuse_many_is_each_ego_on_its_own():
         np.testing.assert_array_equal(boxes, alone_boxes)
         np.testing.assert_array_equal(scores, alone_scores)
     assert late_fuse_many([], 0.01) == []
+
+
+def test_partners_boxes_of_the_ego_itself_are_dropped():
+    # Agent k, 10 m ahead of the ego and facing it, sees the ego's car and one other car.
+    # The ego's car is nobody's ground truth in the ego's entry: kept, it was a false positive
+    # with a partner's confidence (AP of this entry 0.5 instead of 1).
+    from benchmark.evaluate import average_precision
+
+    i_SE3_k = se3_from_yaw(np.pi, np.array([10.0, 0.0, 0.0]))
+    own = np.array([0.3, 0.0, 2.0, 4.6, 0.0])  # the ego's vehicle around its LiDAR
+    other_i = np.array([5.0, 6.0, 2.0, 4.5, 0.0])
+    seen_by_k = transform_boxes(inverse_se3(i_SE3_k), np.stack([own, other_i]))
+    seen_by_k[0, :2] += 0.2  # k's box of the ego is a little off, as a detector's would be
+    fusion = ([other_i[None] + [0.1, 0, 0, 0, 0]], [np.array([0.85])], [np.eye(4)])
+    fusion = (
+        fusion[0] + [seen_by_k],
+        fusion[1] + [np.array([0.95, 0.6])],
+        fusion[2] + [i_SE3_k],
+    )
+    kept, scores = late_fuse(*fusion, own_box=own)
+    assert kept.shape == (1, 5)
+    np.testing.assert_allclose(kept[0, :2], other_i[:2] + [0.1, 0], atol=1e-9)
+    assert average_precision([(kept, scores)], [other_i[None]], 0.5) == 1.0
+    fused_without = late_fuse(*fusion)
+    assert average_precision([fused_without], [other_i[None]], 0.5) == 0.5
+    # without the ego's box (or with NaN for "not annotated") nothing is dropped
+    assert len(late_fuse(*fusion)[0]) == 2
+    assert len(late_fuse(*fusion, own_box=np.full(5, np.nan))[0]) == 2
+    with pytest.raises(ValueError, match="own_box"):
+        late_fuse(*fusion, own_box=np.zeros(4))
+
+
+def test_a_partners_box_outside_the_crop_does_not_suppress_the_egos_inside():
+    # The car's centre is just inside the ego's crop; a partner's better-scored box of it lies
+    # just outside. Cropping after the NMS left neither box.
+    region = ((-32.0, 32.0), (-32.0, 32.0))
+    ego = np.array([[31.8, 0.0, 2.0, 4.5, 0.0]])
+    partner = np.array([[32.1, 0.0, 2.0, 4.5, 0.0]])
+    kept, scores = late_fuse(
+        [ego, partner], [np.array([0.8]), np.array([0.9])], [np.eye(4)] * 2, region=region
+    )
+    np.testing.assert_allclose(kept, ego)
+    np.testing.assert_allclose(scores, [0.8])

@@ -102,6 +102,18 @@ def test_agent_boxes_leave_out_the_agent_itself(ds):
         assert len(ids) + 1 == len(ds.agent_boxes(token, k, include_self=True))
 
 
+def test_own_box_is_the_agents_vehicle_around_its_lidar(ds):
+    token = ds.sample[0]["token"]
+    for k in ds.sample_agents(token):
+        box = ds.own_box(token, k)
+        assert ds.get("instance", box.instance_token)["vehicle_id"] == ds.agent_vehicle_id(token, k)
+        # seen from its own LiDAR, the vehicle is right there, heading along +x
+        assert np.linalg.norm(box.center_m[:2]) < box.size_wlh_m[1] / 2
+        assert abs(np.sin(box.yaw_rad)) < 1e-6
+        others = [ds.agent_boxes(token, j, include_self=True) for j in ds.sample_agents(token)]
+        assert all(box.instance_token in {b.instance_token for b in o} for o in others)
+
+
 def test_points_in_boxes_are_the_agents_hits(ds):
     """Synthetic points on a vehicle lie inside its box: the box helper finds all of them and
     no point of another vehicle (ground points under a box may be inside)."""
