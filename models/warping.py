@@ -66,8 +66,16 @@ def warp_maps(maps_j: torch.Tensor, theta: torch.Tensor) -> torch.Tensor:
 
     ``theta``: FloatTensor[P, 2, 3] from `affine_theta`. The map's extent is the BEV crop
     whatever its resolution (the 1/8 map covers the same 64 m as the input).
+
+    The sampling runs in float32 at least, whatever the maps' dtype (bfloat16 under autocast):
+    a bfloat16 grid rounds the normalised coordinates by up to 2^-8 of the crop's half width,
+    0.31 m on a 64 m crop, which misplaces neighbours' features by a sixth of a 2 m cell.
     """
     if maps_j.shape[0] == 0:
         return maps_j
-    flow = F.affine_grid(theta.to(maps_j.dtype), list(maps_j.shape), align_corners=False)
-    return F.grid_sample(maps_j, flow, mode="bilinear", padding_mode="zeros", align_corners=False)
+    dtype = torch.promote_types(maps_j.dtype, torch.float32)
+    with torch.autocast(maps_j.device.type, enabled=False):
+        flow = F.affine_grid(theta.to(dtype), list(maps_j.shape), align_corners=False)
+        return F.grid_sample(
+            maps_j.to(dtype), flow, mode="bilinear", padding_mode="zeros", align_corners=False
+        )

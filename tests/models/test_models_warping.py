@@ -115,3 +115,17 @@ def test_coarse_maps_align_with_the_feature_lattice(yaw_rad):
     aligned, naive = iou(feature_grid(grid, 3)), iou(grid)
     assert aligned > 0.65
     assert aligned > naive + 0.05
+
+
+def test_bfloat16_maps_are_sampled_where_float32_ones_are():
+    """Under bfloat16 autocast the maps are bfloat16; the sampling grid must not be, or its
+    normalised coordinates round by up to 2^-8 (0.31 m on the 32 x 32 message map of 2 m cells)."""
+    grid = BevGridSpec(cell_m=2.0)  # 32 x 32 cells over the 64 m crop
+    maps = torch.randn(1, 4, 32, 32).bfloat16()
+    transform = torch.from_numpy(se3_from_yaw(0.7, np.array([13.37, -7.9, 0.0]))).float()
+    theta = affine_theta(transform[None], grid)
+    expected = warp_maps(maps.float(), theta)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        got = warp_maps(maps, theta)
+    assert got.dtype == torch.float32  # what autocast makes of grid_sample anyway
+    torch.testing.assert_close(got, expected)
