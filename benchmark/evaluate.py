@@ -182,7 +182,9 @@ def _outcomes(
     true_positive[hit_ranks[first]] = True
     if counted is None:
         return ranked, true_positive, pooled.num_ground_truth
-    kept = ~(hit & ~counted[np.maximum(best_gt, 0)])
+    uncounted_hit = np.zeros_like(hit)
+    uncounted_hit[hit] = ~counted[best_gt[hit]]
+    kept = ~uncounted_hit
     return ranked[kept], true_positive[kept], int(np.count_nonzero(counted))
 
 

@@ -27,8 +27,8 @@ def _as_scores(scores: np.ndarray, n: int) -> np.ndarray:
     arr = np.asarray(scores, dtype=np.float64).reshape(-1)
     if arr.shape[0] != n:
         raise ValueError(f"scores must have one value per box ({n}), got {arr.shape[0]}")
-    if np.isnan(arr).any():
-        raise ValueError("scores contain NaN; only numbers are allowed")
+    if not np.isfinite(arr).all():
+        raise ValueError("scores contain NaN or infinity; only finite numbers are allowed")
     return arr
 
 

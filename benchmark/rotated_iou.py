@@ -28,7 +28,7 @@ _CHUNK_PAIRS = 65_536  # pairs a polygon step works on at once (bounds temporary
 def as_boxes(boxes: np.ndarray, name: str = "boxes") -> np.ndarray:
     """(N, 5) float64 copy of `boxes`; ValueError on a wrong shape, non-finite values or negative sizes."""
     arr = np.asarray(boxes, dtype=np.float64)
-    if arr.size == 0:
+    if arr.shape == (0,):  # an empty list
         return arr.reshape(0, 5)
     if arr.ndim != 2 or arr.shape[1] != 5:
         raise ValueError(f"{name} must have shape (N, 5) as (x, y, w, l, yaw), got {arr.shape}")

@@ -10,7 +10,10 @@ same information). Then H_i = Σ_j a_ij F_{j->i}.
 - Training: the soft attention over all present agents (every parameter gets a gradient).
 - Eval, When2com "activated": a partner j != i is kept when a_ij > threshold (0.2); the ego's
   own map is always kept; the kept weights are used as they are (not renormalised, as the
-  reference). Eval, Who2com: only the argmax agent's map (which may be the ego's own) is used.
+  reference). Eval, Who2com: only the argmax agent's map (which may be the ego's own) is used;
+  as in the reference, the ego's own weight gets SELF_PREFERENCE (0.001) first, so the ego wins
+  a tie (identical scans of an untrained net tie exactly) and any partner within 0.001 of it.
+- W has no bias (the reference's nn.Linear has one, which adds a query-independent b . k_j).
 
 Pose-aware (the paper's *) or pose-agnostic is the channel's business (warp or not).
 """
@@ -27,6 +30,8 @@ from models.backbone import conv_bn_relu
 from models.collaboration.base import CollabResult, Exchange, masked_softmax, pair_mask
 
 SELECTIONS = ("when2com", "who2com")
+#: added to the ego's own attention before Who2com's argmax (the reference's `small_bis`)
+SELF_PREFERENCE = 1e-3
 
 
 class KeyQueryNet(nn.Module):
@@ -82,10 +87,11 @@ class When2comFusion(nn.Module):
     def select(self, attn: torch.Tensor, agent_mask: torch.Tensor) -> torch.Tensor:
         """Eval-time weights: "activated" threshold (When2com) or argmax (Who2com)."""
         pairs = pair_mask(agent_mask)
-        if self.selection == "who2com":
-            best = attn.masked_fill(~pairs, -1.0).argmax(dim=2)
-            return F.one_hot(best, attn.shape[2]).to(attn.dtype) * pairs.to(attn.dtype)
         eye = torch.eye(attn.shape[1], dtype=torch.bool, device=attn.device)
+        if self.selection == "who2com":
+            preferred = attn + SELF_PREFERENCE * eye.to(attn.dtype)
+            best = preferred.masked_fill(~pairs, -1.0).argmax(dim=2)
+            return F.one_hot(best, attn.shape[2]).to(attn.dtype) * pairs.to(attn.dtype)
         keep = (attn > self.threshold) | eye
         return attn * keep.to(attn.dtype)
 

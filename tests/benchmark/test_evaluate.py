@@ -248,3 +248,11 @@ def test_subset_masks_must_fit_the_ground_truth():
         subset_matches([NO_DETS], gts, [])
     with pytest.raises(ValueError, match=r"counted\[0\] has 2 flags for 1"):
         subset_matches([NO_DETS], gts, [np.array([True, False])])
+
+
+def test_subset_of_detections_without_any_ground_truth():
+    # it crashed (an index into an empty mask) where average_precision gives NaN
+    detections, gts = [dets([car(0, 0)], [0.9])], [np.zeros((0, 5))]
+    (m, curve) = subset_matches(detections, gts, [np.zeros(0, dtype=bool)], (0.5,))[0.5]
+    assert np.isnan(curve.ap) and np.isnan(average_precision(detections, gts))
+    np.testing.assert_array_equal(curve.true_positive, [False])

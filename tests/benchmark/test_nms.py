@@ -218,3 +218,10 @@ def test_rotated_nms_many_is_each_set_on_its_own():
             np.testing.assert_array_equal(kept, rotated_nms(boxes, scores, 0.01, max_kept))
             full = greedy_reference(boxes, scores, 0.01)
             np.testing.assert_array_equal(kept, full if max_kept is None else full[:max_kept])
+
+
+def test_infinite_scores_are_refused_like_nan():
+    box = np.array([[0.0, 0.0, 2.0, 4.5, 0.0]])
+    for bad in (np.inf, -np.inf, np.nan):
+        with pytest.raises(ValueError, match="NaN or infinity"):
+            postprocess_detections(box, np.array([bad]))

@@ -108,11 +108,21 @@ def test_pairs_agree_with_matrix_diagonal():
 
 @pytest.mark.parametrize(
     "bad",
-    [np.zeros((3, 4)), np.array([[0, 0, -1.0, 2, 0]]), np.array([[np.nan, 0, 1, 2, 0]])],
+    [
+        np.zeros((3, 4)),
+        np.zeros((0, 4)),  # an empty array of the wrong shape is still the wrong shape
+        np.array([[0, 0, -1.0, 2, 0]]),
+        np.array([[np.nan, 0, 1, 2, 0]]),
+    ],
 )
 def test_bad_input_is_a_value_error(bad):
     with pytest.raises(ValueError, match="boxes_a"):
         rotated_iou_matrix(bad, np.zeros((1, 5)))
+
+
+def test_empty_lists_and_arrays_are_no_boxes():
+    for empty in ([], np.zeros((0, 5))):
+        assert rotated_iou_matrix(empty, np.zeros((1, 5))).shape == (0, 1)
 
 
 def test_upper_bound_is_never_below_the_iou():

@@ -11,7 +11,7 @@ from models.collaboration.disconet import DiscoGraph
 from models.collaboration.max import MaxFusion
 from models.collaboration.mean import MeanFusion
 from models.collaboration.v2vnet import V2VNetFusion
-from models.collaboration.when2com import When2comFusion
+from models.collaboration.when2com import SELF_PREFERENCE, When2comFusion
 from models.compression import MessageCodec
 from models.registry import build_model
 from models.warping import affine_theta, feature_grid, warp_maps
@@ -143,12 +143,23 @@ def test_when2com_selection_in_eval(selection):
     eye = torch.eye(5, dtype=torch.bool)
     if selection == "who2com":
         assert ((hard > 0).sum(2)[MASK] == 1).all()  # exactly one source a present agent
-        best = soft_eval.argmax(2)
+        best = (soft_eval + SELF_PREFERENCE * eye).argmax(2)
         assert (hard.argmax(2)[MASK] == best[MASK]).all()
     else:
         keep = (soft_eval > 0.2) | eye
         torch.testing.assert_close(hard, soft_eval * keep)
     assert hard[~pair_mask(MASK)].abs().max() == 0
+
+
+def test_who2com_agents_with_identical_maps_each_pick_their_own():
+    # every score ties; without the reference's preference for the ego, all picked slot 0
+    fusion = When2comFusion(8, selection="who2com", key_size=16, query_size=4, threshold=0.2)
+    maps = _maps()[1:2, :1].expand(1, 5, -1, -1, -1).contiguous()
+    mask = torch.ones(1, 5, dtype=torch.bool)
+    fusion.eval()
+    with torch.no_grad():
+        hard = fusion(maps, mask, _exchange_for(mask)).attention
+    np.testing.assert_array_equal(hard[0].argmax(1).numpy(), np.arange(5))
 
 
 def test_pose_agnostic_methods_ignore_transforms():
