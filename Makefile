@@ -2,6 +2,8 @@
 VENV       ?= .venv
 PYTHON     ?= python3
 TORCH_SPEC ?= torch==2.13.0
+# extra pip options for that one install, e.g. --index-url https://download.pytorch.org/whl/cpu
+TORCH_PIP_ARGS ?=
 NUSCENES_SPEC ?= nuscenes-devkit==1.2.0
 PIP        := $(VENV)/bin/python -m pip
 BIN        := $(VENV)/bin
@@ -12,7 +14,7 @@ DEMO_OUT   ?= data/demo
 $(VENV)/.installed: pyproject.toml Makefile
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --quiet --upgrade pip
-	$(PIP) install --quiet "$(TORCH_SPEC)"
+	$(PIP) install --quiet $(TORCH_PIP_ARGS) "$(TORCH_SPEC)"
 	$(PIP) install --quiet -e ".[dev]"
 	$(PIP) install --quiet --no-deps "$(NUSCENES_SPEC)"
 	touch $@

@@ -25,7 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         + ", ".join(SUITES),
     )
     parser.add_argument(
-        "--config", default="cpu", help="benchmark config: " + " | ".join(CONFIG_NAMES)
+        "--config",
+        default="cpu",
+        help="benchmark config: " + " | ".join(CONFIG_NAMES) + " (default: cpu)",
     )
     parser.add_argument(
         "--data", default=None, help="dataset root (default: v2xsim's default dataroot)"

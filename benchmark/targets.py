@@ -1,6 +1,6 @@
 """Ground-truth rule and anchor targets for one agent of one key frame.
 
-Ground truth of agent i (DESIGN.md): the vehicles whose box centre lies in agent i's BEV crop
+Ground truth of agent i (docs/evaluation.md): the vehicles whose box centre lies in agent i's BEV crop
 and that at least one LiDAR point of any agent hits (`AgentBox.num_lidar_pts > 0`).
 
 Anchor assignment (reference code facts): an anchor is positive for a box when its cell centre

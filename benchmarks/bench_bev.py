@@ -5,6 +5,7 @@ Run: `PYTHONPATH=. .venv/bin/python benchmarks/bench_bev.py` (or plain python af
 
 from __future__ import annotations
 
+import argparse
 import time
 
 import numpy as np
@@ -35,6 +36,7 @@ def _best_ms(fn, repeats: int = 50) -> float:
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()
     rng = np.random.default_rng(0)
     pts = _scan(rng)
     for name, grid in (

@@ -2,7 +2,7 @@
 
 1,100 frames x 4 agents = 4,400 (frame, agent) entries with ~10 ground-truth cars and ~20
 detections each (half of them near a car, jittered, half clutter), scored at IoU 0.5 and 0.7.
-The issue's budget is 10 s. Run: `.venv/bin/python benchmarks/bench_evaluate.py`.
+The budget is 10 s. Run: `.venv/bin/python benchmarks/bench_evaluate.py`.
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
-"""Speed and memory of the networks per frame of 5 agents (issue 4).
+"""Speed and memory of the networks per frame of 5 agents (target: a `cpu` DiscoNet step <= 0.25 s).
 
 For each setting, method and precision (float32; channels_last + bfloat16 autocast where the CPU
 supports it). The settings: `paper` and `cpu` are the models' presets (`ModelConfig.paper()`:
 13 x 256 x 256, widths 32..512; `ModelConfig.cpu()`: 13 x 128 x 128, widths 16..256, message on
-16 x 16, the CPU setting of issue 4); `bench-smoke`, `bench-demo`, `bench-cpu` and
+16 x 16, the setting that 0.25 s target was set for); `bench-smoke`, `bench-demo`, `bench-cpu` and
 `bench-paper` are the networks `v2xsim bench --config smoke|demo|cpu|paper` trains (`bench-cpu`:
 widths 8..128, message on 32 x 32, 3 anchors, the box branch on two maps):
 
@@ -225,7 +225,8 @@ def main() -> int:
     parser.add_argument(
         "--settings",
         default="cpu",
-        help="comma list of cpu, paper (the models' presets), bench-smoke, bench-cpu, bench-paper",
+        help="comma list of cpu, paper (the models' presets), bench-smoke, bench-demo, bench-cpu, "
+        "bench-paper",
     )
     parser.add_argument("--methods", default="disconet", help="comma list of method names")
     parser.add_argument(

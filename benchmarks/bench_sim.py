@@ -2,7 +2,9 @@
 
 Run: .venv/bin/python benchmarks/bench_sim.py [--vehicles 300] [--repeats 200]
 Prints one line per figure (medians over repeats; each ratio is the median of per-pair ratios of
-ours and bare embree timed alternately) and the targets from issue 2.
+ours and bare embree timed alternately) and its target: a sweep with the per-frame vehicle
+update <= 5 ms, ours / bare embree <= 1.3 (static world, and 5 sweeps cast in one batch), a
+5-agent key frame <= 40 ms, peak memory <= 1536 MB.
 """
 
 from __future__ import annotations

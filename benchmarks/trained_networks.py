@@ -1,4 +1,6 @@
-"""Shared by the scripts that score trained networks (select_on_val.py, bootstrap_ap.py): the
+"""A library module of the other benchmarks/ scripts, not a script itself.
+
+Shared by the scripts that score trained networks (select_on_val.py, bootstrap_ap.py, ...): the
 ROW@RUN_DIR arguments, the dataset they name, and each argument's row (a row key of Table 1, of
 an ablation suite, e.g. `sum-kd`, or a method `v2xsim bench` trains alone, e.g.
 `v2vnet-zero-state`).

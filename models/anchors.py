@@ -2,7 +2,7 @@
 
 Boxes are ``(x, y, w, l, yaw)`` in an agent's LiDAR frame (metres, radians; ``l`` along the
 heading, ``w`` across it, yaw about +z counter-clockwise from +x, as `sim.geometry`).
-The 6 numbers regressed per anchor ``(xa, ya, wa, la, θa)`` are (DESIGN.md, reference code)::
+The 6 numbers regressed per anchor ``(xa, ya, wa, la, θa)`` are (docs/models.md, reference code)::
 
     t = ((x - xa) / wa, (y - ya) / la, log(w / wa), log(l / la), sin(yaw - θa), cos(yaw - θa))
 

@@ -1,8 +1,9 @@
 """Configuration of the simulated world: town, traffic, LiDAR and scene timing.
 
 Every dataclass is frozen and validates itself on construction, raising `ValueError` with a
-one-line message that names the bad value and what is allowed. Defaults follow DESIGN.md and
-V2X-Sim (32-beam LiDAR, 70 m, 20 Hz; 100 key frames of 0.2 s per scene; 2-5 agents).
+one-line message that names the bad value and what is allowed. Defaults follow V2X-Sim (32-beam
+LiDAR, 70 m, 20 Hz; 100 key frames of 0.2 s per scene; 2-5 agents); docs/sim.md, "Options",
+lists them all.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Rigid-body helpers shared by every stage: SE(3) matrices, yaw <-> quaternion, box corners.
 
-Conventions (DESIGN.md): quaternions are (w, x, y, z); yaw is about +z, counter-clockwise from
-+x; a 4x4 `a_SE3_b` maps homogeneous points in frame b to frame a.
+Conventions (the dataset's, docs/schema.md): quaternions are (w, x, y, z); yaw is about +z,
+counter-clockwise from +x; a 4x4 `a_SE3_b` maps homogeneous points in frame b to frame a.
 """
 
 from __future__ import annotations

@@ -1,9 +1,10 @@
 """In-memory records that `sim` hands to the dataset writer, one per key frame.
 
 These are the contract between `sim` and `v2xsim`: plain frozen dataclasses holding numpy
-arrays, no file format. Frames and units follow DESIGN.md (global = SUMO network metres,
-x east / y north / z up; ego frame x forward, y left, z up, origin on the ground under the box
-centre; timestamps in microseconds; sizes (width, length, height)).
+arrays, no file format. Frames and units are the dataset's (docs/schema.md, "Tables" and
+"Geometry": global = SUMO network metres, x east / y north / z up; ego frame x forward, y left,
+z up, origin on the ground under the box centre; timestamps in microseconds; sizes (width,
+length, height)).
 """
 
 from __future__ import annotations

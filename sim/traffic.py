@@ -349,7 +349,7 @@ class TrafficSim:
         return float(libsumo.simulation.getTime())
 
     def state(self) -> TrafficState:
-        """Every vehicle now, converted to box centre + yaw (DESIGN.md)."""
+        """Every vehicle now, converted to box centre + yaw (docs/sim.md, "Traffic")."""
         import libsumo
 
         v = libsumo.vehicle

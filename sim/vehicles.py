@@ -1,6 +1,7 @@
 """The 21 car models, SUMO's vehicle convention -> annotated boxes, and vehicle meshes.
 
-The model table lives here and only here (DESIGN.md: approximate CARLA blueprint boxes).
+The model table lives here and only here (docs/sim.md, "Traffic"); its sizes approximate the
+CARLA blueprints' boxes.
 SUMO reports a vehicle's FRONT-bumper centre and a heading in degrees clockwise from north;
 the dataset wants the box centre and a yaw counter-clockwise from +x.
 """

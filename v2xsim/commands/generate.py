@@ -83,8 +83,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_DATAROOT,
         help=f"dataset folder (default {DEFAULT_DATAROOT})",
     )
-    parser.add_argument("--version", default=DEFAULT_VERSION, help="table folder name")
-    parser.add_argument("--workers", type=int, default=1, help="scene jobs run in parallel")
+    parser.add_argument(
+        "--version", default=DEFAULT_VERSION, help=f"table folder name (default {DEFAULT_VERSION})"
+    )
+    parser.add_argument(
+        "--workers", type=int, default=1, help="scene jobs run in parallel (default 1)"
+    )
     parser.add_argument(
         "--backend",
         choices=BACKENDS,
