@@ -4,7 +4,8 @@ Per agent of every test frame: sigmoid scores of every anchor, the best candidat
 (`models.anchors.decode_boxes`), then `benchmark.nms.postprocess_many` (score threshold,
 rotated NMS). Late-fusion variants move every agent's final boxes into each ego agent's frame,
 drop those on the ego's own vehicle or with their centre outside its crop, and run one more NMS
-(`benchmark.late_fusion.late_fuse`). AP is pooled over every (frame, agent) entry (`benchmark.evaluate.evaluate_detections`).
+(`benchmark.late_fusion.late_fuse`). AP is pooled over every (frame, agent) entry
+(`benchmark.evaluate.evaluate_detections`).
 """
 
 from __future__ import annotations
