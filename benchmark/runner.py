@@ -805,6 +805,7 @@ def score_rows(
     points = [test_set.frame_labels(i).num_points for i in range(len(test_set))]
     mean_points = float(np.mean(np.concatenate(points))) if points else 0.0
     preds_by_net: dict[tuple[str, str], list] = {}
+    keys_by_net: dict[tuple[str, str], list[tuple[str, int]]] = {}  # rows of a network share them
     results = []
     showcase = _showcase_frame(test_set)
     results_dir.mkdir(parents=True, exist_ok=True)
@@ -822,13 +823,14 @@ def score_rows(
                 progress=progress,
                 desc=f"scoring {row.key}",
             )
+            keys_by_net[key] = entry_keys(preds_by_net[key], test_set)
         preds = preds_by_net[key]
         s = score(preds, test_set, tuple(ec.iou_thresholds), row.late, ec.nms_iou, others_only)
         write_detections(
             detections_path(results_dir, row.key),
             row=row.key,
             label=row.label,
-            keys=entry_keys(preds, test_set),
+            keys=keys_by_net[key],
             detections=s.detections,
             ground_truths=s.ground_truths,
             others_only=others_only,
