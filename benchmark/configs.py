@@ -267,10 +267,11 @@ class BenchConfig:
 
     def for_float32_fallback(self) -> BenchConfig:
         """This config as it trains where `train.autocast_bf16` is asked but the CPU has no
-        bfloat16 (`benchmark.hardware.training_precision`): float32 takes ~2.5x as long a step
-        there, so `train.float32_steps_per_epoch` (where set) replaces `steps_per_epoch` to keep
-        the config's wall-clock budget, and `train.float32_lambda_kd` (where set) the lambda_kd
-        chosen for that shorter schedule; its fingerprint is that of the schedule it trains."""
+        bfloat16 (`benchmark.hardware.training_precision`): a network takes 3-4.3x as long in
+        float32 there, so `train.float32_steps_per_epoch` (where set) replaces `steps_per_epoch`
+        to keep the config's wall-clock budget, and `train.float32_lambda_kd` (where set) the
+        lambda_kd chosen for that shorter schedule; its fingerprint is that of the schedule it
+        trains."""
         tc = self.train
         changes = {
             name: getattr(tc, alternative)
@@ -389,34 +390,34 @@ CPU = BenchConfig(
     model=ModelSizes(widths=(8, 16, 32, 64, 128), collab_level=2, box_head_maps=2),
     train=TrainConfig(
         # 4 epochs took 34.5 min for `bench all` on an idle machine, 8 took 47.2 min and every
-        # network's loss was still falling fast (docs/results.md). 12 x 200 steps took 87 min on
-        # a quiet day and 104 min on a slow one (the machine's speed swings by 20-30 %); 150
+        # network's loss was still falling fast (docs/results.md). 12 x 200 steps took about 89 min
+        # on a quiet day and 104 min on a slow one (the machine's speed swings by 20-30 %); 150
         # steps an epoch keeps a slow day inside the 90 minutes (docs/results.md)
         epochs=12,
         batch_frames=4,
         milestones=(9,),
         steps_per_epoch=150,
         autocast_bf16=True,
-        # without native bfloat16 (most laptops; the 2.00 GHz Xeon of sessions 15-20) a step
-        # in float32 takes ~2.5x as long: 150 steps made `bench all` a ~3 h job there, 60 took
+        # without native bfloat16 (most laptops; the 2.00 GHz Xeon of sessions 15-20) a network
+        # in float32 takes 3-4.3x as long: 150 steps made `bench all` a ~3 h job there, 60 took
         # 75.5 min (37.5 on a 2-core AMD EPYC, session 23) with the paper's whole chain on
-        # seed 0, but on seed 1 DiscoNet's KD had not
-        # converged and it fell 3.8 points behind V2VNet (docs/results.md, session 20), so that
-        # schedule has its own lambda_kd (float32_lambda_kd below)
+        # seed 0, but on seed 1 DiscoNet's KD had not converged and it fell 3.8 points behind
+        # V2VNet (docs/results.md, session 20), so that schedule has its own lambda_kd
+        # (float32_lambda_kd below)
         float32_steps_per_epoch=60,
-        # 60 steps and lambda_kd 1e1 left seed 1's student far from its teacher (KD term 0.19
-        # at the end) and 3.8 / 7.4 points behind V2VNet. Chosen on the val split over seeds 0
-        # and 1 (docs/benchmark.md, session 21): AP@0.5 / AP@0.7 78.9 / 55.6 at 1e1, 82.2 /
-        # 56.0 at 3, 82.0 / 55.5 at 1 (V2VNet 83.0 / 56.2). Over seeds 0-2 (session 22): 81.2 /
-        # 54.4 at 3, 81.4 / 53.3 at 1e1 ramped over 3 epochs (train.kd_warmup_epochs), 82.0 /
-        # 53.7 without KD: at 60 steps the distillation is worth nothing measurable
+        # 60 steps and lambda_kd 1e1 left seed 1's student 3.8 / 7.4 points behind V2VNet (its
+        # weighted KD term 0.19 at the end, 0.019 unweighted). Chosen on the val split over
+        # seeds 0 and 1 (docs/benchmark-history.md, session 21): AP@0.5 / AP@0.7 78.9 / 55.6 at 1e1,
+        # 82.2 / 56.0 at 3, 82.0 / 55.5 at 1 (V2VNet 83.0 / 56.2). Over seeds 0-2 (session 22):
+        # 81.2 / 54.4 at 3, 81.4 / 53.3 at 1e1 ramped over 3 epochs (train.kd_warmup_epochs),
+        # 82.0 / 53.7 without KD: at 60 steps the distillation is worth nothing measurable
         float32_lambda_kd=3.0,
         # 1e5 (the paper's) swamps the detection loss for the whole short schedule: DiscoNet
         # scored AP 0.00 after 300 steps (synthetic data, docs/benchmark.md). On the 100-scene
-        # dataset, 1e1 was chosen on the val split (docs/benchmark.md): DiscoNet AP@0.5 / AP@0.7
-        # 86.9 / 55.4 at 1e2, 87.6 / 58.3 at 1e1 (weighted NMS); at 1e2 the KD term stayed larger
-        # than the detection loss to the end (0.54 against 0.47). That was while "M1" here was
-        # the pre-fusion 1/8 decoder stage (docs/models.md), on the 8-channel box branch. 1 was
+        # dataset, 1e1 was chosen on the val split (docs/benchmark-history.md): DiscoNet AP@0.5 /
+        # AP@0.7 86.9 / 55.4 at 1e2, 87.6 / 58.3 at 1e1 (weighted NMS); at 1e2 the KD term stayed
+        # larger than the detection loss to the end (0.54 against 0.47). That was while "M1" here
+        # was the pre-fusion 1/8 decoder stage (docs/models.md), on the 8-channel box branch. 1 was
         # chosen on val for today's head (box branch on the 1/2 map, the maps after the fusion;
         # session 29, docs/results/cpu-boxhead-kd-val/), mean of seeds 4 and 5: 88.3 / 73.9 at
         # 1, 87.7 / 73.9 at 3, 87.5 / 70.7 at 1e1 (88.1 / 71.8 without KD)

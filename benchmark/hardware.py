@@ -12,7 +12,7 @@ learns; so it is printed before training and stored with every checkpoint and re
 Where the CPU has `avx512_bf16` but not AMX's `amx_bf16` (AMD's Zen 4 and Zen 5) bfloat16
 autocast also trains in channels_last: on a Zen 4 it ran 1.1-1.3x as fast as NCHW (session 26),
 the reverse of the AMX Xeon where `cpu` was first timed; on a Zen 5 `bench all --config cpu` took
-49.5-51.6 minutes that way (four draws, session 30; README's timing table).
+49.5-51.6 minutes that way (four draws, sessions 29-30; README's timing table).
 """
 
 from __future__ import annotations
