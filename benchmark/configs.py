@@ -20,7 +20,7 @@ from models.anchors import REFERENCE_ANCHORS_WLYAW, AnchorConfig
 from models.backbone import post_collaboration_maps
 from models.bev_geometry import BevGridSpec
 from models.config import BackboneConfig, ModelConfig, check_decoder_options, check_v2v_hidden
-from models.losses import BOX_LOSSES
+from models.losses import BOX_LOSSES, DET_LOSS_NORMS
 
 
 @dataclass(frozen=True)
@@ -109,6 +109,9 @@ class TrainConfig:
     kd_car_weight: float = 1.0
     box_loss: str = "smooth_l1"  #: the paper's; "corner" is the reference code's
     box_weight: float = 1.0  #: weight of the box loss against the focal loss
+    #: what the detection loss is divided by (`models.losses.DET_LOSS_NORMS`): "agents" is the
+    #: reference's, which lambda_kd 1e5 is set against; `cpu` and its lambda_kd use "positives"
+    det_loss_norm: str = "agents"
     steps_per_epoch: int | None = None  #: cap on optimiser steps an epoch (None: the whole set)
     autocast_bf16: bool = False  #: bfloat16 autocast on CPUs that support it
     #: steps_per_epoch where autocast_bf16 is asked but the CPU has no bfloat16 and training
@@ -122,6 +125,10 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.box_loss not in BOX_LOSSES:
             raise ValueError(f"train.box_loss={self.box_loss!r}; allowed: {BOX_LOSSES}")
+        if self.det_loss_norm not in DET_LOSS_NORMS:
+            raise ValueError(
+                f"train.det_loss_norm={self.det_loss_norm!r}; allowed: {DET_LOSS_NORMS}"
+            )
         if not self.box_weight >= 0:
             raise ValueError(f"train.box_weight={self.box_weight}: must be >= 0")
         for name in ("epochs", "batch_frames"):
@@ -184,7 +191,12 @@ KD_SETTINGS = ("lambda_kd", "kd_layers", "kd_warmup_epochs", "kd_car_weight")
 #: settings added after networks were trained without them, with the value they had implicitly:
 #: left out of `BenchConfig.fingerprint` at that value, so those checkpoints stay valid
 FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
-    "train": {"box_weight": 1.0, "kd_warmup_epochs": 0, "kd_car_weight": 1.0},
+    "train": {
+        "box_weight": 1.0,
+        "kd_warmup_epochs": 0,
+        "kd_car_weight": 1.0,
+        "det_loss_norm": "positives",
+    },
     "model": {"upsample": "nearest", "cls_head_maps": 1, "box_head_maps": 1, "v2v_hidden": "own"},
     "data": {"train_frame_stride": None, "val_frame_stride": None},
 }
@@ -290,6 +302,8 @@ class BenchConfig:
                 del payload["data"][name]
         if payload["model"]["v2v_hidden"] == "own":  # so do those from before it (session 47)
             del payload["model"]["v2v_hidden"]
+        if payload["train"]["det_loss_norm"] == "positives":  # and from before it (session 54)
+            del payload["train"]["det_loss_norm"]
         return _hash(payload)
 
     def cache_fingerprint(self, splits: Sequence[str] = ("train", "test")) -> str:
@@ -398,6 +412,10 @@ CPU = BenchConfig(
         milestones=(9,),
         steps_per_epoch=150,
         autocast_bf16=True,
+        # the detection loss per positive anchor (102 an agent here), not per agent as the
+        # reference: every lambda_kd below was chosen against it (the reference's balance at
+        # lambda_kd 1e5 is about 1e3 here; session 54, docs/benchmark.md)
+        det_loss_norm="positives",
         # without native bfloat16 (most laptops; the 2.00 GHz Xeon of sessions 15-20) a network
         # in float32 takes 3-4.3x as long: 150 steps made `bench all` a ~3 h job there, 60 took
         # 75.5 min (37.5 on a 2-core AMD EPYC, session 23) with the paper's whole chain on
@@ -436,7 +454,9 @@ SMOKE = BenchConfig(
     grid=BevGridSpec(cell_m=2.0),
     data=DataConfig(frame_stride=1, max_train_frames=8, max_test_frames=4),
     model=ModelSizes(widths=(4, 8, 16, 32, 64)),
-    train=TrainConfig(epochs=1, batch_frames=2, milestones=(1,), steps_per_epoch=4),
+    train=TrainConfig(
+        epochs=1, batch_frames=2, milestones=(1,), steps_per_epoch=4, det_loss_norm="positives"
+    ),
     eval=EvalConfig(score_threshold=0.05),
 )
 
@@ -463,6 +483,7 @@ DEMO = BenchConfig(
         milestones=(5,),
         lambda_kd=1.0,
         kd_layers=("H", "M1", "M2"),  # the maps after a fusion on the 1/2 map
+        det_loss_norm="positives",  # as `cpu`, whose lambda_kd it takes
     ),
     eval=CPU.eval,
 )

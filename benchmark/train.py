@@ -295,9 +295,11 @@ def compute_loss(
     box_weight: float = 1.0,
     anchors: torch.Tensor | None = None,
     kd_car_weight: float = 1.0,
+    det_loss_norm: str = "positives",
 ) -> tuple[torch.Tensor, dict[str, float]]:
-    """Detection loss (focal + box_weight x box regression) + lambda_kd x KD against the
-    teacher's features. ``anchors`` FloatTensor[H, W, K, 5]: needed by the corner loss."""
+    """Detection loss (focal + box_weight x box regression, divided as ``det_loss_norm`` says)
+    + lambda_kd x KD against the teacher's features. ``anchors`` FloatTensor[H, W, K, 5]:
+    needed by the corner loss."""
     from models.losses import car_cells, detection_loss, kd_loss
 
     reg = dense_box_targets(batch, int(batch.cls_targets.shape[2]))
@@ -309,6 +311,7 @@ def compute_loss(
         anchors=anchors,
         box_loss=box_loss,
         box_weight=box_weight,
+        normalize=det_loss_norm,
     )
     parts = {"det": float(det.detach())}
     total = det
@@ -529,6 +532,7 @@ def train_job(
                 tc.box_weight,
                 anchors_hwk5,
                 kd_car_weight=tc.kd_car_weight,
+                det_loss_norm=tc.det_loss_norm,
             )
             optimizer.zero_grad(set_to_none=True)
             loss.backward()

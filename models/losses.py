@@ -14,6 +14,11 @@ from models.outputs import DetectorOutput
 
 DEFAULT_KD_LAYERS: tuple[str, ...] = ("H", "M1", "M2", "M3")
 BOX_LOSSES = ("smooth_l1", "corner")
+#: what the summed detection loss is divided by: "agents", the present agents (the reference
+#: code divides by the batch's agent slots, the paper's loss is a sum over agents, and its
+#: lambda_kd 1e5 is set against that scale); "positives", the positive anchors (RetinaNet's
+#: rule, which `cpu` was tuned with: about 100 positives an agent there, 7,000 at the paper's)
+DET_LOSS_NORMS = ("agents", "positives")
 
 
 def focal_loss(
@@ -73,19 +78,24 @@ def detection_loss(
     alpha: float = 0.25,
     gamma: float = 2.0,
     box_weight: float = 1.0,
+    normalize: str = "positives",
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """(total, {"cls", "box", "num_positives"}): sums over present agents / max(1, #positives).
+    """(total, {"cls", "box", "num_positives"}): sums over present agents / max(1, #positives),
+    or / max(1, #present agents) with ``normalize="agents"`` (`DET_LOSS_NORMS`).
 
     ``anchors`` FloatTensor[H, W, K, 5] (`models.anchors.make_anchors`) is needed for the
     corner loss.
     """
     if box_loss not in BOX_LOSSES:
         raise ValueError(f"box_loss={box_loss!r}; allowed: {BOX_LOSSES}")
-    mask = agent_mask.to(torch.bool)[:, :, None, None, None]
+    if normalize not in DET_LOSS_NORMS:
+        raise ValueError(f"normalize={normalize!r}; allowed: {DET_LOSS_NORMS}")
+    present = agent_mask.to(torch.bool)
+    mask = present[:, :, None, None, None]
     cls_t = torch.where(mask, cls_targets, torch.full_like(cls_targets, -1))
     positive = cls_t > 0  # [B, A, K, H, W]
     num_pos = positive.sum()
-    norm = num_pos.clamp(min=1).float()
+    norm = (num_pos if normalize == "positives" else present.sum()).clamp(min=1).float()
     cls = focal_loss(out.cls_logits, cls_t, alpha=alpha, gamma=gamma).sum() / norm
     b, a, k, h, w = positive.nonzero(as_tuple=True)
     pred = out.box_deltas[b, a, k, :, h, w].float()  # [P, 6]
@@ -131,8 +141,10 @@ def kd_loss(
 
     For each layer ([B, A, C, h, w] maps) and each present agent's cell n: KL(σ(T_n) || σ(S_n))
     as ``torch.nn.KLDivLoss(reduction="mean")(log σ(S), σ(T))`` in the reference code: the mean
-    over every element (cells x channels) of all present agents, so the paper's λ_kd = 1e5 is
-    the right scale. The teacher is detached. Multiply by λ_kd yourself.
+    over every element (cells x channels) of all present agents (the reference's runs over the
+    padding slots too). The paper's λ_kd = 1e5 is set against a detection loss summed per agent
+    (`detection_loss(..., normalize="agents")`); against one divided by the positive anchors it
+    is thousands of times stronger. The teacher is detached. Multiply by λ_kd yourself.
 
     ``car_cells`` BoolTensor[B, A, H, W] (at the finest map's resolution or finer) with
     ``car_weight`` != 1: a weighted mean instead, car cells (any covered fine cell, max-pooled to

@@ -263,3 +263,24 @@ def test_checks_across_sections_see_every_assignment_whatever_their_order() -> N
     narrow = ["model.widths=(8,16,8,64,128)", "model.compression_ratio_disconet16=8"]
     one, other = get_config("cpu", narrow), get_config("cpu", narrow[::-1])
     assert one.model == other.model and one.model.compression_ratio_disconet16 == 8
+
+
+def test_the_detection_loss_norm_is_the_references_in_paper_and_keeps_cpus_networks() -> None:
+    """`paper` divided the detection loss by the positive anchors (about 7,000 an agent at its
+    rule) while its lambda_kd 1e5 is the reference's, set against a loss divided by the agents:
+    its KD was thousands of times too strong. `cpu`, `demo` and `smoke` keep per positive."""
+    assert get_config("paper").train.det_loss_norm == "agents"
+    for name in ("cpu", "demo", "smoke"):
+        assert get_config(name).train.det_loss_norm == "positives"
+    assert CPU.fingerprint() == "336bb947a726e988"  # as before the setting existed
+    assert (
+        CPU.settings_fingerprint()
+        == get_config("cpu", ["train.det_loss_norm=positives"]).settings_fingerprint()
+    )
+    per_agent = get_config("cpu", ["train.det_loss_norm=agents"])
+    assert per_agent.fingerprint() != CPU.fingerprint()
+    assert per_agent.fingerprint(kd=False) != CPU.fingerprint(kd=False)
+    with pytest.raises(
+        ValueError, match=r"train.det_loss_norm='anchors'; allowed: \('agents', 'positives'\)"
+    ):
+        get_config("cpu", ["train.det_loss_norm=anchors"])

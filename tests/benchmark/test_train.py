@@ -429,3 +429,29 @@ def test_weight_average_is_the_mean_of_float_tensors_and_keeps_the_last_step_cou
         average_state_dicts([])
     with pytest.raises(ValueError, match="different networks"):
         average_state_dicts([a, {"v": torch.zeros(2)}])
+
+
+def test_det_loss_norm_reaches_the_loss_a_network_trains_on(tmp_path: Path) -> None:
+    """`train.det_loss_norm` divides the detection loss by the present agents instead of the
+    positive anchors; `paper` needs it for its lambda_kd 1e5 to mean what the reference's does."""
+    data = _train_set(tmp_path, SMOKE)
+    batch = collate_frames([data[0], data[1]])
+    job = JobFactory(SMOKE, "fake").plain("lower-bound")
+    model = build_network(job).eval()
+    with torch.no_grad():
+        out = model(batch.bev, batch.agent_mask, batch.lidar_i_SE3_lidar_j)
+    per_pos = compute_loss(out, batch)[0]
+    per_agent = compute_loss(out, batch, det_loss_norm="agents")[0]
+    positives = int((batch.cls_targets[batch.agent_mask.bool()] > 0).sum())
+    agents = int(batch.agent_mask.sum())
+    assert positives != agents
+    assert per_agent.item() == pytest.approx(per_pos.item() * positives / agents, rel=1e-5)
+
+    losses = {}
+    for norm in ("positives", "agents"):
+        config = dataclasses.replace(
+            SMOKE, train=dataclasses.replace(SMOKE.train, det_loss_norm=norm)
+        )
+        job = JobFactory(config, "fake").plain("lower-bound")
+        losses[norm] = train_job(job, config, data, tmp_path / norm, progress=False).epoch_losses
+    assert losses["agents"][0] > losses["positives"][0]

@@ -118,3 +118,24 @@ def test_kd_car_weight_one_is_the_papers_mean_and_a_large_one_is_the_car_cells_m
     assert float(kd_loss(student, teacher, ("H",), mask, cars, 20.0)) == pytest.approx(
         expected, rel=1e-5
     )
+
+
+def test_detection_loss_per_agent_is_the_sum_over_present_agents_divided_by_their_number():
+    """The reference divides the summed detection loss by the agents, which the paper's
+    lambda_kd 1e5 is set against; "positives" divides by the positive anchors instead."""
+    out = _output(b=2, a=3)
+    cls_t = torch.zeros(2, 3, 2, 3, 3)
+    cls_t[0, 0, 1, 2, 0] = cls_t[0, 1, 0, 1, 1] = cls_t[0, 1, 0, 0, 0] = cls_t[1, 0, 0, 0, 0] = 1
+    cls_t[1, 2, 1, 1, 1] = 1  # on an absent agent: left out of both
+    reg_t = torch.zeros(2, 3, 2, 6, 3, 3)
+    mask = torch.tensor([[True, True, False], [True, False, False]])
+    by_pos, p_parts = detection_loss(out, cls_t, reg_t, mask)
+    by_agent, a_parts = detection_loss(out, cls_t, reg_t, mask, normalize="agents")
+    assert p_parts["num_positives"] == a_parts["num_positives"] == 4
+    assert by_agent.item() == pytest.approx(by_pos.item() * 4 / 3, rel=1e-6)  # 4 pos., 3 agents
+    summed = focal_loss(out.cls_logits, cls_t)[mask].sum()
+    assert a_parts["cls"].item() == pytest.approx(summed.item() / 3, rel=1e-6)
+    with pytest.raises(
+        ValueError, match=r"normalize='anchors'; allowed: \('agents', 'positives'\)"
+    ):
+        detection_loss(out, cls_t, reg_t, mask, normalize="anchors")
