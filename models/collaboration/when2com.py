@@ -8,11 +8,13 @@ map (the reference used a separate small net on the raw BEV; this one is cheaper
 same information). Then H_i = Σ_j a_ij F_{j->i}.
 
 - Training: the soft attention over all present agents (every parameter gets a gradient).
-- Eval, When2com "activated": a partner j != i is kept when a_ij > threshold (0.2); the ego's
-  own map is always kept; the kept weights are used as they are (not renormalised, as the
-  reference). Eval, Who2com: only the argmax agent's map (which may be the ego's own) is used;
-  as in the reference, the ego's own weight gets SELF_PREFERENCE (0.001) first, so the ego wins
-  a tie (identical scans of an untrained net tie exactly) and any partner within 0.001 of it.
+- Eval: as in the reference, the ego's own weight gets SELF_PREFERENCE (0.001) first. When2com
+  "activated": every weight, the ego's own included, is kept where it is > threshold (0.2) and
+  used as it is (not renormalised), so an agent may drop its own map as it drops a partner's
+  (until session 54 the own map was always kept here: +0.7 AP@0.5 for When2com* on two seeds
+  of four, 0 on the others). Who2com: only the argmax agent's map (which may be the ego's own)
+  is used; the preference makes the ego win a tie (identical scans of an untrained net tie
+  exactly) and any partner within 0.001 of it.
 - W has no bias (the reference's nn.Linear has one, which adds a query-independent b . k_j).
 
 Pose-aware (the paper's *) or pose-agnostic is the channel's business (warp or not).
@@ -30,7 +32,7 @@ from models.backbone import conv_bn_relu
 from models.collaboration.base import CollabResult, Exchange, masked_softmax, pair_mask
 
 SELECTIONS = ("when2com", "who2com")
-#: added to the ego's own attention before Who2com's argmax (the reference's `small_bis`)
+#: added to the ego's own attention before the eval selection (the reference's `small_bis`)
 SELF_PREFERENCE = 1e-3
 
 
@@ -87,13 +89,12 @@ class When2comFusion(nn.Module):
     def select(self, attn: torch.Tensor, agent_mask: torch.Tensor) -> torch.Tensor:
         """Eval-time weights: "activated" threshold (When2com) or argmax (Who2com)."""
         pairs = pair_mask(agent_mask)
-        eye = torch.eye(attn.shape[1], dtype=torch.bool, device=attn.device)
+        eye = torch.eye(attn.shape[1], dtype=attn.dtype, device=attn.device)
+        preferred = attn + SELF_PREFERENCE * eye
         if self.selection == "who2com":
-            preferred = attn + SELF_PREFERENCE * eye.to(attn.dtype)
             best = preferred.masked_fill(~pairs, -1.0).argmax(dim=2)
             return F.one_hot(best, attn.shape[2]).to(attn.dtype) * pairs.to(attn.dtype)
-        keep = (attn > self.threshold) | eye
-        return attn * keep.to(attn.dtype)
+        return preferred * ((preferred > self.threshold) & pairs).to(attn.dtype)
 
     def forward(
         self, maps: torch.Tensor, agent_mask: torch.Tensor, exchange: Exchange

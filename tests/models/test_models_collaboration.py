@@ -145,10 +145,20 @@ def test_when2com_selection_in_eval(selection):
         assert ((hard > 0).sum(2)[MASK] == 1).all()  # exactly one source a present agent
         best = (soft_eval + SELF_PREFERENCE * eye).argmax(2)
         assert (hard.argmax(2)[MASK] == best[MASK]).all()
-    else:
-        keep = (soft_eval > 0.2) | eye
-        torch.testing.assert_close(hard, soft_eval * keep)
+    else:  # the reference's activated_select: the ego's own weight thresholded like the rest
+        preferred = soft_eval + SELF_PREFERENCE * eye
+        torch.testing.assert_close(hard, preferred * (preferred > 0.2) * pair_mask(MASK))
     assert hard[~pair_mask(MASK)].abs().max() == 0
+
+
+def test_when2com_drops_the_egos_own_map_where_its_weight_is_below_the_threshold():
+    """The own map used to be kept whatever its weight; the reference thresholds it too."""
+    fusion = When2comFusion(8, selection="when2com", key_size=16, query_size=4, threshold=0.2)
+    mask = torch.ones(1, 3, dtype=torch.bool)
+    attn = torch.tensor([[[0.1, 0.6, 0.3], [0.05, 0.9, 0.05], [0.3, 0.3, 0.4]]])
+    kept = fusion.select(attn, mask)
+    expected = torch.tensor([[[0.0, 0.6, 0.3], [0.0, 0.901, 0.0], [0.3, 0.3, 0.401]]])
+    torch.testing.assert_close(kept, expected)
 
 
 def test_who2com_agents_with_identical_maps_each_pick_their_own():
