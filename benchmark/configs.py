@@ -64,6 +64,11 @@ class TargetConfig:
     positive_iou: float = (
         0.0  #: an anchor whose cell centre is inside a box is positive above this IoU
     )
+    #: every anchor that ties a box's best IoU is positive, not one of them (mmdetection's
+    #: `gt_max_assign_all`). Matters where a box's best IoU is below `positive_iou`: a 1.5 x
+    #: 2.2 m car reaches 0.41 with a 2 x 4 m anchor, the same at every cell where the anchor
+    #: covers it, and all but one of those anchors were trained as background (session 54)
+    best_ties_positive: bool = False
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.positive_iou < 1.0:
@@ -199,6 +204,7 @@ FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
     },
     "model": {"upsample": "nearest", "cls_head_maps": 1, "box_head_maps": 1, "v2v_hidden": "own"},
     "data": {"train_frame_stride": None, "val_frame_stride": None},
+    "targets": {"best_ties_positive": False},
 }
 
 #: settings that change which frames are scored, never what a network learns: left out of
@@ -304,6 +310,8 @@ class BenchConfig:
             del payload["model"]["v2v_hidden"]
         if payload["train"]["det_loss_norm"] == "positives":  # and from before it (session 54)
             del payload["train"]["det_loss_norm"]
+        if payload["targets"]["best_ties_positive"] is False:  # (session 54)
+            del payload["targets"]["best_ties_positive"]
         return _hash(payload)
 
     def cache_fingerprint(self, splits: Sequence[str] = ("train", "test")) -> str:
@@ -312,7 +320,11 @@ class BenchConfig:
         payload = {
             "grid": dataclasses.asdict(self.grid),
             "anchors": dataclasses.asdict(self.anchors),
-            "targets": dataclasses.asdict(self.targets),
+            "targets": {
+                k: v
+                for k, v in dataclasses.asdict(self.targets).items()
+                if not (k == "best_ties_positive" and v is False)  # older caches stay valid
+            },
             "frame_stride": self.data.frame_stride,
             "max_agents": self.data.max_agents,
         }
@@ -380,16 +392,21 @@ CPU = BenchConfig(
         "reading the 1/2 map, every 5th key frame, "
         "12 epochs x 150 steps of 4 frames per network with bfloat16 autocast (x 60 steps where "
         "the CPU has no bfloat16 and trains in float32), 3 car anchors a cell, positives at IoU > "
-        "0.45, lambda_kd 1 (3 in float32), score threshold 0.3, weighted NMS (merge IoU 0.5)"
+        "0.45 or tying a car's best, lambda_kd 1 (3 in float32), score threshold 0.3, weighted "
+        "NMS (merge IoU 0.5)"
     ),
     grid=BevGridSpec(cell_m=0.5),
     # the three car-sized reference anchors (2 x 4 m at 0, 90, -45 deg): our cars are 2.2-6.3 m
-    # long, the 3 x 12 m ones never pass the IoU rule, and K = 3 halves the head + loss cost
+    # long (1.5-2.6 m wide), the 3 x 12 m ones never pass the IoU rule, and K = 3 halves the
+    # head + loss cost
     anchors=AnchorConfig(shapes_wlyaw=REFERENCE_ANCHORS_WLYAW[:3]),
     data=DataConfig(frame_stride=5, max_train_frames=1600, max_test_frames=220),
     # IoU > 0 makes every anchor inside a box positive; after a short CPU schedule that left
-    # AP@0.7 near 0 (synthetic data, 300 steps: 0.0001 vs 0.44 at 0.45), see docs/benchmark.md
-    targets=TargetConfig(positive_iou=0.45),
+    # AP@0.7 near 0 (synthetic data, 300 steps: 0.0001 vs 0.44 at 0.45), see docs/benchmark.md.
+    # The 1.48 x 2.21 m Isetta never passes 0.45 with a 2 x 4 m anchor (0.41 at best), so every
+    # anchor tying its best is positive since session 54 (before, one was and the others were
+    # background: 5 % of the cars, detected at IoU 0.7 by no network)
+    targets=TargetConfig(positive_iou=0.45, best_ties_positive=True),
     # the message on the 1/4 map: 32 x 32 cells of 2 m, the paper's metric resolution (its
     # 32 x 32 map of a 64 m crop). On the 1/8 map (16 x 16 cells of 4 m) bilinear warping blurred
     # a neighbour's cars over whole cells: DiscoNet closed 21 % of the lower -> upper gap at

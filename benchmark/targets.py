@@ -6,7 +6,8 @@ and that at least one LiDAR point of any agent hits (`AgentBox.num_lidar_pts > 0
 Anchor assignment (reference code facts): an anchor is positive for a box when its cell centre
 lies inside the box's BEV footprint ("near the centre") and its rotated IoU with the box is
 above `TargetConfig.positive_iou` (reference: 0); the best anchor of every box is always
-positive, so every ground-truth box has at least one. Anchors are (K, H, W, 5) boxes
+positive, so every ground-truth box has at least one, and with
+`TargetConfig.best_ties_positive` so is every anchor that ties it (to `BEST_TIE_TOLERANCE`). Anchors are (K, H, W, 5) boxes
 (x, y, w, l, yaw) in the agent's LiDAR frame, indexed like the head's outputs; positives are
 returned sparsely as flat indices `k * H * W + row * W + col`.
 """
@@ -20,6 +21,9 @@ import numpy as np
 from benchmark.configs import TargetConfig
 from benchmark.rotated_iou import rotated_iou_pairs
 from models.bev_geometry import BevGridSpec
+
+#: IoUs this close to a box's best count as tying it (exact ties: the anchor covers the box)
+BEST_TIE_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -94,6 +98,10 @@ def assign_targets(
     first = np.ones(len(order), dtype=bool)
     first[1:] = g_all[order][1:] != g_all[order][:-1]
     positive[order[first]] = True
+    if targets.best_ties_positive:
+        best = np.empty(len(boxes))
+        best[g_all[order[first]]] = iou[order[first]]
+        positive |= iou >= best[g_all] - BEST_TIE_TOLERANCE
     flat, box, score = flat_all[positive], g_all[positive], iou[positive]
     # an anchor positive for two boxes regresses to the one it overlaps most
     order = np.lexsort((-score, flat))

@@ -6,6 +6,10 @@ import pytest
 
 from benchmark.configs import CPU, SMOKE, get_config, with_overrides
 
+#: `cpu` as every network until session 54 trained it: one positive of the ties of a small car
+OLD_TIES = "targets.best_ties_positive=false"
+CPU_53 = with_overrides(CPU, [OLD_TIES])
+
 
 def test_overrides_take_the_field_types() -> None:
     c = with_overrides(
@@ -52,7 +56,8 @@ def test_an_override_changes_the_fingerprint_only_where_it_matters() -> None:
 def test_settings_added_later_keep_old_fingerprints_at_their_old_value() -> None:
     """train.box_weight and the model's upsample / head maps came after networks were trained:
     at the value those networks had implicitly the fingerprint is the one they were saved with."""
-    session_13 = get_config("cpu", ["model.box_head_maps=1", "train.lambda_kd=10"])  # before 14
+    before_14 = [OLD_TIES, "model.box_head_maps=1", "train.lambda_kd=10"]
+    session_13 = get_config("cpu", before_14)
     assert session_13.fingerprint() == "8ede7259be742fc5"  # runs/full-s0's networks
     same = ["train.box_weight=1.0", "model.upsample=nearest", "model.cls_head_maps=1"]
     assert with_overrides(session_13, same).fingerprint() == session_13.fingerprint()
@@ -65,38 +70,43 @@ def test_settings_added_later_keep_old_fingerprints_at_their_old_value() -> None
 def test_the_training_stride_keeps_old_fingerprints_and_folders_when_unset() -> None:
     """data.train_frame_stride came in session 39: unset, every hash is the one networks, caches
     and variants' results folders were saved under; set, it changes the network and the cache."""
-    variant = get_config("cpu", ["train.float32_steps_per_epoch=150", "train.float32_lambda_kd=1"])
+    variant = get_config(
+        "cpu", [OLD_TIES, "train.float32_steps_per_epoch=150", "train.float32_lambda_kd=1"]
+    )
     assert variant.settings_fingerprint()[:8] == "97f2209d"  # runs/curve-s8/disconet-97f2209d
-    assert CPU.cache_fingerprint() == "50899efa911e4631"
-    assert CPU.fingerprint() == "336bb947a726e988"
-    same = with_overrides(CPU, ["data.train_frame_stride=None"])
-    assert same.fingerprint() == CPU.fingerprint()
-    assert same.cache_fingerprint() == CPU.cache_fingerprint()
-    more = with_overrides(CPU, ["data.train_frame_stride=1", "data.max_train_frames=8000"])
+    assert CPU_53.cache_fingerprint() == "50899efa911e4631"
+    assert CPU_53.fingerprint() == "336bb947a726e988"
+    same = with_overrides(CPU_53, ["data.train_frame_stride=None"])
+    assert same.fingerprint() == CPU_53.fingerprint()
+    assert same.cache_fingerprint() == CPU_53.cache_fingerprint()
+    more = with_overrides(CPU_53, ["data.train_frame_stride=1", "data.max_train_frames=8000"])
     assert more.data.stride("train") == 1 and more.data.stride("val") == 5
-    assert more.fingerprint() != CPU.fingerprint()
-    assert more.cache_fingerprint() != CPU.cache_fingerprint()
+    assert more.fingerprint() != CPU_53.fingerprint()
+    assert more.cache_fingerprint() != CPU_53.cache_fingerprint()
 
 
 def test_the_val_stride_changes_only_the_val_frames() -> None:
     """data.val_frame_stride (session 41) picks which val frames are scored: whatever its value,
     a network, its checkpoint and the train / test cache keep their hashes, so the networks
     session 40 trained are scored on all 900 val frames; only the val cache moves."""
-    variant = get_config("cpu", ["train.float32_steps_per_epoch=150", "train.float32_lambda_kd=1"])
+    variant = get_config(
+        "cpu", [OLD_TIES, "train.float32_steps_per_epoch=150", "train.float32_lambda_kd=1"]
+    )
     assert variant.settings_fingerprint()[:8] == "97f2209d"
-    every = with_overrides(CPU, ["data.val_frame_stride=1"])
+    every = with_overrides(CPU_53, ["data.val_frame_stride=1"])
     assert (every.data.stride("val"), every.data.stride("train"), every.data.stride("test")) == (
         1,
         5,
         5,
     )
-    assert CPU.data.stride("val") == 5
-    assert every.fingerprint() == CPU.fingerprint() == "336bb947a726e988"
-    assert every.fingerprint(kd=False) == CPU.fingerprint(kd=False)
-    assert every.cache_fingerprint() == CPU.cache_fingerprint() == "50899efa911e4631"
-    assert CPU.cache_fingerprint(("val",)) == CPU.cache_fingerprint()  # session 40's val caches
-    assert every.cache_fingerprint(("val",)) != CPU.cache_fingerprint(("val",))
-    assert every.settings_fingerprint() != CPU.settings_fingerprint()
+    assert CPU_53.data.stride("val") == 5
+    assert every.fingerprint() == CPU_53.fingerprint() == "336bb947a726e988"
+    assert every.fingerprint(kd=False) == CPU_53.fingerprint(kd=False)
+    assert every.cache_fingerprint() == CPU_53.cache_fingerprint() == "50899efa911e4631"
+    # session 40's val caches
+    assert CPU_53.cache_fingerprint(("val",)) == CPU_53.cache_fingerprint()
+    assert every.cache_fingerprint(("val",)) != CPU_53.cache_fingerprint(("val",))
+    assert every.settings_fingerprint() != CPU_53.settings_fingerprint()
 
 
 def test_a_bool_setting_takes_true_and_false_in_any_case() -> None:
@@ -174,22 +184,22 @@ def test_the_float32_fallback_trains_its_own_steps_under_that_schedule_s_fingerp
     """`cpu` keeps the fingerprint its networks were saved with (with KD: that of the `--set
     train.lambda_kd=1` networks of sessions 28-29; without KD: session 14's), and its float32
     fallback is the same config as `--set train.steps_per_epoch=60 --set train.lambda_kd=L`."""
-    assert CPU.fingerprint() == "336bb947a726e988"
-    assert CPU.fingerprint(kd=False) == "4e6573784ba9c3c3"
-    fallback = CPU.for_float32_fallback()
-    assert fallback.train.steps_per_epoch == CPU.train.float32_steps_per_epoch == 60
-    kd = CPU.train.float32_lambda_kd
-    assert fallback.train.lambda_kd == kd != CPU.train.lambda_kd
-    by_hand = get_config("cpu", ["train.steps_per_epoch=60", f"train.lambda_kd={kd}"])
-    assert fallback.fingerprint() == by_hand.fingerprint() != CPU.fingerprint()
+    assert CPU_53.fingerprint() == "336bb947a726e988"
+    assert CPU_53.fingerprint(kd=False) == "4e6573784ba9c3c3"
+    fallback = CPU_53.for_float32_fallback()
+    assert fallback.train.steps_per_epoch == CPU_53.train.float32_steps_per_epoch == 60
+    kd = CPU_53.train.float32_lambda_kd
+    assert fallback.train.lambda_kd == kd != CPU_53.train.lambda_kd
+    by_hand = get_config("cpu", [OLD_TIES, "train.steps_per_epoch=60", f"train.lambda_kd={kd}"])
+    assert fallback.fingerprint() == by_hand.fingerprint() != CPU_53.fingerprint()
     # a network without KD does not depend on lambda_kd: session 20's 60-step ones stay valid
-    steps_only = get_config("cpu", ["train.steps_per_epoch=60"])
+    steps_only = get_config("cpu", [OLD_TIES, "train.steps_per_epoch=60"])
     assert fallback.fingerprint(kd=False) == steps_only.fingerprint(kd=False)
     assert fallback.fingerprint() != steps_only.fingerprint()
     # a setting asked for by name trains in any precision, the other one still falls back
-    asked = get_config("cpu", ["train.steps_per_epoch=150", "train.lambda_kd=1"])
-    assert asked.for_float32_fallback().fingerprint() == asked.fingerprint() == CPU.fingerprint()
-    kd_only = get_config("cpu", ["train.lambda_kd=10"]).for_float32_fallback().train
+    asked = get_config("cpu", [OLD_TIES, "train.steps_per_epoch=150", "train.lambda_kd=1"])
+    assert asked.for_float32_fallback().fingerprint() == asked.fingerprint() == CPU_53.fingerprint()
+    kd_only = get_config("cpu", [OLD_TIES, "train.lambda_kd=10"]).for_float32_fallback().train
     assert (kd_only.steps_per_epoch, kd_only.lambda_kd) == (60, 10.0)
     assert get_config("smoke").for_float32_fallback() == get_config("smoke")
 
@@ -228,8 +238,10 @@ def test_v2v_hidden_reaches_the_network_and_keeps_old_fingerprints_at_own() -> N
     from benchmark.configs import model_config_for
     from models.registry import build_model
 
-    assert with_overrides(CPU, ["model.v2v_hidden=own"]).fingerprint() == CPU.fingerprint()
-    variant = get_config("cpu", ["train.float32_steps_per_epoch=150", "train.float32_lambda_kd=1"])
+    assert with_overrides(CPU_53, ["model.v2v_hidden=own"]).fingerprint() == CPU_53.fingerprint()
+    variant = get_config(
+        "cpu", [OLD_TIES, "train.float32_steps_per_epoch=150", "train.float32_lambda_kd=1"]
+    )
     assert (
         with_overrides(variant, ["model.v2v_hidden=own"]).settings_fingerprint()[:8] == "97f2209d"
     )
@@ -239,7 +251,7 @@ def test_v2v_hidden_reaches_the_network_and_keeps_old_fingerprints_at_own() -> N
     assert build_model("v2vnet", config=model_config_for(ref)).collaboration.hidden == "zeros"
     assert build_model("v2vnet", config=model_config_for(SMOKE)).collaboration.hidden == "own"
     with pytest.raises(ValueError, match=r"model.v2v_hidden='zero'; allowed: \('own', 'zeros'\)"):
-        get_config("cpu", ["model.v2v_hidden=zero"])
+        get_config("cpu", [OLD_TIES, "model.v2v_hidden=zero"])
 
 
 def test_settings_lines_show_each_section_as_set_names_its_fields() -> None:
@@ -272,15 +284,24 @@ def test_the_detection_loss_norm_is_the_references_in_paper_and_keeps_cpus_netwo
     assert get_config("paper").train.det_loss_norm == "agents"
     for name in ("cpu", "demo", "smoke"):
         assert get_config(name).train.det_loss_norm == "positives"
-    assert CPU.fingerprint() == "336bb947a726e988"  # as before the setting existed
+    assert CPU_53.fingerprint() == "336bb947a726e988"  # as before the setting existed
     assert (
-        CPU.settings_fingerprint()
-        == get_config("cpu", ["train.det_loss_norm=positives"]).settings_fingerprint()
+        CPU_53.settings_fingerprint()
+        == get_config("cpu", [OLD_TIES, "train.det_loss_norm=positives"]).settings_fingerprint()
     )
-    per_agent = get_config("cpu", ["train.det_loss_norm=agents"])
-    assert per_agent.fingerprint() != CPU.fingerprint()
-    assert per_agent.fingerprint(kd=False) != CPU.fingerprint(kd=False)
+    per_agent = get_config("cpu", [OLD_TIES, "train.det_loss_norm=agents"])
+    assert per_agent.fingerprint() != CPU_53.fingerprint()
+    assert per_agent.fingerprint(kd=False) != CPU_53.fingerprint(kd=False)
     with pytest.raises(
         ValueError, match=r"train.det_loss_norm='anchors'; allowed: \('agents', 'positives'\)"
     ):
-        get_config("cpu", ["train.det_loss_norm=anchors"])
+        get_config("cpu", [OLD_TIES, "train.det_loss_norm=anchors"])
+
+
+def test_cpu_makes_every_anchor_tying_a_cars_best_positive_under_new_fingerprints() -> None:
+    """Session 54: a small car's tied anchors are positive; its networks and cache are new."""
+    assert CPU.targets.best_ties_positive and get_config("demo").targets.best_ties_positive
+    assert not get_config("paper").targets.best_ties_positive
+    assert CPU.fingerprint() != CPU_53.fingerprint() == "336bb947a726e988"
+    assert CPU.fingerprint(kd=False) != CPU_53.fingerprint(kd=False)
+    assert CPU.cache_fingerprint() != CPU_53.cache_fingerprint() == "50899efa911e4631"

@@ -83,3 +83,32 @@ def test_higher_threshold_keeps_fewer_but_still_the_best() -> None:
 def test_no_boxes_no_positives() -> None:
     t = assign_targets(np.zeros((0, 5)), _anchors_khw5(GRID), GRID, TargetConfig())
     assert t.positive_flat.shape == (0,) and t.positive_box.shape == (0,)
+
+
+def test_a_small_car_gets_every_anchor_that_ties_its_best_iou() -> None:
+    """A 1.48 x 2.21 m BMW Isetta reaches IoU 0.41 with a 2 x 4 m anchor, below `cpu`'s 0.45,
+    and the same 0.41 at every cell where the anchor covers it; only one of those anchors was
+    positive and the rest were trained as background, so no network sized it right."""
+    grid = BevGridSpec(cell_m=0.5)
+    anchors = _anchors_khw5(grid)[:3]  # the three 2 x 4 m anchors, as `cpu`
+    isetta = np.array([[0.25, 0.25, 1.48, 2.21, 0.0]])  # on a cell centre, heading along x
+    old = assign_targets(isetta, anchors, grid, TargetConfig(positive_iou=0.45))
+    new = assign_targets(
+        isetta, anchors, grid, TargetConfig(positive_iou=0.45, best_ties_positive=True)
+    )
+    iou = rotated_iou_matrix(anchors.reshape(-1, 5), isetta)[:, 0]
+    best = iou.max()
+    assert abs(best - 1.48 * 2.21 / 8) < 1e-9
+    assert len(old.positive_flat) == 1
+    tying = np.flatnonzero(iou >= best - 1e-6)
+    assert len(tying) > 1
+    np.testing.assert_array_equal(np.sort(new.positive_flat), tying)
+    assert old.positive_flat[0] in new.positive_flat
+    # an ordinary car, whose positives pass 0.45, is unchanged
+    car = np.array([[3.3, -7.6, 1.9, 4.6, 0.3]])
+    rule = TargetConfig(positive_iou=0.45)
+    with_ties = TargetConfig(positive_iou=0.45, best_ties_positive=True)
+    np.testing.assert_array_equal(
+        np.sort(assign_targets(car, anchors, grid, rule).positive_flat),
+        np.sort(assign_targets(car, anchors, grid, with_ties).positive_flat),
+    )
