@@ -411,6 +411,14 @@ def train_job(
 
     info = dist_info or setup_distributed()
     tc = config.train
+    if tc.batch_frames % info.world_size:
+        # each process takes batch_frames / world_size frames a step: a remainder would train
+        # another batch than the config says (and than a single process trains)
+        raise ValueError(
+            f"train.batch_frames={tc.batch_frames} does not split over {info.world_size} "
+            "processes; run a number of processes that divides it, or set "
+            "train.batch_frames to a multiple of it"
+        )
     path = checkpoint_path(out_dir, job.run_name)
     start_epoch, ckpt = 0, None
     if path.is_file():
@@ -466,7 +474,7 @@ def train_job(
         net = torch.nn.parallel.DistributedDataParallel(
             model, device_ids=[info.device.index] if info.device.type == "cuda" else None
         )
-    per_rank_batch = max(1, tc.batch_frames // info.world_size)
+    per_rank_batch = tc.batch_frames // info.world_size
     sampler = DistributedSampler(
         train_set,
         num_replicas=info.world_size,

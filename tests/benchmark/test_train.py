@@ -16,6 +16,7 @@ from benchmark.data import FrameDataset, collate_frames
 from benchmark.inference import predict, score
 from benchmark.runner import JobFactory
 from benchmark.train import (
+    DistInfo,
     average_state_dicts,
     build_network,
     checkpoint_path,
@@ -455,3 +456,13 @@ def test_det_loss_norm_reaches_the_loss_a_network_trains_on(tmp_path: Path) -> N
         job = JobFactory(config, "fake").plain("lower-bound")
         losses[norm] = train_job(job, config, data, tmp_path / norm, progress=False).epoch_losses
     assert losses["agents"][0] > losses["positives"][0]
+
+
+def test_a_batch_that_does_not_split_over_the_processes_is_refused(tmp_path: Path) -> None:
+    """4 frames over 3 torchrun processes trained 1 frame a process, 3 a step, silently."""
+    data = _train_set(tmp_path, SMOKE)
+    job = JobFactory(SMOKE, "fake").plain("lower-bound")
+    three = DistInfo(rank=0, world_size=3)
+    with pytest.raises(ValueError, match=r"train.batch_frames=2 does not split over 3 processes"):
+        train_job(job, SMOKE, data, tmp_path / "ddp3", progress=False, dist_info=three)
+    assert not checkpoint_path(tmp_path / "ddp3", job.run_name).exists()
