@@ -89,6 +89,11 @@ class V2XSim:
         dataroot: str | Path = DEFAULT_DATAROOT,
         verbose: bool = False,
     ) -> None:
+        if not isinstance(version, str) or not version or Path(version).name != version:
+            raise UserError(
+                f"version {version!r} is not a version name like {DEFAULT_VERSION!r}; the "
+                "dataset's folder is `dataroot` (V2XSim(version, dataroot), as NuScenes)"
+            )
         self.version = version
         self.dataroot = Path(dataroot)
         self.verbose = verbose

@@ -116,3 +116,14 @@ def test_cli_prints_one_line_errors(dataset_dir, tmp_path, capsys):
     assert main(["generate", "--agents", "6-2", "--out", str(tmp_path / "g")]) == 2
     assert "must not exceed" in capsys.readouterr().err
     assert main(["validate", str(dataset_dir)]) == 0
+
+
+def test_a_folder_given_as_the_version_is_named_as_such(tmp_path):
+    """V2XSim("/some/dataset") took the folder as the version and blamed data/v2xsim for a
+    missing generation.json under the folder; the version is the first argument, as NuScenes."""
+    from v2xsim import V2XSim
+
+    with pytest.raises(UserError, match=r"version '.*none' is not a version name like "):
+        V2XSim(str(tmp_path / "none"))
+    with pytest.raises(UserError, match="no dataset at"):
+        V2XSim(dataroot=tmp_path / "none")
