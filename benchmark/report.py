@@ -270,10 +270,11 @@ def compression_section(results: Sequence[MethodResult]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def signed_points(diff: float) -> str:
-    """A difference in points to 0.1, or to 0.01 where 0.1 would hide its sign ("+0.0" beside a
-    link that does not hold)."""
-    return signed(diff, 2) if abs(diff) < 0.05 and diff != 0 else signed(diff)
+def signed_points(diff: float, scale: float = 1.0) -> str:
+    """A difference (or an interval's end) in points to 0.1, or to 0.01 where 0.1 would hide its
+    sign ("+0.0" beside a link that does not hold, or for an interval end just below zero)."""
+    x = diff * scale
+    return signed(x, 2) if abs(x) < 0.05 and x != 0 else signed(x)
 
 
 def _share(x: float) -> str:

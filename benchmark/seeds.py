@@ -9,8 +9,9 @@ set on disk, a seed trained one `bench METHOD` at a time included) and reports, 
 mean, sample standard deviation and range over seeds, and, per link of the paper's chain
 (upper-bound >= DiscoNet >= V2VNet >= When2com* >= lower-bound), the difference on each
 seed, its mean, a 95 % t-interval of that mean over seeds, and on how many seeds it holds.
-The interval answers "is the gap there for a new seed too?" (the test-set bootstrap of
-`benchmark.significance` answers it for new test frames).
+The interval answers "is the mean gap over seeds above zero, not only these seeds'?" (one new
+seed can still fall below it; the test-set bootstrap of `benchmark.significance` answers it
+for new test frames).
 """
 
 from __future__ import annotations
@@ -33,7 +34,6 @@ from benchmark.report import (
     others_only_ap,
     read_results_document,
     row_key,
-    signed,
     signed_points,
     write_text_atomic,
 )
@@ -314,7 +314,7 @@ def _pct(x: float) -> str:
 
 
 def _signed(x: float) -> str:
-    return signed(x, scale=100.0)
+    return signed_points(x, scale=100.0)
 
 
 def _runs_without_split(summary: SeedSummary) -> list[str]:
@@ -389,8 +389,9 @@ def summary_markdown(summary: SeedSummary) -> str:
             "",
             f"Each link's AP difference on each run (points; seeds {seeds}), its mean with a "
             f"{100 * SEED_INTERVAL_LEVEL:.0f} % Student-t interval over the runs (none for one run), "
-            "and on how many runs it holds (≥ 0). An interval above zero says the gap is there "
-            "for a new seed, not only for these.",
+            "and on how many runs it holds (≥ 0). An interval above zero says the mean gap over "
+            "seeds is above zero, not only these seeds' (one new seed can still fall below; the "
+            "test frames are the same for every run).",
             "",
             *_chain_table(summary, THRESHOLDS),
         ]

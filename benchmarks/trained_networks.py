@@ -22,7 +22,7 @@ from pathlib import Path
 from benchmark.command import add_set_argument
 from benchmark.configs import BenchConfig, get_config, with_overrides
 from benchmark.plugins import add_plugin_argument, load_plugins
-from benchmark.report import signed
+from benchmark.report import signed_points
 from benchmark.runner import SUITES, JobFactory, Row, open_dataset, plan_rows
 from benchmark.visibility import GROUND_CLEARANCE_M
 
@@ -328,8 +328,8 @@ def difference_lines(names: list[str], boot: dict, every_pair: bool = False) -> 
         for t, per_name in boot.items():
             d = difference_summary(per_name[k], per_name[j])
             cells.append(
-                f"AP@{t}: {signed(d['difference'], scale=100)} [{signed(d['low'], scale=100)}, "
-                f"{signed(d['high'], scale=100)}], ahead in {100 * d['fraction_a_better']:.1f} %"
+                f"AP@{t}: {signed_points(d['difference'], scale=100)} [{signed_points(d['low'], scale=100)}, "
+                f"{signed_points(d['high'], scale=100)}], ahead in {100 * d['fraction_a_better']:.1f} %"
             )
         lines.append(f"{names[k]} - {names[j]}: " + "   ".join(cells))
     return lines

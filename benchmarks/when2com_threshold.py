@@ -20,7 +20,7 @@ import argparse
 import numpy as np
 import trained_networks
 
-from benchmark.report import signed
+from benchmark.report import signed_points
 from benchmark.significance import bootstrap_ap, difference_summary
 from models.collaboration.base import pair_mask
 from models.collaboration.when2com import When2comFusion
@@ -133,8 +133,8 @@ def main() -> None:
                 if k:
                     d = difference_summary(b, boot[(s, t)][0])
                     cell += (
-                        f" ({signed(d['difference'], scale=100)} [{signed(d['low'], scale=100)}, "
-                        f"{signed(d['high'], scale=100)}] vs {thresholds[0]:g})"
+                        f" ({signed_points(d['difference'], scale=100)} [{signed_points(d['low'], scale=100)}, "
+                        f"{signed_points(d['high'], scale=100)}] vs {thresholds[0]:g})"
                     )
                 cells.append(cell)
             print(f"  {s:12s} " + "   ".join(cells), flush=True)

@@ -18,6 +18,7 @@ from benchmark.report import (
     read_results,
     read_results_document,
     signed,
+    signed_points,
     write_results,
 )
 
@@ -65,6 +66,14 @@ def test_signed_differences_never_print_minus_zero():
     assert signed(-0.0004, scale=100) == "+0.0" and signed(-0.004, 2, scale=100) == "-0.40"
     assert signed(-0.004, 2) == "+0.00" and signed(0.125, 2) == "+0.12"
     assert signed(None) == "n/a" and signed(float("nan")) == "n/a"
+
+
+def test_an_interval_end_just_below_zero_keeps_its_sign():
+    """Seed 10's bootstrap printed DiscoNet - V2VNet at AP@0.7 as "+1.0 [+0.0, +1.9]" with a low
+    end of -0.048 points: read by "interval above zero" that is a pass that is not there."""
+    assert signed_points(-0.000477, scale=100) == "-0.05"
+    assert signed_points(-0.0003, scale=100) == "-0.03" and signed_points(0.0003, 100) == "+0.03"
+    assert signed_points(0.0, scale=100) == "+0.0" and signed_points(-0.0123, 100) == "-1.2"
 
 
 def test_kd_gain_table_prints_a_gain_that_rounds_to_nothing_as_plus_zero():

@@ -100,6 +100,19 @@ def test_a_difference_too_small_for_its_decimal_keeps_its_sign(tmp_path: Path) -
     assert "| Upper-bound ≥ DiscoNet | -0.01, -0.05 | -0.03 [" in md and "| 0/2 |" in md
 
 
+def test_an_interval_end_just_below_zero_is_printed_below_zero(tmp_path: Path) -> None:
+    """An end of -0.03 points printed "+0.0": read by "interval above zero", a pass."""
+    diffs = (0.0010, 0.0002, 0.0015, 0.0001)  # the interval's low end -0.035 points
+    runs = [
+        _run(tmp_path / f"s{s}", s, {"upper-bound": 0.9 + d, "disconet": 0.9})
+        for s, d in enumerate(diffs)
+    ]
+    low, _ = summarize_seeds(runs).chain[0].interval("ap_50")
+    assert -0.0005 < low < 0
+    md = summary_markdown(summarize_seeds(runs))
+    assert "| +0.1, +0.02, +0.1, +0.01 | +0.1 [-0.04, +0.2] | 4/4 |" in md
+
+
 def test_interval_over_seeds_is_student_t() -> None:
     """mean ± t(n-1, 0.975) sd / sqrt(n): 0.02 ± 4.3027 x 0.01 / sqrt(3) for (0.01, 0.02, 0.03)."""
     from benchmark.seeds import ChainLink
