@@ -207,6 +207,27 @@ FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
     "targets": {"best_ties_positive": False},
 }
 
+#: the FIELDS_ADDED_LATER that came after `BenchConfig.settings_fingerprint` named variants'
+#: folders: left out of it at their old value, so those folders keep their names
+ADDED_AFTER_VARIANT_NAMES: dict[str, tuple[str, ...]] = {
+    "data": ("train_frame_stride", "val_frame_stride"),
+    "model": ("v2v_hidden",),
+    "train": ("det_loss_norm",),
+    "targets": ("best_ties_positive",),
+}
+
+
+def without_old_values(section: str, values: dict, names: Sequence[str] | None = None) -> dict:
+    """`values` (one section of a config dict) without its FIELDS_ADDED_LATER (of ``names``
+    only, when given) that hold the value they had before they existed."""
+    old = FIELDS_ADDED_LATER.get(section, {})
+    return {
+        k: v
+        for k, v in values.items()
+        if not (k in old and (names is None or k in names) and v == old[k])
+    }
+
+
 #: settings that change which frames are scored, never what a network learns: left out of
 #: `BenchConfig.fingerprint` whatever their value
 SCORING_ONLY_DATA = ("val_frame_stride",)
@@ -303,15 +324,8 @@ class BenchConfig:
     def settings_fingerprint(self) -> str:
         """Hash of every setting, post-processing included: names a `--set` variant's results."""
         payload = {k: v for k, v in self.to_dict().items() if k != "description"}
-        for name in SPLIT_STRIDES.values():  # variants' folders from before them keep names
-            if payload["data"][name] is None:
-                del payload["data"][name]
-        if payload["model"]["v2v_hidden"] == "own":  # so do those from before it (session 47)
-            del payload["model"]["v2v_hidden"]
-        if payload["train"]["det_loss_norm"] == "positives":  # and from before it (session 54)
-            del payload["train"]["det_loss_norm"]
-        if payload["targets"]["best_ties_positive"] is False:  # (session 54)
-            del payload["targets"]["best_ties_positive"]
+        for section, names in ADDED_AFTER_VARIANT_NAMES.items():  # old folders keep their names
+            payload[section] = without_old_values(section, payload[section], names)
         return _hash(payload)
 
     def cache_fingerprint(self, splits: Sequence[str] = ("train", "test")) -> str:
@@ -320,11 +334,8 @@ class BenchConfig:
         payload = {
             "grid": dataclasses.asdict(self.grid),
             "anchors": dataclasses.asdict(self.anchors),
-            "targets": {
-                k: v
-                for k, v in dataclasses.asdict(self.targets).items()
-                if not (k == "best_ties_positive" and v is False)  # older caches stay valid
-            },
+            # older caches stay valid
+            "targets": without_old_values("targets", dataclasses.asdict(self.targets)),
             "frame_stride": self.data.frame_stride,
             "max_agents": self.data.max_agents,
         }
@@ -352,13 +363,9 @@ def settings_as_trained(config: dict) -> dict:
         return config
     train = {k: v for k, v in config["train"].items() if k not in FLOAT32_ALTERNATIVES.values()}
     out = {**{k: v for k, v in config.items() if k != "description"}, "train": train}
-    for section, fields_added in FIELDS_ADDED_LATER.items():
+    for section in FIELDS_ADDED_LATER:
         if isinstance(out.get(section), dict):
-            out[section] = {
-                k: v
-                for k, v in out[section].items()
-                if not (k in fields_added and v == fields_added[k])
-            }
+            out[section] = without_old_values(section, out[section])
     return out
 
 
