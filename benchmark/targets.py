@@ -7,9 +7,9 @@ Anchor assignment (reference code facts): an anchor is positive for a box when i
 lies inside the box's BEV footprint ("near the centre") and its rotated IoU with the box is
 above `TargetConfig.positive_iou` (reference: 0); the best anchor of every box is always
 positive, so every ground-truth box has at least one, and with
-`TargetConfig.best_ties_positive` so is every anchor that ties it (to `BEST_TIE_TOLERANCE`). Anchors are (K, H, W, 5) boxes
-(x, y, w, l, yaw) in the agent's LiDAR frame, indexed like the head's outputs; positives are
-returned sparsely as flat indices `k * H * W + row * W + col`.
+`TargetConfig.best_ties_positive` so is every anchor that ties it (to `BEST_TIE_TOLERANCE`).
+Anchors are (K, H, W, 5) boxes (x, y, w, l, yaw) in the agent's LiDAR frame, indexed like the
+head's outputs; positives are returned sparsely as flat indices `k * H * W + row * W + col`.
 """
 
 from __future__ import annotations
