@@ -7,6 +7,19 @@ from pathlib import Path
 DEFAULT_DATAROOT = Path("data/v2xsim")
 DEFAULT_VERSION = "v1.0-trainval"
 
+
+def is_version_name(version: object) -> bool:
+    """A version names one folder inside the dataroot (as nuScenes' "v1.0-trainval"): a single
+    non-empty path component other than "." and ".."."""
+    return (
+        isinstance(version, str)
+        and version not in ("", ".", "..")
+        and "/" not in version
+        and "\\" not in version
+        and "\0" not in version
+    )
+
+
 #: the 13 nuScenes tables, in the devkit's load order
 TABLE_NAMES: tuple[str, ...] = (
     "category",

@@ -20,7 +20,13 @@ from typing import Any
 
 from tqdm import tqdm
 
-from v2xsim.constants import COMPLETE_MARKER, DEFAULT_VERSION, SPLIT_NAMES, WORK_DIR
+from v2xsim.constants import (
+    COMPLETE_MARKER,
+    DEFAULT_VERSION,
+    SPLIT_NAMES,
+    WORK_DIR,
+    is_version_name,
+)
 from v2xsim.errors import UserError
 from v2xsim.files import make_output_dir, read_json, write_json_atomic
 from v2xsim.sources import SceneJobSource
@@ -128,6 +134,12 @@ def prepare_output(source: SceneJobSource, options: GenerateOptions) -> set[int]
         raise UserError(f"--backend must be one of {', '.join(BACKENDS)}, got {options.backend!r}")
     if options.resume and options.overwrite:
         raise UserError("--resume and --overwrite exclude each other")
+    others = [e for e in dataset_entries(DEFAULT_VERSION) if e != DEFAULT_VERSION]
+    if not is_version_name(options.version) or options.version in others:
+        raise UserError(
+            f"--version {options.version!r} is not a version name like {DEFAULT_VERSION!r}: one "
+            f"folder name, not '.', '..', or one of {', '.join(others)}"
+        )
     out = options.out_dir
     if out.exists() and not out.is_dir():
         raise UserError(f"output {out} exists and is not a directory")
@@ -141,7 +153,9 @@ def prepare_output(source: SceneJobSource, options: GenerateOptions) -> set[int]
                 f"--overwrite refuses to delete {out}: it holds files that are not a v2xsim "
                 f"dataset ({', '.join(foreign[:5])})"
             )
-        for e in entries:
+        # the tables and their completion marker go first: a run killed while deleting the
+        # (multi-GiB) rest leaves a folder that no reader takes for a dataset
+        for e in sorted(entries, key=lambda name: name != options.version):
             path = out / e
             shutil.rmtree(path) if path.is_dir() else path.unlink()
         entries = []

@@ -33,6 +33,7 @@ from v2xsim.constants import (
     WORK_DIR,
     agent_channel,
     agent_index_of_channel,
+    is_version_name,
 )
 from v2xsim.errors import UserError
 from v2xsim.files import read_json, read_points
@@ -89,7 +90,7 @@ class V2XSim:
         dataroot: str | Path = DEFAULT_DATAROOT,
         verbose: bool = False,
     ) -> None:
-        if not isinstance(version, str) or not version or Path(version).name != version:
+        if not is_version_name(version):
             raise UserError(
                 f"version {version!r} is not a version name like {DEFAULT_VERSION!r}; the "
                 "dataset's folder is `dataroot` (V2XSim(version, dataroot), as NuScenes)"

@@ -112,6 +112,37 @@ def test_overwrite(dataset_dir, tmp_path):
     assert (out / "my_thesis.tex").exists()
 
 
+def test_a_kill_while_overwriting_leaves_no_dataset_that_looks_whole(tmp_path, monkeypatch):
+    """The tables and their marker went last, after the multi-GiB samples/ (session 55): a kill
+    there left a half-deleted folder that `V2XSim` loaded and `--resume` took as complete."""
+    import shutil
+
+    out = make_dataset(tmp_path / "ow", SyntheticSource(seed=9, frames=2), scenes=2)
+    rmtree = shutil.rmtree
+    calls = []
+
+    def killed_on_the_second(path, *args, **kwargs):
+        calls.append(path.name)
+        if len(calls) == 2:
+            raise Interrupted
+        rmtree(path, *args, **kwargs)
+
+    monkeypatch.setattr(shutil, "rmtree", killed_on_the_second)
+    with pytest.raises(Interrupted):
+        make_dataset(out, overwrite=True)
+    assert calls[0] == "v1.0-trainval"
+    with pytest.raises(UserError):
+        V2XSim(dataroot=out)
+
+
+@pytest.mark.parametrize("version", ["a/b", "", "..", ".", "samples", ".v2xsim-work"])
+def test_a_bad_version_is_refused_before_anything_is_simulated(tmp_path, version):
+    """A bad `--version` simulated every scene, then crashed publishing (session 55)."""
+    with pytest.raises(UserError, match="is not a version name"):
+        make_dataset(tmp_path / "v", version=version)
+    assert not (tmp_path / "v").exists()
+
+
 def test_ray_backend_without_ray(tmp_path, monkeypatch):
     import sys
 
