@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -55,3 +56,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         start = "\n" if sys.stderr.isatty() else ""
         print(f"{start}v2xsim {args.command}: interrupted (resume with --resume)", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # `v2xsim info | head`: the reader left, which is no error; Python would print one
+        # when it flushes stdout at exit, so stdout goes to devnull first
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0

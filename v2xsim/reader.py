@@ -285,9 +285,17 @@ class V2XSim:
         return transform_points(transform, points).astype(np.float32)
 
     def agent_vehicle_id(self, sample_token: str, k: int) -> str:
-        """SUMO id of the vehicle carrying agent k in this sample's scene."""
+        """SUMO id of the vehicle carrying agent k in this sample's scene.
+
+        KeyError for an agent the sample does not hold: k = 0 (the reserved roadside-unit index)
+        read the last agent's vehicle through ``ids[-1]`` before session 55.
+        """
         scene = self.get("scene", self.get("sample", sample_token)["scene_token"])
-        return scene["agent_vehicle_ids"][k - 1]
+        ids = scene["agent_vehicle_ids"]
+        agents = self.sample_agents(sample_token)
+        if k not in agents or not 1 <= k <= len(ids):
+            raise KeyError(f"agent {k} not in sample {sample_token}; agents: {agents}")
+        return ids[k - 1]
 
     def agent_boxes(self, sample_token: str, k: int, include_self: bool = False) -> list[AgentBox]:
         """Every annotated vehicle of the sample as a box in agent k's LiDAR frame.

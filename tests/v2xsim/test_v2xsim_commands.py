@@ -127,3 +127,16 @@ def test_a_folder_given_as_the_version_is_named_as_such(tmp_path):
         V2XSim(str(tmp_path / "none"))
     with pytest.raises(UserError, match="no dataset at"):
         V2XSim(dataroot=tmp_path / "none")
+
+
+def test_a_reader_that_leaves_the_pipe_early_is_no_error(dataset_dir):
+    """`v2xsim info | head -3` ended in a BrokenPipeError traceback (session 55)."""
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "v2xsim", "info", str(dataset_dir)]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc.stdout.close()  # the reader is gone before a line is written (imports take longer)
+    err = proc.stderr.read()
+    assert proc.wait() == 0, err
+    assert "Traceback" not in err and "Broken pipe" not in err

@@ -102,6 +102,17 @@ def test_agent_boxes_leave_out_the_agent_itself(ds):
         assert len(ids) + 1 == len(ds.agent_boxes(token, k, include_self=True))
 
 
+def test_an_agent_the_sample_lacks_is_a_key_error_not_another_agents_vehicle(ds):
+    """k = 0 read the last agent's vehicle through ids[-1] (session 55)."""
+    token = ds.sample[0]["token"]
+    agents = ds.sample_agents(token)
+    for k in (0, max(agents) + 1):
+        with pytest.raises(KeyError, match=f"agent {k} not in sample"):
+            ds.agent_vehicle_id(token, k)
+        with pytest.raises(KeyError):
+            ds.own_box(token, k)
+
+
 def test_own_box_is_the_agents_vehicle_around_its_lidar(ds):
     token = ds.sample[0]["token"]
     for k in ds.sample_agents(token):
