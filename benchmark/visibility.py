@@ -21,6 +21,10 @@ from benchmark.configs import BenchConfig
 from benchmark.targets import ground_truth_mask
 
 GROUND_CLEARANCE_M = 0.3
+#: A vehicle's mesh fills its box, so its points lie on the box faces and float32 rounding
+#: puts about half of them up to 1e-5 m outside: counted strictly, 29 % of a car's points were
+#: missed and 2.2 % of the cars "only partners see" were seen by the agent itself (session 55).
+FACE_TOLERANCE_M = 1e-3
 #: Points are tested against this many boxes at a time, to bound the (boxes x points) arrays.
 _BOX_CHUNK = 64
 
@@ -32,7 +36,8 @@ def count_points_in_boxes(
     yaws_rad: np.ndarray,
     ground_clearance_m: float = GROUND_CLEARANCE_M,
 ) -> np.ndarray:
-    """(G,) int: how many of (N, >=3) points lie in each 3-D box, above its bottom + clearance.
+    """(G,) int: how many of (N, >=3) points lie in each 3-D box (its faces
+    `FACE_TOLERANCE_M` out), above its bottom + clearance.
 
     Boxes: (G, 3) centres, (G, 3) width/length/height (length along the heading), (G,) yaws,
     all in the points' frame. Vectorised over points and boxes.
@@ -51,10 +56,11 @@ def count_points_in_boxes(
         along = d[..., 0] * cos + d[..., 1] * sin
         across = -d[..., 0] * sin + d[..., 1] * cos
         half = size[sl] / 2.0
+        outer = half + FACE_TOLERANCE_M
         inside = (
-            (np.abs(along) <= half[:, None, 1])
-            & (np.abs(across) <= half[:, None, 0])
-            & (d[..., 2] <= half[:, None, 2])
+            (np.abs(along) <= outer[:, None, 1])
+            & (np.abs(across) <= outer[:, None, 0])
+            & (d[..., 2] <= outer[:, None, 2])
             & (d[..., 2] >= -half[:, None, 2] + ground_clearance_m)
         )
         counts[sl] = inside.sum(axis=1)

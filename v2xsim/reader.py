@@ -52,6 +52,10 @@ def _gc_paused() -> Iterator[None]:
             gc.enable()
 
 
+#: float32 points on a box face are up to 1e-5 m outside it (`AgentBox.contains`)
+POINT_ON_FACE_MARGIN_M = 1e-3
+
+
 @dataclass(frozen=True, eq=False)
 class AgentBox:
     """A ground-truth vehicle box in one agent's LiDAR frame."""
@@ -71,8 +75,13 @@ class AgentBox:
         w, length, _ = self.size_wlh_m
         return bev_box_corners(np.array([[x, y, w, length, self.yaw_rad]]))[0]
 
-    def contains(self, points: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
-        """(N,) bool: which of (N, >=3) points (same LiDAR frame) lie inside the box (+ margin)."""
+    def contains(self, points: np.ndarray, margin_m: float = POINT_ON_FACE_MARGIN_M) -> np.ndarray:
+        """(N,) bool: which of (N, >=3) points (same LiDAR frame) lie inside the box (+ margin).
+
+        A vehicle's points lie on its box's faces (its mesh fills the box), and float32 rounds
+        about half of them just outside; the default margin keeps them. With ``margin_m=0``
+        (as the devkit's ``points_in_box``) 29 % of a car's points are missed.
+        """
         xyz = np.asarray(points, dtype=np.float64)[:, :3] - self.center_m
         c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
         along = xyz[:, 0] * c + xyz[:, 1] * s

@@ -12,7 +12,7 @@ from bench_fixtures import FakeReader
 from benchmark.cache import build_cache
 from benchmark.configs import SMOKE
 from benchmark.rotated_iou import rotated_iou_matrix
-from benchmark.visibility import count_points_in_boxes, seen_by_self
+from benchmark.visibility import FACE_TOLERANCE_M, count_points_in_boxes, seen_by_self
 
 
 def test_points_in_a_rotated_box_above_the_ground():
@@ -43,8 +43,9 @@ def test_count_matches_a_loop_over_boxes():
         d = points - c
         along = d[:, 0] * np.cos(y) + d[:, 1] * np.sin(y)
         across = -d[:, 0] * np.sin(y) + d[:, 1] * np.cos(y)
-        inside = (np.abs(along) <= s[1] / 2) & (np.abs(across) <= s[0] / 2)
-        inside &= (d[:, 2] <= s[2] / 2) & (d[:, 2] >= -s[2] / 2 + 0.3)
+        half = s / 2 + FACE_TOLERANCE_M
+        inside = (np.abs(along) <= half[1]) & (np.abs(across) <= half[0])
+        inside &= (d[:, 2] <= half[2]) & (d[:, 2] >= -s[2] / 2 + 0.3)
         expected.append(int(inside.sum()))
     assert count_points_in_boxes(points, centres, sizes, yaws).tolist() == expected
     with pytest.raises(ValueError, match="2 centres, 2 sizes and 1 yaws"):

@@ -72,6 +72,35 @@ def test_real_dataset_is_valid_and_devkit_loads_it(real_dir):
     )
 
 
+def test_a_cars_points_on_its_box_faces_count_as_inside(real_dir):
+    """The mesh fills its box, so a car's points lie on the faces and float32 puts half of them
+    just outside: strict tests found 71 % of `num_lidar_pts` (session 55). Every agent's own
+    points inside a box, summed over the agents, make up its count of every agent's hits (and
+    a few ground points under its edges)."""
+    from benchmark.visibility import count_points_in_boxes
+
+    ds = V2XSim("v1.0-trainval", real_dir)
+    found, hits = {}, {}
+    for sample in ds.sample:
+        token = sample["token"]
+        for k in ds.sample_agents(token):
+            boxes = ds.agent_boxes(token, k)
+            points = ds.agent_points(token, k)
+            centres = np.array([b.center_m for b in boxes])
+            sizes = np.array([b.size_wlh_m for b in boxes])
+            yaws = np.array([b.yaw_rad for b in boxes])
+            counts = count_points_in_boxes(points, centres, sizes, yaws, ground_clearance_m=0.0)
+            for box, n, inside in zip(boxes, counts, ds.points_in_boxes(token, k), strict=True):
+                key = (token, box.instance_token)
+                found[key] = found.get(key, 0) + int(n)
+                hits[key] = box.num_lidar_pts
+                assert len(inside) >= n  # `contains` keeps them too (and the ground under)
+    total_found, total_hits = sum(found.values()), sum(hits.values())
+    assert total_hits > 1000
+    assert total_hits <= total_found <= 1.01 * total_hits
+    assert sum(1 for key, n in hits.items() if n > 0 and found[key] == 0) == 0
+
+
 def test_real_parallel_and_resume_equal_serial(real_dir, tmp_path):
     par = tmp_path / "par"
     generate_dataset(SOURCE, GenerateOptions(out_dir=par, scenes=2, workers=2, progress=False))
