@@ -154,7 +154,10 @@ def validate_dataset(dataroot: Path, version: str, check_points: bool = True) ->
             p.add("token", f"{name}: {dup} duplicate tokens")
     _check_references(tables, index, p)
     _check_chains(tables, index, p)
+    _check_values(tables, p)
+    _check_times(tables, index, p)
     _check_geometry(tables, p)
+    _check_counts(generation, tables, p)
     config = generation.get("generation", {})
     channels = _find_int(config, "channels") or DEFAULT_MAX_CHANNELS
     agents_range = (
@@ -232,21 +235,140 @@ def _check_chains(tables: dict, index: dict, p: _Problems) -> None:
                 "chain",
                 f"instance {inst['token']}: nbr_annotations {inst.get('nbr_annotations')} but {per_instance[inst['token']]} annotations",
             )
-        chain = _walk(inst.get("first_annotation_token", ""), anns, len(anns))
+        first = inst.get("first_annotation_token", "")
+        chain = _walk(first, anns, len(anns))
         if chain and chain[-1] != inst.get("last_annotation_token"):
             p.add(
                 "chain", f"instance {inst['token']}: last_annotation_token is not the chain's end"
             )
+        if first in anns and anns[first].get("prev", "") != "":
+            p.add("chain", f"instance {inst['token']}: first_annotation_token has a prev")
+        if len(chain) != inst.get("nbr_annotations"):
+            p.add(
+                "chain",
+                f"instance {inst['token']}: nbr_annotations {inst.get('nbr_annotations')} but "
+                f"the chain from first_annotation_token has {len(chain)}",
+            )
+        if any(anns[t].get("instance_token") != inst["token"] for t in chain):
+            p.add("chain", f"instance {inst['token']}: its chain runs into another instance")
+    for scene in tables["scene"]:
+        first = scene.get("first_sample_token", "")
+        if first in samples and samples[first].get("prev", "") != "":
+            p.add("chain", f"scene {scene['name']}: first_sample_token has a prev")
+    channel_of = _sample_data_channels(tables)
+    sample_data = index["sample_data"]
+    for sd in tables["sample_data"]:
+        nxt = sd.get("next", "")
+        if nxt in sample_data and channel_of.get(nxt) != channel_of.get(sd["token"]):
+            p.add(
+                "chain",
+                f"sample_data {sd['token']}: next is on channel {channel_of.get(nxt)}, not "
+                f"{channel_of.get(sd['token'])}",
+            )
+        prev = sd.get("prev", "")
+        if sd.get("sample_token") in samples and prev == "":
+            sample_prev = samples[sd["sample_token"]].get("prev", "")
+            if sample_prev != "":
+                p.add("chain", f"sample_data {sd['token']}: no prev, but its sample has one")
 
 
-def _check_samples(tables: dict, index: dict, agents_range: tuple[int, int], p: _Problems) -> None:
+def _sample_data_channels(tables: dict) -> dict[str, str | None]:
+    """sample_data token -> its sensor's channel."""
     sensor_channel = {r["token"]: r.get("channel") for r in tables["sensor"]}
     cs_channel = {
         r["token"]: sensor_channel.get(r.get("sensor_token")) for r in tables["calibrated_sensor"]
     }
+    return {
+        sd["token"]: cs_channel.get(sd.get("calibrated_sensor_token"))
+        for sd in tables["sample_data"]
+    }
+
+
+#: (table, field, what it must be) of the typed nuScenes fields the devkit does arithmetic on
+TYPED_FIELDS: tuple[tuple[str, str, str], ...] = (
+    ("sample", "timestamp", "int"),
+    ("sample_data", "timestamp", "int"),
+    ("ego_pose", "timestamp", "int"),
+    ("sample_data", "is_key_frame", "bool"),
+    ("sample_data", "num_points", "count"),
+    ("sample_annotation", "num_lidar_pts", "count"),
+    ("sample_annotation", "num_radar_pts", "count"),
+    ("scene", "nbr_samples", "count"),
+    ("instance", "nbr_annotations", "count"),
+)
+
+
+def _check_values(tables: dict, p: _Problems) -> None:
+    """Types of the fields the devkit computes with (a timestamp in seconds, a count as a string
+    or a truthy "false" load without complaint and break velocities and filters later)."""
+    for table, field, kind in TYPED_FIELDS:
+        for rec in tables[table]:
+            value = rec.get(field)
+            if kind == "bool":
+                ok = isinstance(value, bool)
+            else:
+                ok = isinstance(value, int) and not isinstance(value, bool)
+                ok = ok and (kind == "int" or value >= 0)
+            if not ok:
+                want = {"bool": "true or false", "int": "an integer", "count": "an integer >= 0"}
+                p.add("type", f"{table} {rec['token']}: {field} {value!r} is not {want[kind]}")
+    for ann in tables["sample_annotation"]:
+        size = ann.get("size")
+        if _finite(size, 3) and size[0] > size[1]:
+            p.add(
+                "box",
+                f"sample_annotation {ann['token']}: size {size} has width > length "
+                "(nuScenes sizes are (w, l, h))",
+            )
+
+
+def _check_times(tables: dict, index: dict, p: _Problems) -> None:
+    """Timestamps rise along every scene's samples, and a sample_data and its ego_pose carry
+    their sample's (every scan is a key frame taken at its sample's instant)."""
+    samples = index["sample"]
+    for scene in tables["scene"]:
+        chain = _walk(scene.get("first_sample_token", ""), samples, len(samples))
+        times = [samples[t].get("timestamp") for t in chain]
+        if all(isinstance(t, int) for t in times) and any(
+            b <= a for a, b in zip(times, times[1:], strict=False)
+        ):
+            p.add("time", f"scene {scene['name']}: sample timestamps do not rise along its chain")
+    poses = index["ego_pose"]
+    for sd in tables["sample_data"]:
+        sample = samples.get(sd.get("sample_token"))
+        pose = poses.get(sd.get("ego_pose_token"))
+        if sample is not None and sd.get("timestamp") != sample.get("timestamp"):
+            p.add("time", f"sample_data {sd['token']}: timestamp is not its sample's")
+        if pose is not None and pose.get("timestamp") != sd.get("timestamp"):
+            p.add("time", f"sample_data {sd['token']}: its ego_pose has another timestamp")
+
+
+def _check_counts(generation: dict, tables: dict, p: _Problems) -> None:
+    """The completion marker's counts are the tables' (a marker of another run does not pass)."""
+    scans = sum(
+        1
+        for channel in _sample_data_channels(tables).values()
+        if channel is not None and agent_index_of_channel(channel) is not None
+    )
+    actual = {
+        "scenes": len(tables["scene"]),
+        "frames": len(tables["sample"]),
+        "scans": scans,
+        "annotations": len(tables["sample_annotation"]),
+    }
+    for key, count in actual.items():
+        if key in generation and generation[key] != count:
+            p.add(
+                "marker",
+                f"{COMPLETE_MARKER}: {key} {generation[key]!r} but the tables hold {count}",
+            )
+
+
+def _check_samples(tables: dict, index: dict, agents_range: tuple[int, int], p: _Problems) -> None:
+    channel_of = _sample_data_channels(tables)
     actual: dict[str, dict[str, str]] = {r["token"]: {} for r in tables["sample"]}
     for sd in tables["sample_data"]:
-        channel = cs_channel.get(sd.get("calibrated_sensor_token"))
+        channel = channel_of[sd["token"]]
         if sd.get("sample_token") in actual and sd.get("is_key_frame"):
             actual[sd["sample_token"]][channel] = sd["token"]
     for rec in tables["sample"]:
@@ -256,12 +378,12 @@ def _check_samples(tables: dict, index: dict, agents_range: tuple[int, int], p: 
         agents = [
             agent_index_of_channel(ch) for ch in data if agent_index_of_channel(ch) is not None
         ]
-        if not 1 <= len(agents) <= MAX_AGENT_INDEX or any(
-            not 0 <= k <= MAX_AGENT_INDEX for k in agents
-        ):
+        low, high = agents_range
+        if not low <= len(agents) <= high or any(not 0 <= k <= MAX_AGENT_INDEX for k in agents):
             p.add(
                 "agents",
-                f"sample {rec['token']}: {len(agents)} agent channels {sorted(agents)} (allowed 1..{MAX_AGENT_INDEX} agents, k in 0..{MAX_AGENT_INDEX})",
+                f"sample {rec['token']}: {len(agents)} agent channels {sorted(agents)} (allowed "
+                f"{low}..{high} agents, k in 0..{MAX_AGENT_INDEX})",
             )
 
 
@@ -314,30 +436,50 @@ def _check_geometry(tables: dict, p: _Problems) -> None:
         suspects = records
         if translation is not None and rotation is not None:
             bad = ~(np.isfinite(translation).all(1) & np.isfinite(rotation).all(1))
+            with np.errstate(invalid="ignore"):
+                bad |= ~(np.abs(np.linalg.norm(rotation, axis=1) - 1.0) <= 1e-3)
             suspects = [records[i] for i in np.flatnonzero(bad)]
         for rec in suspects:
             if not (_finite(rec.get("translation"), 3) and _finite(rec.get("rotation"), 4)):
                 p.add("pose", f"{name} {rec['token']}: non-finite or malformed pose")
+            elif abs(np.linalg.norm(rec["rotation"]) - 1.0) > 1e-3:
+                p.add("pose", f"{name} {rec['token']}: rotation is not a unit quaternion")
 
 
 def _check_files(
     dataroot: Path, tables: dict, channels: int, check_points: bool, p: _Problems
 ) -> None:
     for rec in tables["map"]:
-        if not (dataroot / str(rec.get("filename", ""))).is_file():
+        path = dataroot / str(rec.get("filename", ""))
+        if not path.is_file():
             p.add("file", f"map {rec['token']}: missing file {rec.get('filename')}")
-    seen: set[str] = set()
+        elif not _is_image(path):
+            p.add("file", f"map {rec['token']}: {rec.get('filename')} is not an image")
+    channel_of = _sample_data_channels(tables)
+    seen: set[tuple[str, Any]] = set()
     for sd in tables["sample_data"]:
         name = str(sd.get("filename", ""))
-        if name in seen:
-            continue  # the LIDAR_TOP alias shares its agent's file
-        seen.add(name)
+        channel = channel_of.get(sd["token"])
+        if (
+            channel is not None
+            and agent_index_of_channel(channel) is not None
+            and not name.startswith(f"samples/{channel}/")
+        ):
+            p.add(
+                "file",
+                f"sample_data {sd['token']}: {channel}'s file {name} is not in samples/{channel}/",
+            )
+        if (name, sd.get("num_points")) in seen:
+            continue  # the LIDAR_TOP alias shares its agent's file (and count)
+        seen.add((name, sd.get("num_points")))
         path = dataroot / name
         if not path.is_file():
             p.add("file", f"sample_data {sd['token']}: missing file {name}")
             continue
         size = path.stat().st_size
         expected = sd.get("num_points")
+        if not isinstance(expected, int):
+            expected = None  # its type is a problem of its own (`_check_values`)
         if size % POINT_BYTES or (expected is not None and size != expected * POINT_BYTES):
             want = (
                 f"{expected} points x {POINT_BYTES} = {expected * POINT_BYTES}"
@@ -348,6 +490,17 @@ def _check_files(
             continue
         if check_points:
             _check_points(name, np.fromfile(path, dtype="<f4").reshape(-1, POINT_DIMS), channels, p)
+
+
+def _is_image(path: Path) -> bool:
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as image:
+            image.verify()
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError):
+        return False
+    return True
 
 
 def _check_points(name: str, pts: np.ndarray, channels: int, p: _Problems) -> None:

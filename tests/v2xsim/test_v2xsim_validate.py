@@ -181,3 +181,152 @@ def test_missing_dataset(tmp_path):
 
     with pytest.raises(UserError, match="no dataset"):
         validate_dataset(tmp_path / "nothing", VERSION)
+
+
+def _second_scene_links_back(tables):
+    first = tables["scene"][1]["first_sample_token"]
+    sample = next(s for s in tables["sample"] if s["token"] == first)
+    sample["prev"] = tables["scene"][0]["last_sample_token"]
+
+
+def _reverse_times(tables):
+    for name in ("sample", "sample_data", "ego_pose"):
+        for rec in tables[name]:
+            rec["timestamp"] = 10**9 - rec["timestamp"]
+
+
+def _times_in_seconds(tables):
+    for name in ("sample", "sample_data", "ego_pose"):
+        for rec in tables[name]:
+            rec["timestamp"] = rec["timestamp"] / 1e6
+
+
+def _first_annotation_moved(tables):
+    inst = next(i for i in tables["instance"] if i["nbr_annotations"] > 2)
+    first = next(
+        a for a in tables["sample_annotation"] if a["token"] == inst["first_annotation_token"]
+    )
+    inst["first_annotation_token"] = first["next"]
+
+
+def _agent_reads_another_agents_file(tables):
+    by_sample = {}
+    for sd in tables["sample_data"]:
+        if "/LIDAR_TOP_id_" in sd["filename"]:
+            by_sample.setdefault(sd["sample_token"], []).append(sd)
+    records = next(
+        r for r in by_sample.values() if len({x["filename"].split("/")[1] for x in r}) > 1
+    )
+    records.sort(key=lambda sd: sd["filename"])
+    records[-1]["filename"] = records[0]["filename"]
+    records[-1]["num_points"] = records[0]["num_points"]
+
+
+def _chain_jumps_channel(tables):
+    channel = {}
+    sensors = {s["token"]: s["channel"] for s in tables["sensor"]}
+    cs = {c["token"]: sensors[c["sensor_token"]] for c in tables["calibrated_sensor"]}
+    for sd in tables["sample_data"]:
+        channel[sd["token"]] = cs[sd["calibrated_sensor_token"]]
+    index = {sd["token"]: sd for sd in tables["sample_data"]}
+    a = next(
+        sd
+        for sd in tables["sample_data"]
+        if channel[sd["token"]] == "LIDAR_TOP_id_1" and sd["next"]
+    )
+    b = next(
+        sd
+        for sd in tables["sample_data"]
+        if channel[sd["token"]] == "LIDAR_TOP_id_2"
+        and sd["prev"]
+        and sd["sample_token"] == index[a["next"]]["sample_token"]
+    )
+    index[a["next"]]["prev"], index[b["prev"]]["next"] = b["prev"], a["next"]
+    a["next"], b["prev"] = b["token"], a["token"]
+
+
+def _ego_pose_scaled(tables):
+    tables["ego_pose"][3]["rotation"] = [2 * q for q in tables["ego_pose"][3]["rotation"]]
+
+
+def _negative_count(tables):
+    tables["sample_annotation"][4]["num_lidar_pts"] = -5
+
+
+def _string_count(tables):
+    tables["sample_annotation"][4]["num_lidar_pts"] = "12"
+
+
+def _string_key_frame(tables):
+    tables["sample_data"][2]["is_key_frame"] = "false"
+
+
+def _sizes_swapped(tables):
+    for ann in tables["sample_annotation"]:
+        ann["size"] = [ann["size"][1], ann["size"][0], ann["size"][2]]
+
+
+def _one_sample_with_too_many_agents(tables):
+    """The synthetic source has 2-3 agents a sample: one sample's agent channels cut to one."""
+    sample = tables["sample"][0]
+    cut = sorted(k for k in sample["data"] if k.startswith("LIDAR_TOP_id_"))[1:]
+    gone = {sample["data"][k] for k in cut}
+    for sd in tables["sample_data"]:
+        if sd["token"] in gone:
+            sd["is_key_frame"] = False  # kept in the table (no dangling chain), not a key frame
+    for k in cut:
+        del sample["data"][k]
+
+
+CORRUPTIONS = {
+    "a scene's first sample has a prev": (
+        _second_scene_links_back,
+        "first_sample_token has a prev",
+    ),
+    "timestamps reversed": (_reverse_times, "do not rise"),
+    "timestamps in seconds": (_times_in_seconds, "timestamp"),
+    "first annotation moved": (_first_annotation_moved, "nbr_annotations"),
+    "an agent reads another agent's file": (_agent_reads_another_agents_file, "is not in samples/"),
+    "a chain jumps channels": (_chain_jumps_channel, "next is on channel"),
+    "a non-unit ego pose": (_ego_pose_scaled, "not a unit quaternion"),
+    "a negative count": (_negative_count, "num_lidar_pts -5"),
+    "a count as a string": (_string_count, "num_lidar_pts '12'"),
+    "a key frame flag as a string": (_string_key_frame, "is_key_frame 'false'"),
+    "sizes as (l, w, h)": (_sizes_swapped, "width > length"),
+    "a sample outside the agents range": (_one_sample_with_too_many_agents, "agent channels"),
+}
+
+
+@pytest.mark.parametrize("name", list(CORRUPTIONS))
+def test_validate_names_each_corruption_it_used_to_pass(dataset_copy, name):
+    """Each of these passed as valid before session 55 (and the devkit loads every one)."""
+    table_names = (
+        "scene",
+        "sample",
+        "sample_data",
+        "ego_pose",
+        "instance",
+        "sample_annotation",
+        "sensor",
+        "calibrated_sensor",
+    )
+    root = dataset_copy / VERSION
+    tables = {t: json.loads((root / f"{t}.json").read_text()) for t in table_names}
+    edit, words = CORRUPTIONS[name]
+    edit(tables)
+    for t, table in tables.items():
+        (root / f"{t}.json").write_text(json.dumps(table))
+    problems = validate_dataset(dataset_copy, VERSION, check_points=False)
+    assert any(words in line for line in problems), list(problems)
+
+
+def test_a_marker_of_another_run_and_a_broken_map_are_named(dataset_copy):
+    marker = dataset_copy / VERSION / "generation.json"
+    data = json.loads(marker.read_text())
+    data["scenes"] += 1
+    marker.write_text(json.dumps(data))
+    (map_record,) = json.loads((dataset_copy / VERSION / "map.json").read_text())
+    (dataset_copy / map_record["filename"]).write_bytes(b"not a picture")
+    problems = validate_dataset(dataset_copy, VERSION, check_points=False)
+    assert any("generation.json: scenes" in line for line in problems), list(problems)
+    assert any("is not an image" in line for line in problems), list(problems)
