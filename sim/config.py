@@ -180,7 +180,12 @@ class TrafficConfig:
 
 @dataclass(frozen=True)
 class LidarConfig:
-    """A CARLA `sensor.lidar.ray_cast` with V2X-Sim's settings (one 360 deg sweep a frame)."""
+    """A CARLA `sensor.lidar.ray_cast` with V2X-Sim's settings (one 360 deg sweep a frame).
+
+    Every key frame holds one whole sweep of ``points_per_second / rotation_hz`` points; CARLA
+    casts ``rotation_hz * step`` of a turn each tick, the same at the default 20 Hz and 0.05 s
+    steps (at 10 Hz CARLA's tick holds half a turn of the same density, a frame here a whole one).
+    """
 
     channels: int = 32
     range_m: float = 70.0

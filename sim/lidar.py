@@ -82,7 +82,10 @@ def lidar_pattern(config: LidarConfig) -> LidarPattern:
         elevation = np.radians(config.upper_fov_deg - step * np.arange(channels))
     else:
         elevation = np.radians(np.array([config.upper_fov_deg], float))
-    azimuth = np.radians(config.horizontal_fov_deg) * np.arange(steps) / steps
+    fov = np.radians(config.horizontal_fov_deg)
+    azimuth = fov * np.arange(steps) / steps
+    if config.horizontal_fov_deg < 360.0:
+        azimuth -= fov / 2  # a partial sweep looks ahead, as CARLA's: -fov/2 .. +fov/2 about +x
     el, az = np.meshgrid(elevation, azimuth, indexing="ij")  # (channels, steps)
     directions = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], axis=-1)
     ring = np.repeat(np.arange(channels, dtype=np.int32), steps)

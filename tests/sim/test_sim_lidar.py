@@ -31,6 +31,15 @@ def test_pattern_channels_elevations_and_rings():
     np.testing.assert_allclose(np.linalg.norm(pattern.directions, axis=1), 1.0, atol=1e-6)
 
 
+def test_a_partial_sweep_looks_ahead_as_carlas():
+    """horizontal_fov_deg 120 swept 0 .. 120 deg, forward round to the left (session 55)."""
+    pattern = lidar_pattern(LidarConfig(channels=1, points_per_second=2400, horizontal_fov_deg=120))
+    az = np.degrees(pattern.azimuth_rad)
+    assert pattern.steps == 120 and az[0] == pytest.approx(-60.0) and az[-1] == pytest.approx(59.0)
+    full = lidar_pattern(LidarConfig(channels=1, points_per_second=2400))
+    assert np.degrees(full.azimuth_rad)[0] == 0.0  # a whole turn starts forward, as before
+
+
 def test_ray_hits_wall_at_known_distance():
     caster = LidarCaster(_five_beams(), *_wall_world(20.0))
     sweep = caster.cast(np.array([0.0, 0.0, 0.0]), np.eye(3))
