@@ -385,6 +385,32 @@ def _check_samples(tables: dict, index: dict, agents_range: tuple[int, int], p: 
                 f"sample {rec['token']}: {len(agents)} agent channels {sorted(agents)} (allowed "
                 f"{low}..{high} agents, k in 0..{MAX_AGENT_INDEX})",
             )
+    scenes = {r["token"]: r for r in tables["scene"]}
+    agents_of_scene: dict[str, set[tuple[int, ...]]] = {}
+    for rec in tables["sample"]:
+        ks = tuple(
+            sorted(
+                k for ch in actual[rec["token"]] if (k := agent_index_of_channel(ch)) is not None
+            )
+        )
+        agents_of_scene.setdefault(rec.get("scene_token"), set()).add(ks)
+    for token, sets in agents_of_scene.items():
+        scene = scenes.get(token)
+        if scene is None:
+            continue  # a dangling scene token is a problem of its own
+        if len(sets) > 1:
+            p.add(
+                "agents", f"scene {scene['name']}: its samples hold different agents {sorted(sets)}"
+            )
+            continue
+        (ks,) = sets
+        ids = scene.get("agent_vehicle_ids")
+        if isinstance(ids, list) and ks and list(ks) != list(range(1, len(ids) + 1)):
+            p.add(
+                "agents",
+                f"scene {scene['name']}: agents {list(ks)} but {len(ids)} agent_vehicle_ids "
+                "(agent k rides agent_vehicle_ids[k - 1])",
+            )
 
 
 def _numeric_columns(records: list[dict], field: str, width: int) -> np.ndarray | None:

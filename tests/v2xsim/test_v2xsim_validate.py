@@ -278,6 +278,10 @@ def _one_sample_with_too_many_agents(tables):
         del sample["data"][k]
 
 
+def _vehicle_ids_cut(tables):
+    tables["scene"][0]["agent_vehicle_ids"] = tables["scene"][0]["agent_vehicle_ids"][:-1]
+
+
 CORRUPTIONS = {
     "a scene's first sample has a prev": (
         _second_scene_links_back,
@@ -294,6 +298,8 @@ CORRUPTIONS = {
     "a key frame flag as a string": (_string_key_frame, "is_key_frame 'false'"),
     "sizes as (l, w, h)": (_sizes_swapped, "width > length"),
     "a sample outside the agents range": (_one_sample_with_too_many_agents, "agent channels"),
+    "a scene's samples with other agents": (_one_sample_with_too_many_agents, "different agents"),
+    "a scene's vehicle ids one short": (_vehicle_ids_cut, "agent_vehicle_ids"),
 }
 
 
