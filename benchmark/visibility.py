@@ -19,12 +19,14 @@ import numpy as np
 
 from benchmark.configs import BenchConfig
 from benchmark.targets import ground_truth_mask
+from v2xsim.reader import POINT_ON_FACE_MARGIN_M
 
 GROUND_CLEARANCE_M = 0.3
 #: A vehicle's mesh fills its box, so its points lie on the box faces and float32 rounding
 #: puts about half of them up to 1e-5 m outside: counted strictly, 29 % of a car's points were
 #: missed and 2.2 % of the cars "only partners see" were seen by the agent itself (session 55).
-FACE_TOLERANCE_M = 1e-3
+#: The reader's `AgentBox.contains` keeps the same margin.
+FACE_TOLERANCE_M = POINT_ON_FACE_MARGIN_M
 #: Points are tested against this many boxes at a time, to bound the (boxes x points) arrays.
 _BOX_CHUNK = 64
 

@@ -152,20 +152,21 @@ def validate_dataset(dataroot: Path, version: str, check_points: bool = True) ->
         dup = len(table) - len(index[name])
         if dup:
             p.add("token", f"{name}: {dup} duplicate tokens")
+    channel_of = _sample_data_channels(tables)
     _check_references(tables, index, p)
-    _check_chains(tables, index, p)
+    _check_chains(tables, index, channel_of, p)
     _check_values(tables, p)
     _check_times(tables, index, p)
     _check_geometry(tables, p)
-    _check_counts(generation, tables, p)
+    _check_counts(generation, tables, channel_of, p)
     config = generation.get("generation", {})
     channels = _find_int(config, "channels") or DEFAULT_MAX_CHANNELS
     agents_range = (
         _find_int(config, "agents_min") or 1,
         _find_int(config, "agents_max") or MAX_AGENT_INDEX,
     )
-    _check_samples(tables, index, agents_range, p)
-    _check_files(dataroot, tables, channels, check_points, p)
+    _check_samples(tables, channel_of, agents_range, p)
+    _check_files(dataroot, tables, channel_of, channels, check_points, p)
     _check_splits(root, tables, p)
     return p.finish()
 
@@ -208,7 +209,7 @@ def _walk(start: str, index: dict[str, dict], limit: int) -> list[str]:
     return out
 
 
-def _check_chains(tables: dict, index: dict, p: _Problems) -> None:
+def _check_chains(tables: dict, index: dict, channel_of: dict, p: _Problems) -> None:
     for name in ("sample", "sample_data", "sample_annotation"):
         idx = index[name]
         for rec in tables[name]:
@@ -227,6 +228,13 @@ def _check_chains(tables: dict, index: dict, p: _Problems) -> None:
             p.add("chain", f"scene {scene['name']}: last_sample_token is not the chain's end")
         if any(samples[t].get("scene_token") != scene["token"] for t in chain):
             p.add("chain", f"scene {scene['name']}: its chain runs into another scene")
+        if chain and samples[chain[0]].get("prev", "") != "":
+            p.add("chain", f"scene {scene['name']}: first_sample_token has a prev")
+        times = [samples[t].get("timestamp") for t in chain]
+        if all(isinstance(t, int) for t in times) and any(
+            b <= a for a, b in zip(times, times[1:], strict=False)
+        ):
+            p.add("time", f"scene {scene['name']}: sample timestamps do not rise along its chain")
     per_instance = Counter(r.get("instance_token") for r in tables["sample_annotation"])
     anns = index["sample_annotation"]
     for inst in tables["instance"]:
@@ -251,11 +259,6 @@ def _check_chains(tables: dict, index: dict, p: _Problems) -> None:
             )
         if any(anns[t].get("instance_token") != inst["token"] for t in chain):
             p.add("chain", f"instance {inst['token']}: its chain runs into another instance")
-    for scene in tables["scene"]:
-        first = scene.get("first_sample_token", "")
-        if first in samples and samples[first].get("prev", "") != "":
-            p.add("chain", f"scene {scene['name']}: first_sample_token has a prev")
-    channel_of = _sample_data_channels(tables)
     sample_data = index["sample_data"]
     for sd in tables["sample_data"]:
         nxt = sd.get("next", "")
@@ -323,16 +326,9 @@ def _check_values(tables: dict, p: _Problems) -> None:
 
 
 def _check_times(tables: dict, index: dict, p: _Problems) -> None:
-    """Timestamps rise along every scene's samples, and a sample_data and its ego_pose carry
-    their sample's (every scan is a key frame taken at its sample's instant)."""
+    """A sample_data and its ego_pose carry their sample's timestamp (every scan is a key frame
+    taken at its sample's instant; `_check_chains` checks that samples' times rise)."""
     samples = index["sample"]
-    for scene in tables["scene"]:
-        chain = _walk(scene.get("first_sample_token", ""), samples, len(samples))
-        times = [samples[t].get("timestamp") for t in chain]
-        if all(isinstance(t, int) for t in times) and any(
-            b <= a for a, b in zip(times, times[1:], strict=False)
-        ):
-            p.add("time", f"scene {scene['name']}: sample timestamps do not rise along its chain")
     poses = index["ego_pose"]
     for sd in tables["sample_data"]:
         sample = samples.get(sd.get("sample_token"))
@@ -343,11 +339,11 @@ def _check_times(tables: dict, index: dict, p: _Problems) -> None:
             p.add("time", f"sample_data {sd['token']}: its ego_pose has another timestamp")
 
 
-def _check_counts(generation: dict, tables: dict, p: _Problems) -> None:
+def _check_counts(generation: dict, tables: dict, channel_of: dict, p: _Problems) -> None:
     """The completion marker's counts are the tables' (a marker of another run does not pass)."""
     scans = sum(
         1
-        for channel in _sample_data_channels(tables).values()
+        for channel in channel_of.values()
         if channel is not None and agent_index_of_channel(channel) is not None
     )
     actual = {
@@ -364,8 +360,9 @@ def _check_counts(generation: dict, tables: dict, p: _Problems) -> None:
             )
 
 
-def _check_samples(tables: dict, index: dict, agents_range: tuple[int, int], p: _Problems) -> None:
-    channel_of = _sample_data_channels(tables)
+def _check_samples(
+    tables: dict, channel_of: dict, agents_range: tuple[int, int], p: _Problems
+) -> None:
     actual: dict[str, dict[str, str]] = {r["token"]: {} for r in tables["sample"]}
     for sd in tables["sample_data"]:
         channel = channel_of[sd["token"]]
@@ -473,7 +470,12 @@ def _check_geometry(tables: dict, p: _Problems) -> None:
 
 
 def _check_files(
-    dataroot: Path, tables: dict, channels: int, check_points: bool, p: _Problems
+    dataroot: Path,
+    tables: dict,
+    channel_of: dict,
+    channels: int,
+    check_points: bool,
+    p: _Problems,
 ) -> None:
     for rec in tables["map"]:
         path = dataroot / str(rec.get("filename", ""))
@@ -481,7 +483,6 @@ def _check_files(
             p.add("file", f"map {rec['token']}: missing file {rec.get('filename')}")
         elif not _is_image(path):
             p.add("file", f"map {rec['token']}: {rec.get('filename')} is not an image")
-    channel_of = _sample_data_channels(tables)
     seen: set[tuple[str, Any]] = set()
     for sd in tables["sample_data"]:
         name = str(sd.get("filename", ""))
