@@ -1,11 +1,10 @@
-"""`v2xsim bench` orchestration: which networks a target needs, in which order, and its rows.
+"""`v2xsim bench`: check the input, build the BEV cache, train what a target needs, score it.
 
-Targets: one registered method, `all` (paper Table 1), `ablation-fusion` (Table 3: fusion
-strategies with / without KD), `ablation-kd` (Table 2: KD layer sets) and `compression` (Fig. 5:
-DiscoNet's message compressed at each ratio). Every network is a
-`TrainJob` with a stable run name, so its checkpoint `<out>/checkpoints/<run>.pt` is shared by
-every target that needs it (`bench disconet` then `bench all` trains the teacher once).
-Results go to `<out>/<target>/results.{json,md}` with the pictures beside them.
+`run_bench` runs one target once, in phases: the datasets (`open_bench_data`), the frame sets
+on the BEV cache (`frame_sets`), the networks (`benchmark.plan` says which, `benchmark.scheduler`
+trains them), the scores (`benchmark.scoring`) and the report (`benchmark.report`). Results go
+to `<out>/<target>/results.{json,md}` with the pictures beside them; `run_bench_seeds` runs a
+target once per seed and summarises over the seeds.
 """
 
 from __future__ import annotations
@@ -16,238 +15,19 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from benchmark.configs import BenchConfig, EvalConfig, get_config, model_config_for
+from benchmark.configs import BenchConfig, get_config
+from benchmark.plan import SUITES, JobFactory, plan_rows, training_order
 from benchmark.plugins import load_plugins
-from benchmark.train import INPUT_OWN, INPUT_TEACHER, TrainJob
-from models.backbone import post_collaboration_maps
-from models.registry import RESERVED_NAMES
+from benchmark.scoring import score_rows
 from v2xsim.files import make_output_dir
 
-#: the targets that are not a single method (no method may take their names)
-SUITES: tuple[str, ...] = RESERVED_NAMES
 #: the splits `run_bench` can score (`--eval-split`); train is what it trains on
 EVAL_SPLITS: tuple[str, ...] = ("test", "val")
 DEFAULT_OUT_ROOT = Path("data/bench")
-#: Table 3's strategies ("no" = the lower-bound network)
-FUSION_STRATEGIES: tuple[str, ...] = (
-    "lower-bound",
-    "sum",
-    "mean",
-    "weighted-average",
-    "max",
-    "cat",
-    "disconet",
-)
-
-
-def kd_layer_sets(collab_level: int) -> tuple[tuple[str, ...], ...]:
-    """Table 2's KD layer sets: none, H, H+M1, ..., H+M1..Mk, M1..Mk, where M1..Mk are the
-    decoder maps after collaboration (k = 4 with the paper's message level, 3 on `cpu`)."""
-    decoded = [name for name in post_collaboration_maps(collab_level) if name != "H"]
-    sets = [(), ("H",)]
-    sets += [("H", *decoded[:n]) for n in range(1, len(decoded) + 1)]
-    return (*sets, tuple(decoded))
-
-
-#: methods scored with another method's trained weights (same architecture, other inference)
-SHARED_WEIGHTS: dict[str, str] = {
-    "who2com": "when2com",
-    "who2com-pose-aware": "when2com-pose-aware",
-}
-
-
-@dataclass(frozen=True)
-class Row:
-    """One results row: a network's weights, run as `method`, optionally late-fused."""
-
-    key: str  #: unique in a table, e.g. "disconet-r16", "upper-bound+late"
-    label: str  #: as printed, e.g. "DiscoNet(16)"
-    method: str  #: registry name of the network built for inference (and bandwidth)
-    job: TrainJob  #: whose trained weights it loads
-    late: bool = False
-
-
-class JobFactory:
-    """The `TrainJob`s of one config + dataset, with stable run names."""
-
-    def __init__(self, config: BenchConfig, data_fingerprint: str) -> None:
-        self.config = config
-        self.data = data_fingerprint
-        self.model_config = model_config_for(config)
-
-    def _job(self, run_name: str, method: str, **kw) -> TrainJob:
-        from models.registry import METHODS
-
-        spec = METHODS[method]
-        grid = INPUT_TEACHER if spec.input_view == "holistic" else INPUT_OWN
-        mc = kw.pop("model_config", self.model_config)
-        return TrainJob(run_name, method, mc, input_grid=grid, data_fingerprint=self.data, **kw)
-
-    def teacher(self) -> TrainJob:
-        return self._job("upper-bound", "upper-bound")
-
-    def plain(self, method: str) -> TrainJob:
-        """The default network of a method (DiscoNet: with KD from the teacher)."""
-        from models.registry import METHODS
-
-        method = SHARED_WEIGHTS.get(method, method)
-        if method == "upper-bound":
-            return self.teacher()
-        if METHODS[method].uses_kd_default:
-            return self.with_kd(method, self.config.train.kd_layers, run_name=method)
-        return self._job(method, method)
-
-    def with_kd(
-        self, method: str, layers: tuple[str, ...], run_name: str | None = None
-    ) -> TrainJob:
-        if not layers:
-            return self._job(run_name or f"{method}-nokd", method)
-        name = run_name or f"{method}-kd"
-        return self._job(name, method, teacher=self.teacher(), kd_layers=tuple(layers))
-
-    def compressed(self, method: str, ratio: int) -> TrainJob:
-        mc = dataclasses.replace(self.model_config, compression_ratio=ratio)
-        return self._job(
-            f"{method}-r{ratio}",
-            method,
-            model_config=mc,
-            teacher=self.teacher(),
-            kd_layers=self.config.train.kd_layers,
-        )
-
-
-def compression_ratios(config: BenchConfig) -> tuple[int, ...]:
-    """The message compression ratios of the `compression` suite (paper Fig. 5): every allowed
-    ratio above 1 that divides the message's channels (up to 32 on `cpu`, 64 on `paper`)."""
-    from models.config import COMPRESSION_RATIOS
-
-    channels = model_config_for(config).backbone.collab_channels
-    return tuple(r for r in COMPRESSION_RATIOS if r > 1 and channels % r == 0)
-
-
-def _compressed_disconet(jobs: JobFactory, ratio: int) -> Row:
-    """DiscoNet(r), keyed by its run name "disconet-r<r>" (what `report.compression_section`
-    reads), in Table 1 and in the compression suite alike."""
-    job = jobs.compressed("disconet", ratio)
-    return Row(job.run_name, f"DiscoNet({ratio})", "disconet", job)
-
-
-def _label(method: str) -> str:
-    from models.registry import METHODS
-
-    return METHODS[method].label
-
-
-def plan_rows(target: str, jobs: JobFactory) -> list[Row]:
-    """The rows of a target, in table order."""
-    from models.registry import METHODS
-
-    if target == "all":
-        r16 = jobs.config.model.compression_ratio_disconet16
-        return [
-            Row("upper-bound", "Upper-bound", "upper-bound", jobs.teacher()),
-            Row("upper-bound+late", "Upper-bound + late", "upper-bound", jobs.teacher(), late=True),
-            Row(
-                "when2com-pose-aware",
-                "When2com*",
-                "when2com-pose-aware",
-                jobs.plain("when2com-pose-aware"),
-            ),
-            Row("when2com", "When2com", "when2com", jobs.plain("when2com")),
-            Row(
-                "who2com-pose-aware",
-                "Who2com*",
-                "who2com-pose-aware",
-                jobs.plain("who2com-pose-aware"),
-            ),
-            Row("who2com", "Who2com", "who2com", jobs.plain("who2com")),
-            Row("v2vnet", "V2VNet", "v2vnet", jobs.plain("v2vnet")),
-            Row("disconet", "DiscoNet", "disconet", jobs.plain("disconet")),
-            _compressed_disconet(jobs, r16),
-            Row(
-                "lower-bound+late",
-                "Lower-bound + late",
-                "lower-bound",
-                jobs.plain("lower-bound"),
-                late=True,
-            ),
-            Row("lower-bound", "Lower-bound", "lower-bound", jobs.plain("lower-bound")),
-        ]
-    if target == "compression":
-        compressed = [_compressed_disconet(jobs, r) for r in compression_ratios(jobs.config)]
-        return [
-            Row("upper-bound", "Upper-bound", "upper-bound", jobs.teacher()),
-            Row("v2vnet", "V2VNet", "v2vnet", jobs.plain("v2vnet")),
-            Row("disconet", "DiscoNet", "disconet", jobs.plain("disconet")),
-            *compressed,
-            Row("lower-bound", "Lower-bound", "lower-bound", jobs.plain("lower-bound")),
-        ]
-    if target == "ablation-fusion":
-        rows = []
-        for kd in (False, True):
-            for m in FUSION_STRATEGIES:
-                if kd:
-                    job = (
-                        jobs.plain(m)
-                        if m == "disconet"
-                        else jobs.with_kd(m, jobs.config.train.kd_layers)
-                    )
-                else:
-                    job = jobs.plain(m) if m == "lower-bound" else jobs.with_kd(m, ())
-                name = "No fusion" if m == "lower-bound" else _label(m)
-                rows.append(
-                    Row(
-                        f"{m}-{'kd' if kd else 'nokd'}",
-                        f"{name} {'w/' if kd else 'w/o'} KD",
-                        m,
-                        job,
-                    )
-                )
-        return rows
-    if target == "ablation-kd":
-        rows = []
-        for layers in kd_layer_sets(jobs.config.model.collab_level):
-            if tuple(layers) == tuple(jobs.config.train.kd_layers):
-                job = jobs.plain("disconet")
-            elif layers:
-                job = jobs.with_kd("disconet", layers, run_name="disconet-kd-" + "+".join(layers))
-            else:
-                job = jobs.with_kd("disconet", ())
-            label = "DiscoNet KD " + ("+".join(layers) if layers else "none")
-            rows.append(Row(job.run_name if layers else "disconet-nokd", label, "disconet", job))
-        return rows
-    if target not in METHODS:
-        allowed = ", ".join([*METHODS, *SUITES])
-        raise ValueError(f"unknown method {target!r}; allowed: {allowed}")
-    job = jobs.plain(target)
-    rows = [Row(target, _label(target), target, job)]
-    if job.teacher is not None:  # trained for it anyway: scored beside it, as in Table 1
-        rows.insert(0, Row("upper-bound", _label("upper-bound"), "upper-bound", job.teacher))
-    if target in ("lower-bound", "upper-bound"):
-        rows.append(
-            Row(f"{target}+late", f"{_label(target)} + late", target, jobs.plain(target), late=True)
-        )
-    return rows
-
-
-def training_order(rows: list[Row]) -> list[TrainJob]:
-    """Distinct jobs of the rows, each teacher before its students."""
-    order: list[TrainJob] = []
-    seen: set[str] = set()
-
-    def add(job: TrainJob) -> None:
-        if job.teacher is not None:
-            add(job.teacher)
-        if job.run_name not in seen:
-            seen.add(job.run_name)
-            order.append(job)
-
-    for r in rows:
-        add(r.job)
-    return order
 
 
 def _describe_budget(
@@ -349,6 +129,236 @@ def open_eval_dataset(
     return None if fingerprint is None else (ds, fingerprint)
 
 
+@dataclass(frozen=True)
+class BenchData:
+    """The datasets of one bench run: the one it trains on and, with `--eval-data` naming
+    another, the one it scores."""
+
+    root: Path
+    version: str
+    reader: Any
+    fingerprint: str
+    eval_split: str = "test"
+    eval_root: Path | None = None  #: the `--eval-data` dataset, where it is another one
+    eval_reader: Any = None
+    eval_fingerprint: str | None = None
+
+    @property
+    def scored_reader(self) -> Any:
+        return self.reader if self.eval_root is None else self.eval_reader
+
+    @property
+    def scored_fingerprint(self) -> str:
+        return self.fingerprint if self.eval_fingerprint is None else self.eval_fingerprint
+
+    def scored_on(self) -> str:
+        """The frames scored, as the budget line says it."""
+        where = f" of {self.eval_root}" if self.eval_root is not None else ""
+        return f"{self.eval_split} frames{where}"
+
+
+def open_bench_data(
+    dataroot: Path, version: str, eval_data: str | Path | None = None, eval_split: str = "test"
+) -> BenchData:
+    """The datasets a run needs, each checked before anything is cached or trained; ValueError
+    naming the dataset where one is missing, invalid, or lacks the split it is used for."""
+    from benchmark.cache import dataset_fingerprint
+
+    ds = open_dataset(dataroot, version)  # a missing dataset: its one-line error, nothing else
+    empty = [split for split in ("train", "test") if not ds.split_scenes(split)]
+    if empty:  # before caching anything: a held-out set can be all test scenes
+        raise ValueError(
+            f"dataset {dataroot} has no {' and no '.join(empty)} scenes; the benchmark needs "
+            "both (a dataset from `v2xsim generate --split test` is a held-out set: score "
+            "networks trained on another dataset on it with `v2xsim bench --eval-data`)"
+        )
+    if eval_split not in EVAL_SPLITS:
+        raise ValueError(f"--eval-split {eval_split!r}; allowed: {', '.join(EVAL_SPLITS)}")
+    fingerprint = dataset_fingerprint(dataroot, version)
+    data = BenchData(dataroot, version, ds, fingerprint, eval_split)
+    held_out = None
+    if eval_data is not None:
+        held_out = open_eval_dataset(eval_data, version, fingerprint, eval_split)
+    if held_out is not None:
+        reader, scored = held_out
+        return dataclasses.replace(
+            data, eval_root=Path(eval_data), eval_reader=reader, eval_fingerprint=scored
+        )
+    if not ds.split_scenes(eval_split):
+        raise ValueError(f"dataset {dataroot} has no {eval_split} scenes to score")
+    return data
+
+
+@dataclass(frozen=True)
+class FrameSets:
+    """The frames one run trains on and scores, read from the BEV cache."""
+
+    cache: Any  #: the training dataset's cache (`benchmark.cache.BevCache`)
+    train: Any  #: `benchmark.data.FrameDataset` of the train split
+    scored: Any  #: the same of the split scored (test, val, or `--eval-data`'s)
+
+
+def _cache_on_main(
+    reader,
+    data_fingerprint: str,
+    config: BenchConfig,
+    cache_root: Path,
+    splits: Sequence[str],
+    progress: bool,
+    info,
+) -> Any:
+    """The cache, written by the main process alone while the others wait (torchrun)."""
+    from benchmark.cache import build_cache
+
+    if info.is_main:
+        built = build_cache(reader, data_fingerprint, config, cache_root, splits, progress)
+    if info.world_size > 1:
+        import torch.distributed as dist
+
+        dist.barrier()
+    if not info.is_main:
+        built = build_cache(reader, data_fingerprint, config, cache_root, splits, False)
+    return built
+
+
+def frame_sets(
+    data: BenchData, config: BenchConfig, cache_root: Path, info, progress: bool = True
+) -> FrameSets:
+    """The train and scored frame sets (building what the cache lacks); ValueError where the
+    dataset yields no training or no test frames."""
+    from benchmark.cache import CACHED_SPLITS, anchors_khw5
+    from benchmark.data import FrameDataset
+
+    cache = _cache_on_main(
+        data.reader, data.fingerprint, config, cache_root, CACHED_SPLITS, progress, info
+    )
+    anchors = anchors_khw5(config)
+    grid, agents = config.grid, config.data.max_agents
+    train_set = FrameDataset(cache, "train", grid, anchors, agents, config.data.max_train_frames)
+    test_set = FrameDataset(cache, "test", grid, anchors, agents, config.data.max_test_frames)
+    if len(train_set) == 0 or len(test_set) == 0:
+        raise ValueError(
+            f"dataset {data.root} has {len(train_set)} training and {len(test_set)} test frames; "
+            "the benchmark needs both (generate more scenes)"
+        )
+    if data.eval_root is not None or data.eval_split != "test":  # its own cache key: that split
+        scored_cache = _cache_on_main(
+            data.scored_reader,
+            data.scored_fingerprint,
+            config,
+            cache_root,
+            (data.eval_split,),
+            progress,
+            info,
+        )
+        test_set = FrameDataset(scored_cache, data.eval_split, grid, anchors, agents)
+    return FrameSets(cache, train_set, test_set)
+
+
+def _announce_config(
+    say: Callable[[str], None],
+    target: str,
+    asked: BenchConfig,
+    config: BenchConfig,
+    precision: str,
+    plugins: Sequence[str],
+    added: Sequence[str],
+) -> None:
+    """The config printed as it trains here (`asked`: as named, before the float32 schedule)."""
+    say(f"bench {target}: config {config.name!r} ({config.description})")
+    if plugins:
+        say(f"plugins {', '.join(plugins)}: methods {', '.join(added) or 'none new'}")
+    if line := float32_schedule_line(asked, config):
+        say(line)
+    say(f"config {config.name}:")
+    for line in config.settings_lines():
+        say(line)
+    layout = (
+        ", channels_last" if config.train.channels_last and "channels_last" not in precision else ""
+    )
+    say(f"  (the train fields are what the config asks; here it trains in {precision}{layout})")
+
+
+def _plan(target: str, config: BenchConfig, fingerprint: str, out: Path, seed: int):
+    """(rows, training order) of a target; ValueError, before anything trains, on a finished
+    checkpoint of another config, dataset or network in `out`."""
+    from benchmark.train import checkpoint_path, load_checkpoint
+
+    rows = plan_rows(target, JobFactory(config, fingerprint))
+    order = training_order(rows)
+    for job in order:
+        path = checkpoint_path(out, job.run_name)
+        if path.is_file():
+            load_checkpoint(path, config, job, seed)
+    return rows, order
+
+
+def _announce_networks(
+    say: Callable[[str], None], order: Sequence, config: BenchConfig, at_once: int, threads: int
+) -> None:
+    from models.registry import overridden_settings
+
+    each = f"{threads} thread{'s' * (threads > 1)} each"
+    how = f"{at_once} at a time, {each}" if at_once > 1 else f"in turn, {each}"
+    say("networks: " + ", ".join(j.run_name for j in order) + f" ({how})")
+    for job in order:
+        pinned = overridden_settings(job.method, job.model_config)
+        if pinned:
+            say(f"  {job.run_name} ignores the config here: " + ", ".join(pinned))
+
+
+def _write_report(
+    target: str,
+    results: list,
+    results_dir: Path,
+    config: BenchConfig,
+    meta: dict,
+    data: BenchData,
+    scored_frames: int,
+    say: Callable[[str], None],
+) -> None:
+    """results.json and results.md, with the target's own section (Table 1's ordering, the
+    ablations' gains, the compression curve) and where the scored frames came from."""
+    from benchmark.report import (
+        compression_section,
+        kd_gain_table,
+        kd_layers_gain_table,
+        ordering_section,
+        results_table,
+        write_results,
+    )
+
+    sections = {
+        "all": ordering_section,
+        "ablation-fusion": kd_gain_table,
+        "ablation-kd": kd_layers_gain_table,
+        "compression": compression_section,
+    }
+    section = sections[target](results) if target in sections else ""
+    scored_line = ""
+    if data.eval_root is not None:
+        scored_line = (
+            f"Scored on the {scored_frames} {data.eval_split} frames of `{data.eval_root}` "
+            f"(`--eval-data`, dataset {data.eval_fingerprint}); the networks trained on "
+            f"`{data.root}` ({data.fingerprint})."
+        )
+    elif data.eval_split != "test":
+        scored_line = f"Scored on the {scored_frames} {data.eval_split} frames, not on test."
+    json_path, md_path = write_results(
+        results,
+        results_dir,
+        config_name=config.name,
+        config=config.to_dict(),
+        title=results_title(target),
+        meta=meta,
+        sections=[scored_line, section],
+    )
+    say(results_table(results))
+    if target in ("all", "compression"):  # on the screen too; the ablations' stay in the file
+        say(section)
+    say(f"wrote {json_path} and {md_path}")
+
+
 def run_bench(
     target: str,
     config_name: str,
@@ -385,7 +395,7 @@ def run_bench(
     config's; without `out_dir`, a variant that trains differently gets its own folder.
     `cache_root`: where the BEV cache lives (default `<out>/cache`; seeds share one).
     """
-    from models.registry import METHODS, overridden_settings
+    from models.registry import METHODS
 
     log = log or (lambda s: None)
     check_seed(seed)
@@ -396,8 +406,6 @@ def run_bench(
 
     import torch
 
-    from benchmark.cache import CACHED_SPLITS, anchors_khw5, build_cache, dataset_fingerprint
-    from benchmark.data import FrameDataset
     from benchmark.hardware import FLOAT32_CHANNELS_LAST, describe_precision, training_precision
     from benchmark.scheduler import (
         check_jobs,
@@ -406,7 +414,8 @@ def run_bench(
         threads_per_job,
         train_all,
     )
-    from benchmark.train import checkpoint_path, load_checkpoint, setup_distributed
+    from benchmark.train import setup_distributed
+    from benchmark.visibility import seen_by_self
     from v2xsim.constants import DEFAULT_DATAROOT, DEFAULT_VERSION
 
     dataroot = Path(dataroot) if dataroot is not None else DEFAULT_DATAROOT
@@ -418,94 +427,24 @@ def run_bench(
     if at_once > 1 and info.world_size > 1:
         raise ValueError(f"--jobs {at_once}: under torchrun every process trains the same network")
     say = log if info.is_main else (lambda s: None)
-    ds = open_dataset(dataroot, version)  # a missing dataset: its one-line error, nothing else
-    empty = [split for split in ("train", "test") if not ds.split_scenes(split)]
-    if empty:  # before caching anything: a held-out set can be all test scenes
-        raise ValueError(
-            f"dataset {dataroot} has no {' and no '.join(empty)} scenes; the benchmark needs "
-            "both (a dataset from `v2xsim generate --split test` is a held-out set: score "
-            "networks trained on another dataset on it with `v2xsim bench --eval-data`)"
-        )
-    if eval_split not in EVAL_SPLITS:
-        raise ValueError(f"--eval-split {eval_split!r}; allowed: {', '.join(EVAL_SPLITS)}")
-    fingerprint = dataset_fingerprint(dataroot, version)
-    held_out = None
-    if eval_data is not None:
-        held_out = open_eval_dataset(eval_data, version, fingerprint, eval_split)
-    if held_out is None and not ds.split_scenes(eval_split):
-        raise ValueError(f"dataset {dataroot} has no {eval_split} scenes to score")
+    data = open_bench_data(dataroot, version, eval_data, eval_split)
     if Path(out).exists() and not Path(out).is_dir():
         raise ValueError(f"--out {out} is a file; give a folder for the results")
     asked = config
     precision = training_precision(config.train.autocast_bf16, info.device)
     if precision == FLOAT32_CHANNELS_LAST:
         config = config.for_float32_fallback()  # the same budget in float32: fewer steps
-    say(f"bench {target}: config {config.name!r} ({config.description})")
-    if plugins:
-        say(f"plugins {', '.join(plugins)}: methods {', '.join(added) or 'none new'}")
-    if line := float32_schedule_line(asked, config):
-        say(line)
-    say(f"config {config.name}:")
-    for line in config.settings_lines():
-        say(line)
-    layout = (
-        ", channels_last" if config.train.channels_last and "channels_last" not in precision else ""
-    )
-    say(f"  (the train fields are what the config asks; here it trains in {precision}{layout})")
+    _announce_config(say, target, asked, config, precision, plugins, added)
     make_output_dir(out)  # after the user's input is checked: a mistake leaves no empty folder
-    jobs = JobFactory(config, fingerprint)
-    rows = plan_rows(target, jobs)
-    order = training_order(rows)
-    for job in order:  # fail fast on a checkpoint of another config / dataset / network
-        path = checkpoint_path(out, job.run_name)
-        if path.is_file():
-            load_checkpoint(path, config, job, seed)
+    rows, order = _plan(target, config, data.fingerprint, out, seed)
+
     t0 = time.perf_counter()
-
-    def cached(reader, data_fingerprint: str, splits: Sequence[str] = CACHED_SPLITS):
-        """The cache, written by the main process alone while the others wait (torchrun)."""
-        if info.is_main:
-            built = build_cache(reader, data_fingerprint, config, cache_root, splits, progress)
-        if info.world_size > 1:
-            import torch.distributed as dist
-
-            dist.barrier()
-        if not info.is_main:
-            built = build_cache(reader, data_fingerprint, config, cache_root, splits, False)
-        return built
-
-    cache = cached(ds, fingerprint)
-    say(f"cache {cache.folder} ({time.perf_counter() - t0:.1f} s)")
-    anchors = anchors_khw5(config)
-    train_set = FrameDataset(
-        cache, "train", config.grid, anchors, config.data.max_agents, config.data.max_train_frames
-    )
-    test_set = FrameDataset(
-        cache, "test", config.grid, anchors, config.data.max_agents, config.data.max_test_frames
-    )
-    if len(train_set) == 0 or len(test_set) == 0:
-        raise ValueError(
-            f"dataset {dataroot} has {len(train_set)} training and {len(test_set)} test frames; "
-            "the benchmark needs both (generate more scenes)"
-        )
-    scored_ds, scored_fp = held_out if held_out is not None else (ds, fingerprint)
-    scored_on = f"{eval_split} frames" + (f" of {eval_data}" if held_out is not None else "")
-    if held_out is not None or eval_split != "test":  # a cache key of its own: that split alone
-        eval_cache = cached(scored_ds, scored_fp, (eval_split,))
-        test_set = FrameDataset(
-            eval_cache, eval_split, config.grid, anchors, config.data.max_agents
-        )
-    say(_describe_budget(config, len(train_set), len(test_set), scored_on))
-
+    frames = frame_sets(data, config, cache_root, info, progress)
+    say(f"cache {frames.cache.folder} ({time.perf_counter() - t0:.1f} s)")
+    say(_describe_budget(config, len(frames.train), len(frames.scored), data.scored_on()))
     at_once = effective_jobs(order, config, out, at_once)
     threads = threads_per_job(at_once) if at_once > 1 else torch.get_num_threads()
-    each = f"{threads} thread{'s' * (threads > 1)} each"
-    how = f"{at_once} at a time, {each}" if at_once > 1 else f"in turn, {each}"
-    say("networks: " + ", ".join(j.run_name for j in order) + f" ({how})")
-    for job in order:
-        pinned = overridden_settings(job.method, job.model_config)
-        if pinned:
-            say(f"  {job.run_name} ignores the config here: " + ", ".join(pinned))
+    _announce_networks(say, order, config, at_once, threads)
     say(describe_precision(config.train.autocast_bf16, info.device))
 
     def report(job, result) -> None:
@@ -516,7 +455,7 @@ def run_bench(
     trained = train_all(
         order,
         config,
-        train_set,
+        frames.train,
         out,
         seed=seed,
         resume=resume,
@@ -535,12 +474,12 @@ def run_bench(
     if not info.is_main:
         return 0
 
-    eval_fp = held_out[1] if held_out is not None else None
-    results_dir = results_folder(out, target, config_name, overrides, eval_fp, eval_split)
-    from benchmark.visibility import seen_by_self
-
-    frames = [test_set.frame_labels(i) for i in range(len(test_set))]
-    others_only = [~seen for seen in seen_by_self(scored_ds, frames, config)]
+    test_set = frames.scored
+    results_dir = results_folder(
+        out, target, config_name, overrides, data.eval_fingerprint, eval_split
+    )
+    labels = [test_set.frame_labels(i) for i in range(len(test_set))]
+    others_only = [~seen for seen in seen_by_self(data.scored_reader, labels, config)]
     results = score_rows(
         rows,
         config,
@@ -558,14 +497,14 @@ def run_bench(
         "target": target,
         "dataset": str(dataroot),
         "version": version,
-        "dataset_fingerprint": fingerprint,
+        "dataset_fingerprint": data.fingerprint,
         # the dataset scored, where it is not the one trained on (--eval-data)
-        "eval_dataset": None if held_out is None else str(eval_data),
-        "eval_dataset_fingerprint": eval_fp,
+        "eval_dataset": None if data.eval_root is None else str(eval_data),
+        "eval_dataset_fingerprint": data.eval_fingerprint,
         "eval_split": eval_split,
-        "cache": str(cache.folder),
+        "cache": str(frames.cache.folder),
         "seed": seed,
-        "train_frames": len(train_set),
+        "train_frames": len(frames.train),
         "test_frames": len(test_set),
         "train_seconds": train_seconds,
         "jobs": at_once,
@@ -577,44 +516,7 @@ def run_bench(
         "torch": torch.__version__,
         "total_seconds": time.perf_counter() - t0,
     }
-    from benchmark.report import (
-        compression_section,
-        kd_gain_table,
-        kd_layers_gain_table,
-        ordering_section,
-        results_table,
-        write_results,
-    )
-
-    sections = {
-        "all": ordering_section,
-        "ablation-fusion": kd_gain_table,
-        "ablation-kd": kd_layers_gain_table,
-        "compression": compression_section,
-    }
-    section = sections[target](results) if target in sections else ""
-    scored_line = ""
-    if held_out is not None:
-        scored_line = (
-            f"Scored on the {len(test_set)} {eval_split} frames of `{eval_data}` (`--eval-data`, "
-            f"dataset {eval_fp}); the networks trained on `{dataroot}` ({fingerprint})."
-        )
-    elif eval_split != "test":
-        scored_line = f"Scored on the {len(test_set)} {eval_split} frames, not on test."
-
-    json_path, md_path = write_results(
-        results,
-        results_dir,
-        config_name=config.name,
-        config=config.to_dict(),
-        title=results_title(target),
-        meta=meta,
-        sections=[scored_line, section],
-    )
-    say(results_table(results))
-    if target in ("all", "compression"):  # on the screen too; the ablations' stay in the file
-        say(section)
-    say(f"wrote {json_path} and {md_path}")
+    _write_report(target, results, results_dir, config, meta, data, len(test_set), say)
     return 0
 
 
@@ -725,191 +627,3 @@ def open_dataset(dataroot: Path, version: str, flag: str = "--data"):
         return V2XSim(version=version, dataroot=dataroot)
     except UserError as exc:
         raise ValueError(str(exc)) from None
-
-
-def load_row_network(row: Row, config: BenchConfig, out: Path, epoch: int | None = None):
-    """The network `row.method` with the trained weights of `row.job` (eval mode, CPU), or its
-    weights after `epoch` (a `--keep-epochs` snapshot); ValueError when the checkpoint is
-    missing or was trained with another config."""
-    from benchmark.train import load_trained
-
-    return load_trained(out, config, row.job, method=row.method, epoch=epoch)
-
-
-def predict_row(
-    model, row: Row, dataset, config: BenchConfig, eval_config: EvalConfig | None = None, **options
-) -> list:
-    """`inference.predict` of a row's network as a bench run scores it: the row's input grid,
-    the config's post-processing (`eval_config`, default `config.eval`) and batch size.
-    `options` go to `predict` (device, progress, ...)."""
-    from benchmark.inference import predict
-
-    ec = eval_config or config.eval
-    return predict(
-        model,
-        dataset,
-        row.job.input_grid,
-        ec.score_threshold,
-        ec.nms_iou,
-        batch_frames=config.train.batch_frames,
-        merge_iou=ec.merge_iou,
-        **options,
-    )
-
-
-def _showcase_frame(test_set, limit: int = 50) -> int:
-    """Index of the early test frame whose first agent has the most ground-truth boxes."""
-    best, best_n = 0, -1
-    for i in range(min(limit, len(test_set))):
-        n = len(test_set.frame_labels(i).boxes_of(0))
-        if n > best_n:
-            best, best_n = i, n
-    return best
-
-
-def score_rows(
-    rows: list[Row],
-    config: BenchConfig,
-    test_set,
-    out: Path,
-    results_dir: Path,
-    seed: int = 0,
-    train_seconds: dict[str, float] | None = None,
-    log: Callable[[str], None] | None = None,
-    progress: bool = True,
-    others_only: list[np.ndarray] | None = None,
-) -> list:
-    """A `MethodResult` per row (AP pooled over every agent of every test frame) + pictures.
-
-    With `others_only` (per entry, the ground truth only other agents see) each row also gets
-    the AP on those cars alone (`extra["ap_others_only"]`), where collaboration has to pay.
-    """
-    import torch
-
-    from benchmark.bev import unpack_dense
-    from benchmark.detections_file import detections_path, write_detections
-    from benchmark.inference import entry_keys, score
-    from benchmark.plots import (
-        plot_ap_vs_bandwidth,
-        plot_edge_weights,
-        plot_kd_gain,
-        render_bev_detections,
-    )
-    from benchmark.report import MethodResult, kd_pairs, others_only_ap
-    from models.bandwidth import message_bytes_per_frame
-    from models.registry import METHODS
-
-    log = log or (lambda s: None)
-    ec = config.eval
-    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    points = [test_set.frame_labels(i).num_points for i in range(len(test_set))]
-    mean_points = float(np.mean(np.concatenate(points))) if points else 0.0
-    preds_by_net: dict[tuple[str, str], list] = {}
-    keys_by_net: dict[tuple[str, str], list[tuple[str, int]]] = {}  # rows of a network share them
-    results = []
-    showcase = _showcase_frame(test_set)
-    results_dir.mkdir(parents=True, exist_ok=True)
-    for row in rows:
-        key = (row.job.run_name, row.method)
-        if key not in preds_by_net:
-            model = load_row_network(row, config, out)
-            preds_by_net[key] = predict_row(
-                model,
-                row,
-                test_set,
-                config,
-                device=device,
-                keep_edge_weights=showcase + 1,  # the pictures show that frame's weights
-                progress=progress,
-                desc=f"scoring {row.key}",
-            )
-            keys_by_net[key] = entry_keys(preds_by_net[key], test_set)
-        preds = preds_by_net[key]
-        s = score(preds, test_set, tuple(ec.iou_thresholds), row.late, ec.nms_iou, others_only)
-        write_detections(
-            detections_path(results_dir, row.key),
-            row=row.key,
-            label=row.label,
-            keys=keys_by_net[key],
-            detections=s.detections,
-            ground_truths=s.ground_truths,
-            others_only=others_only,
-            meta={"seed": seed, "network": row.job.describe(), "config": config.name},
-        )
-        spec = METHODS[row.method]
-        mc = row.job.model_config
-        # early fusion sends points; "+ late" adds its boxes on top (upper-bound + late sends
-        # both: the points for the holistic grid, then the boxes for the global NMS)
-        if spec.collaboration == "early":
-            nbytes = message_bytes_per_frame(
-                row.method, config=mc, num_points=int(round(mean_points))
-            )
-        elif not row.late:
-            nbytes = message_bytes_per_frame(row.method, config=mc)
-        else:
-            nbytes = 0
-        if row.late:
-            nbytes += message_bytes_per_frame(
-                row.method, config=mc, late=True, num_boxes=int(round(s.boxes_sent_per_agent))
-            )
-        result = MethodResult(
-            method=row.method,
-            label=row.label,
-            early=spec.collaboration == "early",
-            intermediate=spec.collaboration == "intermediate",
-            late=row.late,
-            ap_50=float(s.ap.get(0.5, float("nan"))),
-            ap_70=float(s.ap.get(0.7, float("nan"))),
-            bytes_per_frame=int(nbytes),
-            extra={
-                "row": row.key,
-                "network": row.job.describe(),
-                "seed": seed,
-                "entries": s.entries,
-                "mean_boxes_per_agent": s.boxes_sent_per_agent,
-                "train_seconds": (train_seconds or {}).get(row.job.run_name),
-                "ap": {str(k): v for k, v in s.ap.items()},
-            },
-        )
-        hidden = ""
-        if "ap_others_only" in s.extra:
-            result.extra["ap_others_only"] = {
-                str(k): v for k, v in s.extra["ap_others_only"].items()
-            }
-            result.extra["others_only_cars"] = s.extra["others_only_cars"]
-            hidden = (
-                f"others only {100 * others_only_ap(result, 0.5):.1f} / "
-                f"{100 * others_only_ap(result, 0.7):.1f}, "
-            )
-        results.append(result)
-        log(
-            f"  {row.label}: AP@0.5 {100 * result.ap_50:.1f}, AP@0.7 {100 * result.ap_70:.1f}, "
-            f"{hidden}{nbytes} B/frame"
-        )
-        if not row.late and len(preds) > showcase:
-            p = preds[showcase]
-            on_teacher = row.job.input_grid == "teacher"
-            frame = test_set.cached_frame(p.dataset_index, teacher=on_teacher)
-            packed = frame.teacher_packed if on_teacher else frame.occupancy_packed
-            render_bev_detections(
-                results_dir / f"bev_{row.key}.png",
-                gt_boxes=frame.boxes_of(0),
-                pred_boxes=p.boxes[0],
-                pred_scores=p.scores[0],
-                occupancy=unpack_dense(packed[:1], config.grid)[0],
-                extent_m=config.grid.x_half_range_m,
-                title=f"{row.label}: test frame {p.dataset_index}, agent {int(frame.agent_indices[0])}",
-            )
-            if p.edge_weights is not None:
-                plot_edge_weights(
-                    results_dir / f"edge_weights_{row.key}.png",
-                    p.edge_weights[0],
-                    agent_labels=[str(int(k)) for k in frame.agent_indices],
-                    ego_label=str(int(frame.agent_indices[0])),
-                    extent_m=config.grid.x_half_range_m,
-                    title=f"{row.label}: W_(j->i) of agent {int(frame.agent_indices[0])}, test frame {p.dataset_index}",
-                )
-    plot_ap_vs_bandwidth(results, results_dir / "ap_vs_bandwidth.png")
-    if kd_pairs(results):  # Table 3: the strategies send the same bytes; bars tell them apart
-        plot_kd_gain(results, results_dir / "kd_gain.png")
-    return results

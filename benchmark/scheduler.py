@@ -97,7 +97,7 @@ def train_all(
     keep_epochs: bool = False,
 ) -> dict[str, TrainResult]:
     """Train (or reuse) every job of `order` (teachers before students, as
-    `runner.training_order` gives them), up to `jobs` at a time; {run name: result}.
+    `plan.training_order` gives them), up to `jobs` at a time; {run name: result}.
 
     `jobs == 1` (the default on a GPU and under torchrun), or jobs that can only run one after
     another (a teacher and its one student), train in this process with all its threads.

@@ -384,6 +384,111 @@ def _autocast(precision: str, device: torch.device):
     return torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=enabled)
 
 
+def _reuse_or_resume(
+    path: Path, config: BenchConfig, job: TrainJob, seed: int, resume: bool
+) -> tuple[int, dict | None, TrainResult | None]:
+    """(epoch to start from, the checkpoint to continue, the result of a finished one): a
+    finished checkpoint is reused, an unfinished one continues only with `resume`."""
+    if not path.is_file():
+        return 0, None, None
+    ckpt = load_checkpoint(path, config, job, seed)
+    if ckpt["epoch"] >= config.train.epochs:
+        finished = TrainResult(
+            path,
+            ckpt["epoch"],
+            list(ckpt["epoch_losses"]),
+            reused=True,
+            recorded_seconds=ckpt.get("train_seconds"),
+            threads=ckpt.get("threads"),
+            precision=ckpt.get("precision"),
+            machine=ckpt.get("machine"),
+        )
+        return int(ckpt["epoch"]), ckpt, finished
+    if not resume:
+        raise ValueError(
+            f"{path} is an unfinished training ({ckpt['epoch']}/{config.train.epochs} epochs); "
+            "rerun with --resume to continue it, or delete it"
+        )
+    return int(ckpt["epoch"]), ckpt, None
+
+
+def _frozen_teacher(out_dir: Path, config: BenchConfig, job: TrainJob, device, memory_format):
+    """The trained teacher of a KD job, frozen (None for a job without one)."""
+    if job.teacher is None:
+        return None
+    teacher = load_trained(out_dir, config, job.teacher).to(device, memory_format=memory_format)
+    for p in teacher.parameters():
+        p.requires_grad_(False)
+    return teacher
+
+
+def _train_loader(
+    train_set: FrameDataset, tc, info: DistInfo, seed: int
+) -> tuple[DistributedSampler, DataLoader, int]:
+    """(sampler, loader, steps an epoch): each process takes its share of every batch, in an
+    order fixed by the seed and the epoch (`sampler.set_epoch`)."""
+    sampler = DistributedSampler(
+        train_set,
+        num_replicas=info.world_size,
+        rank=info.rank,
+        shuffle=True,
+        seed=seed,
+        drop_last=False,
+    )
+    loader = DataLoader(
+        train_set,
+        batch_size=tc.batch_frames // info.world_size,
+        sampler=sampler,
+        collate_fn=collate_frames,
+        num_workers=tc.num_workers,
+        drop_last=False,
+    )
+    steps = len(loader) if tc.steps_per_epoch is None else min(len(loader), tc.steps_per_epoch)
+    return sampler, loader, steps
+
+
+def _save_epoch(
+    out_dir: Path,
+    job: TrainJob,
+    config: BenchConfig,
+    seed: int,
+    model: torch.nn.Module,
+    optimizer: torch.optim.Optimizer,
+    scheduler,
+    state: dict,
+    keep_epochs: bool = False,
+) -> None:
+    """The checkpoint after an epoch (atomically: a kill leaves the last whole one), and with
+    `keep_epochs` that epoch's weights beside it. `state`: precision, machine, epoch,
+    epoch_losses and train_seconds."""
+    identity = {
+        "format": CHECKPOINT_FORMAT,
+        "config_name": config.name,
+        "config_fingerprint": config.fingerprint(kd=bool(job.kd_layers)),
+        "job": job.describe(),
+        "model_config": dataclasses.asdict(job.model_config),
+        "seed": seed,
+        "threads": torch.get_num_threads(),  # its last digits depend on it
+        "precision": state["precision"],  # and on this
+        "machine": state["machine"],
+        "epoch": state["epoch"],
+        "epoch_losses": state["epoch_losses"],
+        "model": model.state_dict(),
+    }
+    if keep_epochs:  # first: a kill between the two saves leaves the epoch to redo
+        _atomic_torch_save(identity, epoch_snapshot_path(out_dir, job.run_name, state["epoch"]))
+    _atomic_torch_save(
+        {
+            **identity,
+            "train_seconds": state["train_seconds"],
+            "optimizer": optimizer.state_dict(),
+            "scheduler": scheduler.state_dict(),
+            "torch_rng": torch.get_rng_state(),
+        },
+        checkpoint_path(out_dir, job.run_name),
+    )
+
+
 @deterministic_algorithms()
 def train_job(
     job: TrainJob,
@@ -420,26 +525,9 @@ def train_job(
             "train.batch_frames to a multiple of it"
         )
     path = checkpoint_path(out_dir, job.run_name)
-    start_epoch, ckpt = 0, None
-    if path.is_file():
-        ckpt = load_checkpoint(path, config, job, seed)
-        if ckpt["epoch"] >= tc.epochs:
-            return TrainResult(
-                path,
-                ckpt["epoch"],
-                list(ckpt["epoch_losses"]),
-                reused=True,
-                recorded_seconds=ckpt.get("train_seconds"),
-                threads=ckpt.get("threads"),
-                precision=ckpt.get("precision"),
-                machine=ckpt.get("machine"),
-            )
-        if not resume:
-            raise ValueError(
-                f"{path} is an unfinished training ({ckpt['epoch']}/{tc.epochs} epochs); "
-                "rerun with --resume to continue it, or delete it"
-            )
-        start_epoch = int(ckpt["epoch"])
+    start_epoch, ckpt, finished = _reuse_or_resume(path, config, job, seed, resume)
+    if finished is not None:
+        return finished
 
     _seed_everything(seed)
     step_precision = training_precision(tc.autocast_bf16, info.device)
@@ -460,38 +548,14 @@ def train_job(
         scheduler.load_state_dict(ckpt["scheduler"])
         epoch_losses = list(ckpt["epoch_losses"])
         torch.set_rng_state(ckpt["torch_rng"])
-
-    teacher = None
-    if job.teacher is not None:
-        teacher = load_trained(out_dir, config, job.teacher).to(
-            info.device, memory_format=memory_format
-        )
-        for p in teacher.parameters():
-            p.requires_grad_(False)
+    teacher = _frozen_teacher(out_dir, config, job, info.device, memory_format)
 
     net = model
     if info.world_size > 1:
         net = torch.nn.parallel.DistributedDataParallel(
             model, device_ids=[info.device.index] if info.device.type == "cuda" else None
         )
-    per_rank_batch = tc.batch_frames // info.world_size
-    sampler = DistributedSampler(
-        train_set,
-        num_replicas=info.world_size,
-        rank=info.rank,
-        shuffle=True,
-        seed=seed,
-        drop_last=False,
-    )
-    loader = DataLoader(
-        train_set,
-        batch_size=per_rank_batch,
-        sampler=sampler,
-        collate_fn=collate_frames,
-        num_workers=tc.num_workers,
-        drop_last=False,
-    )
-    steps = len(loader) if tc.steps_per_epoch is None else min(len(loader), tc.steps_per_epoch)
+    sampler, loader, steps = _train_loader(train_set, tc, info, seed)
     anchors_hwk5 = head_anchors(train_set).to(info.device)  # the corner loss decodes boxes
     need_teacher_grid = job.input_grid == INPUT_TEACHER or teacher is not None
     train_set.with_teacher = need_teacher_grid  # skip unpacking grids nobody reads
@@ -560,32 +624,14 @@ def train_job(
         epoch_losses.append(mean_loss)
         done_here += 1
         if info.is_main:
-            identity = {
-                "format": CHECKPOINT_FORMAT,
-                "config_name": config.name,
-                "config_fingerprint": config.fingerprint(kd=bool(job.kd_layers)),
-                "job": job.describe(),
-                "model_config": dataclasses.asdict(job.model_config),
-                "seed": seed,
-                "threads": torch.get_num_threads(),  # its last digits depend on it
-                "precision": precision,  # and on this
+            state = {
+                "precision": precision,
                 "machine": machine,
                 "epoch": epoch + 1,
                 "epoch_losses": epoch_losses,
-                "model": model.state_dict(),
+                "train_seconds": earlier_seconds + time.perf_counter() - t0,
             }
-            if keep_epochs:  # first: a kill between the two saves leaves the epoch to redo
-                _atomic_torch_save(identity, epoch_snapshot_path(out_dir, job.run_name, epoch + 1))
-            _atomic_torch_save(
-                {
-                    **identity,
-                    "train_seconds": earlier_seconds + time.perf_counter() - t0,
-                    "optimizer": optimizer.state_dict(),
-                    "scheduler": scheduler.state_dict(),
-                    "torch_rng": torch.get_rng_state(),
-                },
-                path,
-            )
+            _save_epoch(out_dir, job, config, seed, model, optimizer, scheduler, state, keep_epochs)
         _barrier(info)
         if on_epoch_end is not None:
             on_epoch_end(epoch + 1, mean_loss)

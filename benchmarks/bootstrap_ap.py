@@ -26,7 +26,7 @@ import trained_networks
 
 from benchmark.evaluate import match_detections
 from benchmark.inference import entries
-from benchmark.runner import predict_row
+from benchmark.scoring import predict_row
 from benchmark.significance import bootstrap_ap
 
 

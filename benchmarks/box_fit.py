@@ -22,7 +22,7 @@ import trained_networks
 from benchmark.evaluate import FrameDetections
 from benchmark.inference import entries
 from benchmark.rotated_iou import rotated_iou_matrix
-from benchmark.runner import predict_row
+from benchmark.scoring import predict_row
 
 
 def best_fits(dets: list[FrameDetections], gts: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

@@ -18,7 +18,7 @@ import argparse
 import numpy as np
 import trained_networks
 
-from benchmark.runner import predict_row
+from benchmark.scoring import predict_row
 from benchmark.visibility import GROUND_CLEARANCE_M
 
 

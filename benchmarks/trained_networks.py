@@ -21,9 +21,10 @@ from pathlib import Path
 
 from benchmark.command import add_set_argument
 from benchmark.configs import BenchConfig, get_config, with_overrides
+from benchmark.plan import SUITES, JobFactory, Row, plan_rows
 from benchmark.plugins import add_plugin_argument, load_plugins
 from benchmark.report import signed_points
-from benchmark.runner import SUITES, JobFactory, Row, open_dataset, plan_rows
+from benchmark.runner import open_dataset
 from benchmark.visibility import GROUND_CLEARANCE_M
 
 
@@ -198,7 +199,7 @@ def load_network(row: Row, run: Path, trained_with: BenchConfig, epoch: int | No
     (a `--keep-epochs` snapshot), checked against `trained_with`; SystemExit with one line when
     it is missing or was trained otherwise (name a variant with its settings:
     ROW@RUN_DIR@train.FIELD=VALUE)."""
-    from benchmark.runner import load_row_network
+    from benchmark.scoring import load_row_network
 
     try:
         return load_row_network(row, trained_with, run, epoch)
@@ -282,7 +283,7 @@ def ap_percent(model, row: Row, frames, config: BenchConfig, post=None) -> tuple
     """AP (%) at each of `config.eval.iou_thresholds` of `row`'s network on `frames`, predicted
     and scored as `v2xsim bench` scores test (`post`: other post-processing than config.eval)."""
     from benchmark.inference import score
-    from benchmark.runner import predict_row
+    from benchmark.scoring import predict_row
 
     ec = config.eval
     preds = predict_row(model, row, frames, config, post, progress=False)
@@ -298,7 +299,7 @@ def score_by_subset(model, row: Row, nets: Networks, test, masks: dict[str, list
 
     from benchmark.evaluate import subset_matches
     from benchmark.inference import entries
-    from benchmark.runner import predict_row
+    from benchmark.scoring import predict_row
 
     ec = nets.config.eval
     preds = predict_row(model, row, test, nets.config, progress=False)

@@ -9,7 +9,7 @@ from bench_fixtures import FakeReader, benchmark_script
 from benchmark.cache import anchors_khw5, build_cache
 from benchmark.configs import SMOKE
 from benchmark.data import FrameDataset
-from benchmark.runner import JobFactory
+from benchmark.plan import JobFactory
 from benchmark.train import build_network
 from models.anchors import decode_boxes
 

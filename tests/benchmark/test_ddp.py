@@ -14,7 +14,7 @@ from bench_fixtures import FakeReader
 from benchmark.cache import BevCache, anchors_khw5, build_cache
 from benchmark.configs import SMOKE
 from benchmark.data import FrameDataset
-from benchmark.runner import JobFactory
+from benchmark.plan import JobFactory
 from benchmark.train import setup_distributed, train_job
 
 

@@ -16,7 +16,7 @@ from benchmark import plugins, scheduler
 from benchmark.cache import anchors_khw5, build_cache
 from benchmark.configs import SMOKE
 from benchmark.data import FrameDataset
-from benchmark.runner import JobFactory
+from benchmark.plan import JobFactory
 from models import registry
 from models.bandwidth import message_bytes_per_frame
 from models.collaboration.mean import MeanFusion

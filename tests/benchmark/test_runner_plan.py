@@ -6,14 +6,8 @@ import pytest
 from bench_fixtures import TABLE1_NETWORKS
 
 from benchmark.configs import get_config
-from benchmark.runner import (
-    FUSION_STRATEGIES,
-    JobFactory,
-    float32_schedule_line,
-    plan_rows,
-    results_title,
-    training_order,
-)
+from benchmark.plan import FUSION_STRATEGIES, JobFactory, plan_rows, training_order
+from benchmark.runner import float32_schedule_line, results_title
 
 
 @pytest.fixture(scope="module")
@@ -144,10 +138,10 @@ def test_the_float32_line_names_lambda_kd_only_where_a_layer_is_distilled() -> N
 
 def test_the_command_line_knows_every_suite_the_runner_plans():
     """command.py keeps its own list (it must not import the runner's torch): the two agree."""
-    from benchmark import command, runner
+    from benchmark import command, plan, runner
     from models.registry import RESERVED_NAMES
 
-    assert command.SUITES == runner.SUITES == RESERVED_NAMES  # no method may take a suite's name
+    assert command.SUITES == plan.SUITES == RESERVED_NAMES  # no method may take a suite's name
     assert command.EVAL_SPLITS == runner.EVAL_SPLITS
     jobs = JobFactory(get_config("smoke"), "data")
-    assert all(plan_rows(suite, jobs) for suite in runner.SUITES)
+    assert all(plan_rows(suite, jobs) for suite in plan.SUITES)

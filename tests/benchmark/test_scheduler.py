@@ -15,7 +15,7 @@ from benchmark import scheduler
 from benchmark.cache import anchors_khw5, build_cache
 from benchmark.configs import SMOKE
 from benchmark.data import FrameDataset
-from benchmark.runner import JobFactory
+from benchmark.plan import JobFactory
 from benchmark.train import checkpoint_path, load_checkpoint, train_job
 
 CONFIG = dataclasses.replace(

@@ -14,7 +14,7 @@ from benchmark.cache import anchors_khw5, build_cache
 from benchmark.configs import SMOKE, BenchConfig
 from benchmark.data import FrameDataset, collate_frames
 from benchmark.inference import predict, score
-from benchmark.runner import JobFactory
+from benchmark.plan import JobFactory
 from benchmark.train import (
     DistInfo,
     average_state_dicts,
