@@ -15,7 +15,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +24,10 @@ from benchmark.plan import SUITES, JobFactory, plan_rows, training_order
 from benchmark.plugins import load_plugins
 from benchmark.scoring import score_rows
 from v2xsim.files import make_output_dir
+
+if TYPE_CHECKING:  # torch and the cache load only when a bench runs
+    from benchmark.cache import BevCache, DatasetReader
+    from benchmark.data import FrameDataset
 
 #: the splits `run_bench` can score (`--eval-split`); train is what it trains on
 EVAL_SPLITS: tuple[str, ...] = ("test", "val")
@@ -135,16 +139,15 @@ class BenchData:
     another, the one it scores."""
 
     root: Path
-    version: str
-    reader: Any
+    reader: DatasetReader
     fingerprint: str
     eval_split: str = "test"
     eval_root: Path | None = None  #: the `--eval-data` dataset, where it is another one
-    eval_reader: Any = None
+    eval_reader: DatasetReader | None = None
     eval_fingerprint: str | None = None
 
     @property
-    def scored_reader(self) -> Any:
+    def scored_reader(self) -> DatasetReader:
         return self.reader if self.eval_root is None else self.eval_reader
 
     @property
@@ -175,7 +178,7 @@ def open_bench_data(
     if eval_split not in EVAL_SPLITS:
         raise ValueError(f"--eval-split {eval_split!r}; allowed: {', '.join(EVAL_SPLITS)}")
     fingerprint = dataset_fingerprint(dataroot, version)
-    data = BenchData(dataroot, version, ds, fingerprint, eval_split)
+    data = BenchData(dataroot, ds, fingerprint, eval_split)
     held_out = None
     if eval_data is not None:
         held_out = open_eval_dataset(eval_data, version, fingerprint, eval_split)
@@ -193,20 +196,20 @@ def open_bench_data(
 class FrameSets:
     """The frames one run trains on and scores, read from the BEV cache."""
 
-    cache: Any  #: the training dataset's cache (`benchmark.cache.BevCache`)
-    train: Any  #: `benchmark.data.FrameDataset` of the train split
-    scored: Any  #: the same of the split scored (test, val, or `--eval-data`'s)
+    cache: BevCache  #: the training dataset's cache
+    train: FrameDataset  #: the train split
+    scored: FrameDataset  #: the split scored (test, val, or `--eval-data`'s)
 
 
 def _cache_on_main(
-    reader,
+    reader: DatasetReader,
     data_fingerprint: str,
     config: BenchConfig,
     cache_root: Path,
     splits: Sequence[str],
     progress: bool,
     info,
-) -> Any:
+) -> BevCache:
     """The cache, written by the main process alone while the others wait (torchrun)."""
     from benchmark.cache import build_cache
 
@@ -294,8 +297,9 @@ def _plan(target: str, config: BenchConfig, fingerprint: str, out: Path, seed: i
 
 
 def _announce_networks(
-    say: Callable[[str], None], order: Sequence, config: BenchConfig, at_once: int, threads: int
+    say: Callable[[str], None], order: Sequence, at_once: int, threads: int
 ) -> None:
+    """The networks to train, how many at once, and the settings a method pins."""
     from models.registry import overridden_settings
 
     each = f"{threads} thread{'s' * (threads > 1)} each"
@@ -444,7 +448,7 @@ def run_bench(
     say(_describe_budget(config, len(frames.train), len(frames.scored), data.scored_on()))
     at_once = effective_jobs(order, config, out, at_once)
     threads = threads_per_job(at_once) if at_once > 1 else torch.get_num_threads()
-    _announce_networks(say, order, config, at_once, threads)
+    _announce_networks(say, order, at_once, threads)
     say(describe_precision(config.train.autocast_bf16, info.device))
 
     def report(job, result) -> None:
