@@ -368,29 +368,21 @@ def _check_samples(
         channel = channel_of[sd["token"]]
         if sd.get("sample_token") in actual and sd.get("is_key_frame"):
             actual[sd["sample_token"]][channel] = sd["token"]
+    low, high = agents_range
+    agents_of_scene: dict[str, set[tuple[int, ...]]] = {}
     for rec in tables["sample"]:
         data = actual[rec["token"]]
         if "data" in rec and rec["data"] != data:
             p.add("sample", f"sample {rec['token']}: stored data does not match its sample_data")
-        agents = [
-            agent_index_of_channel(ch) for ch in data if agent_index_of_channel(ch) is not None
-        ]
-        low, high = agents_range
+        agents = tuple(sorted(k for ch in data if (k := agent_index_of_channel(ch)) is not None))
         if not low <= len(agents) <= high or any(not 0 <= k <= MAX_AGENT_INDEX for k in agents):
             p.add(
                 "agents",
-                f"sample {rec['token']}: {len(agents)} agent channels {sorted(agents)} (allowed "
+                f"sample {rec['token']}: {len(agents)} agent channels {list(agents)} (allowed "
                 f"{low}..{high} agents, k in 0..{MAX_AGENT_INDEX})",
             )
+        agents_of_scene.setdefault(rec.get("scene_token"), set()).add(agents)
     scenes = {r["token"]: r for r in tables["scene"]}
-    agents_of_scene: dict[str, set[tuple[int, ...]]] = {}
-    for rec in tables["sample"]:
-        ks = tuple(
-            sorted(
-                k for ch in actual[rec["token"]] if (k := agent_index_of_channel(ch)) is not None
-            )
-        )
-        agents_of_scene.setdefault(rec.get("scene_token"), set()).add(ks)
     for token, sets in agents_of_scene.items():
         scene = scenes.get(token)
         if scene is None:

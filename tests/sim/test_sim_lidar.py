@@ -32,7 +32,7 @@ def test_pattern_channels_elevations_and_rings():
 
 
 def test_a_partial_sweep_looks_ahead_as_carlas():
-    """horizontal_fov_deg 120 swept 0 .. 120 deg, forward round to the left (session 55)."""
+    """horizontal_fov_deg 120 used to sweep 0 .. 120 deg, forward round to the left (session 55)."""
     pattern = lidar_pattern(LidarConfig(channels=1, points_per_second=2400, horizontal_fov_deg=120))
     az = np.degrees(pattern.azimuth_rad)
     assert pattern.steps == 120 and az[0] == pytest.approx(-60.0) and az[-1] == pytest.approx(59.0)
