@@ -175,6 +175,11 @@ class EvalConfig:
     #: weighted NMS (not the reference's): each kept box becomes the score-weighted mean of the
     #: candidates overlapping it at IoU >= this; None = plain NMS
     merge_iou: float | None = None
+    #: the best-scoring anchors above the threshold an agent decodes and sends into NMS, at most
+    #: (bounds the work); None = every one, as the reference. A cap must hold every car's
+    #: positives: with positives at IoU > 0 (the reference's rule, `paper`) a car has hundreds,
+    #: and 1,000 candidates covered one or two cars of an agent's dozen (session 57)
+    max_candidates: int | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.score_threshold < 1.0:
@@ -188,6 +193,12 @@ class EvalConfig:
             )
         if self.merge_iou is not None and not 0.0 < self.merge_iou <= 1.0:
             raise ValueError(f"eval.merge_iou={self.merge_iou}: allowed (0, 1] or None")
+        if self.max_candidates is not None and (
+            isinstance(self.max_candidates, bool) or self.max_candidates < 1
+        ):
+            raise ValueError(
+                f"eval.max_candidates={self.max_candidates}: allowed a whole number >= 1 or None"
+            )
 
 
 #: the `TrainConfig` fields that only distillation reads
@@ -205,6 +216,8 @@ FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
     "model": {"upsample": "nearest", "cls_head_maps": 1, "box_head_maps": 1, "v2v_hidden": "own"},
     "data": {"train_frame_stride": None, "val_frame_stride": None},
     "targets": {"best_ties_positive": False},
+    # scoring only (never in `fingerprint`): every config capped at 1,000 until session 57
+    "eval": {"max_candidates": 1000},
 }
 
 #: the FIELDS_ADDED_LATER that came after `BenchConfig.settings_fingerprint` named variants'
@@ -214,6 +227,7 @@ ADDED_AFTER_VARIANT_NAMES: dict[str, tuple[str, ...]] = {
     "model": ("v2v_hidden",),
     "train": ("det_loss_norm",),
     "targets": ("best_ties_positive",),
+    "eval": ("max_candidates",),
 }
 
 
@@ -469,7 +483,7 @@ CPU = BenchConfig(
     # Weighted NMS: after 12 epochs the teacher's best-scoring box is often not its best-placed
     # one (its candidates reach IoU 0.7 for 85 % of the cars, its NMS output for 67 %); merging
     # the candidates at IoU >= 0.5 was chosen on the val split (docs/benchmark.md)
-    eval=EvalConfig(score_threshold=0.3, merge_iou=0.5),
+    eval=EvalConfig(score_threshold=0.3, merge_iou=0.5, max_candidates=1000),
 )
 
 SMOKE = BenchConfig(
@@ -481,7 +495,7 @@ SMOKE = BenchConfig(
     train=TrainConfig(
         epochs=1, batch_frames=2, milestones=(1,), steps_per_epoch=4, det_loss_norm="positives"
     ),
-    eval=EvalConfig(score_threshold=0.05),
+    eval=EvalConfig(score_threshold=0.05, max_candidates=1000),
 )
 
 DEMO = BenchConfig(

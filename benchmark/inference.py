@@ -25,9 +25,6 @@ from benchmark.nms import postprocess_many
 from benchmark.train import INPUT_TEACHER
 from models.anchors import decode_boxes
 
-#: anchors a (frame, agent) decodes at most before NMS (the best-scoring ones above threshold)
-PRE_DECODE_MAX = 1000
-
 
 @dataclass
 class FramePredictions:
@@ -59,13 +56,15 @@ def _candidates(
     box_deltas: torch.Tensor,
     anchors_flat: torch.Tensor,
     threshold: float,
+    max_candidates: int | None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """cls_logits [K, H, W], box_deltas [K, 6, H, W] of one agent -> the decoded boxes and
-    scores of its best anchors above `threshold` (at most PRE_DECODE_MAX), before NMS."""
+    scores of its best anchors above `threshold` (at most `max_candidates`; None = all), before
+    NMS."""
     scores = torch.sigmoid(cls_logits.float()).reshape(-1)
     cand = torch.nonzero(scores > threshold).reshape(-1)
-    if cand.numel() > PRE_DECODE_MAX:
-        cand = cand[torch.topk(scores[cand], PRE_DECODE_MAX).indices]
+    if max_candidates is not None and cand.numel() > max_candidates:
+        cand = cand[torch.topk(scores[cand], max_candidates).indices]
     if cand.numel() == 0:
         return np.zeros((0, 5)), np.zeros(0)
     k, six, h, w = box_deltas.shape
@@ -88,10 +87,13 @@ def predict(
     progress: bool = True,
     desc: str = "scoring",
     merge_iou: float | None = None,
+    max_candidates: int | None = None,
 ) -> list[FramePredictions]:
     """Final detections of every agent of every frame of `dataset` (dataset order).
 
     `merge_iou`: weighted NMS (`benchmark.nms.postprocess_detections`); None = plain NMS.
+    `max_candidates`: the best-scoring anchors above `score_threshold` an agent decodes and
+    sends into NMS, at most (`EvalConfig.max_candidates`); None = every one, as the reference.
     The crops of POSTPROCESS_FRAMES frames at a time go through NMS together (same results
     as one by one, fewer numpy calls). The model is moved to `device` in the layout scoring
     runs fastest in there (`benchmark.hardware.scoring_memory_format`).
@@ -106,7 +108,11 @@ def predict(
 
     def flush() -> None:
         crops = [crop for _, frame_crops, _ in pending for crop in frame_crops]
-        final = iter(postprocess_many(crops, score_threshold, nms_iou, merge_iou=merge_iou))
+        final = iter(
+            postprocess_many(
+                crops, score_threshold, nms_iou, pre_nms_max=max_candidates, merge_iou=merge_iou
+            )
+        )
         for frame_index, frame_crops, ew in pending:
             kept = [next(final) for _ in frame_crops]
             boxes, scores = [b for b, _ in kept], [s for _, s in kept]
@@ -121,7 +127,11 @@ def predict(
             n = int(batch.agent_mask[b].sum())
             crops = [
                 _candidates(
-                    out.cls_logits[b, a], out.box_deltas[b, a], anchors_flat, score_threshold
+                    out.cls_logits[b, a],
+                    out.box_deltas[b, a],
+                    anchors_flat,
+                    score_threshold,
+                    max_candidates,
                 )
                 for a in range(n)
             ]

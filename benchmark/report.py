@@ -51,10 +51,14 @@ def scoring_rules(config: dict) -> dict[str, Any]:
             f"weighted {nms} (each kept box becomes the score-weighted mean of the candidates "
             f"overlapping it at IoU >= {ev['merge_iou']:g}; its score stays the highest)"
         )
+    kept = f"score > {ev['score_threshold']:g}"
+    cap = ev.get("max_candidates", 1000)  # every config capped at 1,000 until session 57
+    if cap is not None:
+        kept += f" (an agent's {cap:,} best)"
     return {
         **SCORING,
         "iou_thresholds": list(ev["iou_thresholds"]),
-        "post_processing": f"score > {ev['score_threshold']:g}, {nms}; late fusion: one more "
+        "post_processing": f"{kept}, {nms}; late fusion: one more "
         "global NMS in the ego frame over all agents' boxes",
     }
 

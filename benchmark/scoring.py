@@ -39,6 +39,7 @@ def predict_row(
         ec.nms_iou,
         batch_frames=config.train.batch_frames,
         merge_iou=ec.merge_iou,
+        max_candidates=ec.max_candidates,
         **options,
     )
 

@@ -146,6 +146,8 @@ def test_a_bool_setting_takes_true_and_false_in_any_case() -> None:
         ("eval.iou_thresholds=(0.5,1.5)", "eval.iou_thresholds=(0.5, 1.5): need one or more"),
         ("eval.iou_thresholds=(0.5,0.5)", "eval.iou_thresholds=(0.5, 0.5): need one or more"),
         ("eval.merge_iou=0", "eval.merge_iou=0.0: allowed (0, 1] or None"),
+        ("eval.max_candidates=0", "eval.max_candidates=0: allowed a whole number >= 1 or None"),
+        ("eval.max_candidates=1.5", "eval.max_candidates"),
         ("targets.positive_iou=1.5", "targets.positive_iou=1.5: allowed [0, 1)"),
         ("train.milestones=(-1,)", "train.milestones=(-1,): must be epochs >= 1 in increasing"),
         ("train.milestones=(8,3)", "train.milestones=(8, 3): must be epochs >= 1 in increasing"),
@@ -305,3 +307,19 @@ def test_cpu_makes_every_anchor_tying_a_cars_best_positive_under_new_fingerprint
     assert CPU.fingerprint() != CPU_53.fingerprint() == "336bb947a726e988"
     assert CPU.fingerprint(kd=False) != CPU_53.fingerprint(kd=False)
     assert CPU.cache_fingerprint() != CPU_53.cache_fingerprint() == "50899efa911e4631"
+
+
+def test_the_candidate_cap_is_the_references_none_in_paper_and_keeps_cpus_folder_names() -> None:
+    """Session 57: every config capped an agent's candidates at 1,000, which at `paper`'s
+    positives (IoU > 0, hundreds a car) held one or two cars. `paper` has no cap now; `cpu`,
+    `demo` and `smoke` keep 1,000, and a variant's results folder keeps its name."""
+    assert get_config("paper").eval.max_candidates is None
+    for name in ("cpu", "demo", "smoke"):
+        assert get_config(name).eval.max_candidates == 1000
+    assert get_config("cpu", ["eval.max_candidates=None"]).eval.max_candidates is None
+    assert get_config("cpu", ["eval.max_candidates=5000"]).eval.max_candidates == 5000
+    same = with_overrides(CPU, ["eval.max_candidates=1000"])
+    assert same.settings_fingerprint() == CPU.settings_fingerprint()
+    uncapped = with_overrides(CPU, ["eval.max_candidates=None"])
+    assert uncapped.settings_fingerprint() != CPU.settings_fingerprint()
+    assert uncapped.fingerprint() == CPU.fingerprint()  # scoring only: the networks are kept

@@ -109,7 +109,8 @@ def test_bad_files(tmp_path):
     [
         (
             "cpu",
-            "score > 0.3, weighted rotated NMS at IoU 0.01 (each kept box becomes the "
+            "score > 0.3 (an agent's 1,000 best), weighted rotated NMS at IoU 0.01 (each kept "
+            "box becomes the "
             "score-weighted mean of the candidates overlapping it at IoU >= 0.5",
         ),
         ("paper", "score > 0.7, rotated NMS at IoU 0.01; late fusion"),
