@@ -125,6 +125,8 @@ class TrainConfig:
     #: lambda_kd of that float32 schedule (its fewer steps may want another); None: lambda_kd
     float32_lambda_kd: float | None = None
     channels_last: bool = False
+    #: processes assembling batches beside training (same weights as 0, tested): `paper`'s batch
+    #: of 4 with the teacher's grids took 0.5 s on one CPU core, about a GPU step (session 57)
     num_workers: int = 0
 
     def __post_init__(self) -> None:
@@ -152,6 +154,8 @@ class TrainConfig:
             raise ValueError(f"train.kd_car_weight={self.kd_car_weight}: must be >= 0")
         if not self.kd_warmup_epochs >= 0:
             raise ValueError(f"train.kd_warmup_epochs={self.kd_warmup_epochs}: must be >= 0")
+        if not self.num_workers >= 0:
+            raise ValueError(f"train.num_workers={self.num_workers}: must be >= 0")
         steps = self.milestones
         if any(not m >= 1 for m in steps) or any(
             b <= a for a, b in zip(steps[:-1], steps[1:], strict=True)
@@ -245,6 +249,10 @@ def without_old_values(section: str, values: dict, names: Sequence[str] | None =
 #: settings that change which frames are scored, never what a network learns: left out of
 #: `BenchConfig.fingerprint` whatever their value
 SCORING_ONLY_DATA = ("val_frame_stride",)
+
+#: settings of how batches are loaded, never what a network learns: `settings_as_trained` (and
+#: so `BenchConfig.fingerprint`) holds them at one value, whatever theirs
+LOADING_ONLY_TRAIN = ("num_workers",)
 
 
 def model_config_for(config: BenchConfig, **overrides: object) -> ModelConfig:
@@ -371,11 +379,14 @@ def settings_as_trained(config: dict) -> dict:
     """A config dict (`BenchConfig.to_dict`, or as a results.json stores it) as far as it decides
     what trained: without the description, without the `train.float32_*` alternatives (what
     trained is `steps_per_epoch` and `lambda_kd`, in place after `for_float32_fallback`; results
-    from before those fields lack them), and without the `FIELDS_ADDED_LATER` that hold the value
-    they had before they existed. Anything that is not such a dict is returned as it is."""
+    from before those fields lack them), with the `LOADING_ONLY_TRAIN` at 0, and without the
+    `FIELDS_ADDED_LATER` that hold the value they had before they existed. Anything that is not
+    such a dict is returned as it is."""
     if not isinstance(config, dict) or not isinstance(config.get("train"), dict):
         return config
     train = {k: v for k, v in config["train"].items() if k not in FLOAT32_ALTERNATIVES.values()}
+    # at the 0 every network trained with until session 57, whatever their value: old hashes stay
+    train.update({k: 0 for k in LOADING_ONLY_TRAIN if k in train})
     out = {**{k: v for k, v in config.items() if k != "description"}, "train": train}
     for section in FIELDS_ADDED_LATER:
         if isinstance(out.get(section), dict):
@@ -403,6 +414,7 @@ def _hash(payload: dict) -> str:
 PAPER = BenchConfig(
     name="paper",
     description="the paper's sizes and schedule: 13x256x256 BEV, widths 32..512, 100 epochs (GPU)",
+    train=TrainConfig(num_workers=4),
 )
 
 CPU = BenchConfig(

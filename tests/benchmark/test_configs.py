@@ -323,3 +323,15 @@ def test_the_candidate_cap_is_the_references_none_in_paper_and_keeps_cpus_folder
     uncapped = with_overrides(CPU, ["eval.max_candidates=None"])
     assert uncapped.settings_fingerprint() != CPU.settings_fingerprint()
     assert uncapped.fingerprint() == CPU.fingerprint()  # scoring only: the networks are kept
+
+
+def test_loader_workers_keep_every_hash_and_paper_loads_beside_the_gpu() -> None:
+    """`train.num_workers` changes how batches are loaded, not the weights (test_train.py): a
+    network trained with workers is the same network, under the same fingerprint."""
+    assert get_config("paper").train.num_workers == 4 and CPU.train.num_workers == 0
+    workers = get_config("cpu", ["train.num_workers=2"])
+    assert workers.fingerprint() == CPU.fingerprint()
+    assert workers.fingerprint(kd=False) == CPU.fingerprint(kd=False)
+    assert CPU_53.fingerprint() == "336bb947a726e988"  # as every earlier network's
+    with pytest.raises(ValueError, match=r"train.num_workers=-1: must be >= 0"):
+        get_config("cpu", ["train.num_workers=-1"])

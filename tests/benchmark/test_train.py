@@ -99,6 +99,21 @@ def test_same_seed_same_scores_other_seed_other_weights(tmp_path: Path) -> None:
     assert runs[0] == runs[1]
 
 
+def test_loader_workers_train_the_same_weights(tmp_path: Path) -> None:
+    """`train.num_workers` (4 in `paper`) moves batch assembly into other processes; the
+    sampler still orders the frames, so the weights are those of loading in the trainer."""
+    torch.set_num_threads(1)
+    data = _train_set(tmp_path, SMOKE)
+    job = JobFactory(SMOKE, "fake").plain("lower-bound")
+    workers = dataclasses.replace(SMOKE, train=dataclasses.replace(SMOKE.train, num_workers=2))
+    one = train_job(job, SMOKE, data, tmp_path / "in-process", seed=0, progress=False)
+    two = train_job(job, workers, data, tmp_path / "workers", seed=0, progress=False)
+    assert one.epoch_losses == two.epoch_losses
+    a, b = _weights(one.checkpoint), _weights(two.checkpoint)
+    for name in a:
+        torch.testing.assert_close(a[name], b[name], rtol=0, atol=0, msg=name)
+
+
 def test_training_runs_torchs_deterministic_kernels_and_gives_the_setting_back(
     tmp_path: Path,
 ) -> None:
