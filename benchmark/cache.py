@@ -22,6 +22,7 @@ import hashlib
 import io
 import json
 import os
+import zipfile
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -226,8 +227,11 @@ class BevCache:
 
     def __init__(self, folder: Path) -> None:
         self.folder = Path(folder)
-        with open(self.folder / INDEX_FILE) as f:
-            self.index = json.load(f)
+        try:
+            with open(self.folder / INDEX_FILE) as f:
+                self.index = json.load(f)
+        except (OSError, ValueError) as exc:  # written atomically: damaged from outside
+            raise self._damaged(INDEX_FILE, exc) from None
         self._frames: dict[str, list[tuple[str, int, str]]] = {}
         for split, scenes in self.index["splits"].items():
             rows = []
@@ -257,7 +261,10 @@ class BevCache:
             self._pid = os.getpid()
         z = self._open.get(file)
         if z is None:
-            z = self._open[file] = np.load(self.folder / file, allow_pickle=False)
+            try:
+                z = self._open[file] = np.load(self.folder / file, allow_pickle=False)
+            except (OSError, ValueError, zipfile.BadZipFile) as exc:
+                raise self._damaged(file, exc) from None
             while len(self._open) > _max_open_scenes():
                 self._open.popitem(last=False)[1].close()
         else:
@@ -267,7 +274,17 @@ class BevCache:
     def _arrays(self, split: str, index: int, names: Sequence[str]) -> tuple[str, dict]:
         file, pos, token = self._frames[split][index]
         z = self._scene(file)
-        return token, {name: z[f"{name}_{pos}"] for name in names}
+        try:
+            return token, {name: z[f"{name}_{pos}"] for name in names}
+        except (KeyError, OSError, ValueError, zipfile.BadZipFile) as exc:
+            raise self._damaged(file, exc) from None
+
+    def _damaged(self, file: str, exc: Exception) -> ValueError:
+        """The one-line error of a cache file that cannot be read (the folder rebuilds whole)."""
+        return ValueError(
+            f"BEV cache file {self.folder / file} is unreadable ({type(exc).__name__}: "
+            f"{str(exc)[:80]}); delete the folder {self.folder} and rerun: it is built again"
+        )
 
     def labels(self, split: str, index: int) -> FrameLabels:
         """A frame's labels alone (no grids read)."""

@@ -46,6 +46,12 @@ class DataConfig:
                 continue
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"data.{name}={value!r}: must be a whole number >= 1")
+        for name in ("max_train_frames", "max_test_frames"):  # None: every frame
+            value = getattr(self, name)
+            if value is not None and (
+                not isinstance(value, int) or isinstance(value, bool) or value < 1
+            ):
+                raise ValueError(f"data.{name}={value!r}: must be a whole number >= 1 or None")
 
     def stride(self, split: str) -> int:
         """Every how many key frames of a `split` scene are cached and used."""
@@ -579,6 +585,8 @@ def with_overrides(config: BenchConfig, assignments: Sequence[str]) -> BenchConf
             raise ValueError(
                 f"--set {text!r}: {section} has no field {name!r}; allowed: {', '.join(names)}"
             )
+        if f"{section}.{name}" in set_here:  # the last would win unseen
+            raise ValueError(f"--set {text!r}: {section}.{name} is set twice; give it once")
         try:
             value = _parse_value(getattr(part, name), raw.strip())
             part = dataclasses.replace(part, **{name: value})

@@ -592,19 +592,26 @@ def run_bench_seeds(
     return 0
 
 
+#: seeds are below this: torch would wrap -1 to 2**64 - 1, and the data order's generator
+#: (seed + epoch) overflowed at 1e20 after the cache was built
+SEED_LIMIT = 2**32
+
+
 def check_seed(seed: int) -> int:
-    """A seed >= 0, as `--seeds` takes them (torch would wrap -1 to 2**64 - 1); ValueError else."""
-    if not seed >= 0:
-        raise ValueError(f"--seed {seed}: expected a whole number >= 0, e.g. 0")
+    """A seed in [0, SEED_LIMIT), as `--seeds` takes them; ValueError else."""
+    if not 0 <= seed < SEED_LIMIT:
+        raise ValueError(f"--seed {seed}: expected a whole number in [0, 2**32), e.g. 0")
     return seed
 
 
 def check_seeds(seeds: Sequence[int]) -> tuple[int, ...]:
-    """Distinct non-negative seeds, as given; ValueError naming the bad list otherwise."""
+    """Distinct seeds in [0, SEED_LIMIT), as given; ValueError naming the bad list otherwise."""
     seeds = tuple(seeds)
-    if not seeds or len(set(seeds)) != len(seeds) or any(s < 0 for s in seeds):
+    if not seeds or len(set(seeds)) != len(seeds) or any(not 0 <= s < SEED_LIMIT for s in seeds):
         shown = ",".join(map(str, seeds))
-        raise ValueError(f"--seeds {shown}: expected distinct whole numbers >= 0, e.g. 0,1,2")
+        raise ValueError(
+            f"--seeds {shown}: expected distinct whole numbers in [0, 2**32), e.g. 0,1,2"
+        )
     return seeds
 
 

@@ -261,7 +261,9 @@ def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CH
         draw = _draw(doc)
         if draw in seen:
             raise ValueError(
-                f"{p} is seed {draw[0]} again, trained as {seen[draw]}; give each seed once"
+                f"{p} is seed {draw[0]} again, trained as {seen[draw]}; give each seed once "
+                "(one seed's `bench METHOD` results go in as one argument: the folder that "
+                "holds them)"
             )
         seen[draw] = p
     tables = [run.rows for run in docs]

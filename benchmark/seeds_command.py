@@ -24,8 +24,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from benchmark.seeds import summarize_seeds, summary_markdown, write_seed_summary
+    from pathlib import Path
 
+    from benchmark.seeds import summarize_seeds, summary_markdown, write_seed_summary
+    from v2xsim.files import make_output_dir
+
+    if args.out is not None:  # a bad --out fails before the table, not after it
+        make_output_dir(Path(args.out))
     summary = summarize_seeds(args.results)
     print(summary_markdown(summary), flush=True)
     if args.out is not None:

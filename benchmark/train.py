@@ -238,9 +238,26 @@ def load_trained(
             )
     ckpt = load_checkpoint(path, config, job)
     model = build_network(job, method)
-    model.load_state_dict(ckpt["model"])
+    load_weights(model, ckpt["model"], path)
     model.eval()
     return model
+
+
+def load_weights(model: torch.nn.Module, state: dict, path: Path) -> None:
+    """`model.load_state_dict(state)`, with a one-line ValueError naming the checkpoint when
+    its tensors do not fit: the method's code changed since it trained (a plugin edited under
+    the same name), which the config fingerprint cannot see."""
+    try:
+        model.load_state_dict(state)
+    except RuntimeError as exc:
+        detail = next(
+            (line.strip() for line in str(exc).splitlines()[1:] if line.strip()), str(exc)
+        )
+        raise ValueError(
+            f"checkpoint {path} holds weights of another architecture than "
+            f"{type(model).__name__} builds now ({detail[:160]}); use another --out or "
+            "delete it"
+        ) from None
 
 
 def average_state_dicts(states: list[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
@@ -542,13 +559,15 @@ def train_job(
         optimizer, milestones=list(tc.milestones), gamma=tc.gamma
     )
     epoch_losses: list[float] = []
+    teacher = _frozen_teacher(out_dir, config, job, info.device, memory_format)
     if ckpt is not None:
-        model.load_state_dict(ckpt["model"])
+        load_weights(model, ckpt["model"], path)
         optimizer.load_state_dict(ckpt["optimizer"])
         scheduler.load_state_dict(ckpt["scheduler"])
         epoch_losses = list(ckpt["epoch_losses"])
+        # after the teacher is built (its initialisation draws from the stream): a resumed run
+        # then draws what the uninterrupted one drew from here on
         torch.set_rng_state(ckpt["torch_rng"])
-    teacher = _frozen_teacher(out_dir, config, job, info.device, memory_format)
 
     net = model
     if info.world_size > 1:

@@ -42,7 +42,13 @@ class AnchorConfig:
     def __post_init__(self) -> None:
         if not self.shapes_wlyaw:
             raise ValueError("AnchorConfig.shapes_wlyaw is empty; need at least one (w, l, yaw)")
-        for w, length, _ in self.shapes_wlyaw:
+        for shape in self.shapes_wlyaw:
+            if not _is_numbers(shape, 3):
+                raise ValueError(
+                    f"shapes_wlyaw={self.shapes_wlyaw!r}: each anchor is three numbers "
+                    f"(w, l, yaw), like ((1.8, 4.5, 0.0),), got {shape!r}"
+                )
+            w, length, _ = shape
             if w <= 0 or length <= 0:
                 raise ValueError(f"anchor size (w={w}, l={length}) must be > 0")
 
@@ -50,6 +56,15 @@ class AnchorConfig:
     def num_anchors(self) -> int:
         """K, anchors a cell."""
         return len(self.shapes_wlyaw)
+
+
+def _is_numbers(value: object, n: int) -> bool:
+    """True for a tuple or list of `n` real numbers (bools are not)."""
+    return (
+        isinstance(value, (tuple, list))
+        and len(value) == n
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    )
 
 
 def make_anchors(grid: BevGridSpec, config: AnchorConfig) -> torch.Tensor:

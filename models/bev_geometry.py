@@ -40,7 +40,14 @@ class BevGridSpec:
 
     def __post_init__(self) -> None:
         for name in ("x_range_m", "y_range_m", "z_range_m"):
-            lo, hi = getattr(self, name)
+            value = getattr(self, name)
+            if not (
+                isinstance(value, (tuple, list))
+                and len(value) == 2
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+            ):
+                raise ValueError(f"{name}={value!r}: need two numbers (min, max), like (-3, 2)")
+            lo, hi = value
             if not hi > lo:
                 raise ValueError(f"{name}={getattr(self, name)!r}: need min < max")
         if self.cell_m <= 0 or self.z_cell_m <= 0:

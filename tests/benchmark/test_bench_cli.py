@@ -395,10 +395,13 @@ def test_seeds_trains_each_seed_and_summarises(tiny_dataset: Path, tmp_path: Pat
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--seeds", "0,0"], "--seeds 0,0: expected distinct whole numbers >= 0"),
+        (["--seeds", "0,0"], "--seeds 0,0: expected distinct whole numbers in [0, 2**32)"),
         (["--seeds", "0,1", "--seed", "1"], "--seed and --seeds: give one of them"),
         # --seeds refused negatives while --seed -1 trained (torch wraps it to 2**64 - 1)
-        (["--seed", "-1"], "--seed -1: expected a whole number >= 0"),
+        (["--seed", "-1"], "--seed -1: expected a whole number in [0, 2**32)"),
+        # "Overflow when unpacking long long", after the cache was built (session 57)
+        (["--seed", str(10**20)], f"--seed {10**20}: expected a whole number in [0, 2**32)"),
+        (["--seeds", f"0,{2**32}"], f"--seeds 0,{2**32}: expected distinct whole numbers in"),
     ],
 )
 def test_bad_seeds(extra: list[str], message: str, tiny_dataset: Path, capsys) -> None:

@@ -251,3 +251,28 @@ def test_a_cache_with_open_files_pickles(tmp_path: Path, fake_reader: FakeReader
     copy = pickle.loads(pickle.dumps(cache))
     assert cache._open and not copy._open
     np.testing.assert_array_equal(copy.frame("train", 0).occupancy_packed, before.occupancy_packed)
+
+
+@pytest.mark.parametrize("damage", ["truncated scene", "index not JSON"])
+def test_a_damaged_cache_file_is_named_with_what_to_do(
+    tmp_path: Path, fake_reader: FakeReader, damage: str
+) -> None:
+    """Cache files are written atomically, so damage comes from outside; it used to end in a
+    zipfile.BadZipFile or a JSON traceback that named no file (session 57)."""
+    built = build_cache(fake_reader, "fp", SMOKE, tmp_path, progress=False)
+    folder = built.folder
+    built.close()
+    if damage == "truncated scene":
+        victim = sorted(folder.glob("*.npz"))[0]
+        victim.write_bytes(victim.read_bytes()[:100])
+    else:
+        victim = folder / INDEX_FILE
+        victim.write_text("{not json")
+    with pytest.raises(ValueError) as info:
+        cache = build_cache(fake_reader, "fp", SMOKE, tmp_path, progress=False)
+        for split in ("train", "test"):
+            for i in range(cache.num_frames(split)):
+                cache.frame(split, i)
+    message = str(info.value)
+    assert str(victim) in message and f"delete the folder {folder} and rerun" in message
+    assert "\n" not in message

@@ -147,6 +147,13 @@ def test_a_bool_setting_takes_true_and_false_in_any_case() -> None:
         ("eval.iou_thresholds=(0.5,0.5)", "eval.iou_thresholds=(0.5, 0.5): need one or more"),
         ("eval.merge_iou=0", "eval.merge_iou=0.0: allowed (0, 1] or None"),
         ("eval.max_candidates=0", "eval.max_candidates=0: allowed a whole number >= 1 or None"),
+        # accepted until session 57: they failed later, with no name or blaming the dataset
+        ("anchors.shapes_wlyaw=1,2", "each anchor is three numbers (w, l, yaw), like"),
+        ("anchors.shapes_wlyaw=((1.8,4.5),)", "each anchor is three numbers (w, l, yaw), like"),
+        ("grid.z_range_m=", "z_range_m=(): need two numbers (min, max), like (-3, 2)"),
+        ("grid.x_range_m=(1,2,3)", "x_range_m=(1, 2, 3): need two numbers (min, max)"),
+        ("data.max_train_frames=0", "data.max_train_frames=0: must be a whole number >= 1 or None"),
+        ("data.max_test_frames=-1", "data.max_test_frames=-1: must be a whole number >= 1 or"),
         ("eval.max_candidates=1.5", "eval.max_candidates"),
         ("targets.positive_iou=1.5", "targets.positive_iou=1.5: allowed [0, 1)"),
         ("train.milestones=(-1,)", "train.milestones=(-1,): must be epochs >= 1 in increasing"),
@@ -335,3 +342,11 @@ def test_loader_workers_keep_every_hash_and_paper_loads_beside_the_gpu() -> None
     assert CPU_53.fingerprint() == "336bb947a726e988"  # as every earlier network's
     with pytest.raises(ValueError, match=r"train.num_workers=-1: must be >= 0"):
         get_config("cpu", ["train.num_workers=-1"])
+
+
+def test_a_field_set_twice_is_refused_rather_than_the_last_winning_unseen() -> None:
+    with pytest.raises(ValueError, match=r"train.lambda_kd is set twice; give it once") as info:
+        get_config("cpu", ["train.lambda_kd=1", "train.lambda_kd=2"])
+    assert "\n" not in str(info.value)
+    both = get_config("cpu", ["train.lambda_kd=2", "eval.merge_iou=None"])  # two fields: fine
+    assert both.train.lambda_kd == 2.0 and both.eval.merge_iou is None

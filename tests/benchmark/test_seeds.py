@@ -309,3 +309,15 @@ def test_others_only_split_is_summarised_when_every_run_has_it(tmp_path: Path) -
     assert "## Cars only other agents see" not in md and "| DiscoNet ≥ V2VNet |" in md
     (note,) = [line for line in md.splitlines() if line.startswith("No section for the cars")]
     assert f"`{older}`" in note and not any(f"`{r}`" in note for r in runs)
+
+
+def test_a_bad_out_fails_before_the_table(tmp_path: Path, capsys) -> None:
+    """`seeds ... --out FILE` printed the whole table and then failed on --out (session 57)."""
+    paths = _three_seeds(tmp_path)
+    blocker = tmp_path / "afile"
+    blocker.write_text("")
+    rc = main(["seeds", *map(str, paths), "--out", str(blocker / "summary")])
+    captured = capsys.readouterr()
+    assert rc == 2 and captured.out == ""
+    assert "cannot create output folder" in captured.err
+    assert len(captured.err.strip().splitlines()) == 1

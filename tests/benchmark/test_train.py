@@ -99,6 +99,49 @@ def test_same_seed_same_scores_other_seed_other_weights(tmp_path: Path) -> None:
     assert runs[0] == runs[1]
 
 
+def test_a_resumed_distillation_draws_the_uninterrupted_random_stream(tmp_path: Path) -> None:
+    """Building the frozen teacher draws from torch's stream; the resume restored the saved
+    state before that, so the resumed student drew other numbers than the uninterrupted one
+    (no built-in method draws while training, but a plugin's dropout would; session 57)."""
+    torch.set_num_threads(1)
+    data = _train_set(tmp_path, TWO_EPOCHS)
+    jobs = JobFactory(TWO_EPOCHS, "fake")
+    teacher, student = jobs.teacher(), jobs.plain("disconet")
+    for run in ("full", "killed"):
+        train_job(teacher, TWO_EPOCHS, data, tmp_path / run, seed=3, progress=False)
+    full = train_job(student, TWO_EPOCHS, data, tmp_path / "full", seed=3, progress=False)
+    train_job(
+        student, TWO_EPOCHS, data, tmp_path / "killed", seed=3, progress=False, stop_after_epochs=1
+    )
+    resumed = train_job(
+        student, TWO_EPOCHS, data, tmp_path / "killed", seed=3, resume=True, progress=False
+    )
+    a = torch.load(full.checkpoint, map_location="cpu", weights_only=False)
+    b = torch.load(resumed.checkpoint, map_location="cpu", weights_only=False)
+    assert torch.equal(a["torch_rng"], b["torch_rng"])
+    assert a["epoch_losses"] == b["epoch_losses"]
+
+
+def test_weights_of_another_architecture_are_named_not_a_traceback(tmp_path: Path) -> None:
+    """A plugin edited under the same name (a 1x1 gate made 3x3) keeps the config fingerprint:
+    its old checkpoint met the new network in load_state_dict's multi-line RuntimeError."""
+    torch.set_num_threads(1)
+    data = _train_set(tmp_path, SMOKE)
+    job = JobFactory(SMOKE, "fake").plain("lower-bound")
+    trained = train_job(job, SMOKE, data, tmp_path, seed=0, progress=False)
+    ckpt = torch.load(trained.checkpoint, map_location="cpu", weights_only=False)
+    name = next(k for k, v in ckpt["model"].items() if v.dim() == 4)
+    out_ch, in_ch, k, _ = ckpt["model"][name].shape
+    ckpt["model"][name] = torch.zeros(out_ch, in_ch, k + 2, k + 2)  # a wider kernel
+    torch.save(ckpt, trained.checkpoint)
+    with pytest.raises(ValueError) as info:
+        load_trained(tmp_path, SMOKE, job)
+    message = str(info.value)
+    assert message.startswith(f"checkpoint {trained.checkpoint} holds weights of another")
+    assert name in message and "use another --out or delete it" in message
+    assert "\n" not in message
+
+
 def test_loader_workers_train_the_same_weights(tmp_path: Path) -> None:
     """`train.num_workers` (4 in `paper`) moves batch assembly into other processes; the
     sampler still orders the frames, so the weights are those of loading in the trainer."""
