@@ -49,6 +49,10 @@ REFERENCE_CHANNEL = "LIDAR_TOP"
 POINT_DIMS = 5
 POINT_BYTES = POINT_DIMS * 4
 
+#: scenes are named `scene_%04d` after their index (docs/schema.md): 4 digits name indices
+#: 0-9999, so first scene + scene count may not pass this
+SCENE_INDEX_LIMIT = 10_000
+
 SPLIT_NAMES: tuple[str, ...] = ("train", "val", "test")
 #: fractions of scenes (paper: 8,000 / 900 / 1,100 of 10,000 frames)
 SPLIT_FRACTIONS: dict[str, float] = {"train": 0.80, "val": 0.09, "test": 0.11}

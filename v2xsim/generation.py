@@ -9,6 +9,7 @@ never changes a byte of the result.
 from __future__ import annotations
 
 import json
+import math
 import multiprocessing
 import shutil
 import time
@@ -23,6 +24,7 @@ from tqdm import tqdm
 from v2xsim.constants import (
     COMPLETE_MARKER,
     DEFAULT_VERSION,
+    SCENE_INDEX_LIMIT,
     SPLIT_NAMES,
     WORK_DIR,
     is_version_name,
@@ -119,15 +121,24 @@ def prepare_output(source: SceneJobSource, options: GenerateOptions) -> set[int]
         raise UserError(f"--scenes must be at least 1, got {options.scenes}")
     if options.first_scene < 0:
         raise UserError(f"--first-scene must be at least 0, got {options.first_scene}")
+    if options.first_scene + options.scenes > SCENE_INDEX_LIMIT:
+        # before anything is written: an absurd count also built a list of every index (OOM)
+        last = SCENE_INDEX_LIMIT - 1
+        raise UserError(
+            f"--first-scene {options.first_scene} + --scenes {options.scenes} passes scene index "
+            f"{last}: scenes are named scene_0000 to scene_{last} (4 digits), so --first-scene "
+            f"+ --scenes must be at most {SCENE_INDEX_LIMIT}"
+        )
     if options.only_split is not None and options.only_split not in SPLIT_NAMES:
         raise UserError(
             f"--split must be one of {', '.join(SPLIT_NAMES)}, got {options.only_split!r}"
         )
     if options.workers < 1:
         raise UserError(f"--workers must be at least 1, got {options.workers}")
-    if not options.annotation_range_m > 0:  # also NaN
+    if not (math.isfinite(options.annotation_range_m) and options.annotation_range_m > 0):
+        # inf annotated every vehicle of the town, NaN none (every comparison is False)
         raise UserError(
-            f"--annotation-range-m must be > 0 (metres from an agent), got "
+            f"--annotation-range-m must be > 0 and finite (metres from an agent), got "
             f"{options.annotation_range_m}"
         )
     if options.backend not in BACKENDS:
@@ -148,10 +159,21 @@ def prepare_output(source: SceneJobSource, options: GenerateOptions) -> set[int]
     if entries and options.overwrite:
         ours = set(dataset_entries(options.version))
         foreign = [e for e in entries if e not in ours]
-        if foreign:
+        # tables of another --version (they hold its completion marker) are a v2xsim dataset
+        # too, but not the one --overwrite was told to replace
+        versions = [e for e in foreign if (out / e / COMPLETE_MARKER).is_file()]
+        others = [e for e in foreign if e not in versions]
+        if others:
             raise UserError(
                 f"--overwrite refuses to delete {out}: it holds files that are not a v2xsim "
-                f"dataset ({', '.join(foreign[:5])})"
+                f"dataset ({', '.join(others[:5])})"
+            )
+        if versions:
+            raise UserError(
+                f"--overwrite refuses to delete {out}: it holds a v2xsim dataset of another "
+                f"version ({', '.join(versions)}), and --overwrite replaces only the --version "
+                f"given ({options.version}); pass --version {versions[0]} to replace it, or "
+                "choose another --out"
             )
         # the tables and their completion marker go first: a run killed while deleting the
         # (multi-GiB) rest leaves a folder that no reader takes for a dataset

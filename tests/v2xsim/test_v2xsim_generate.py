@@ -112,6 +112,20 @@ def test_overwrite(dataset_dir, tmp_path):
     assert (out / "my_thesis.tex").exists()
 
 
+def test_overwrite_of_another_version_names_the_version(tmp_path):
+    """--overwrite --version v2 on a v1.0-trainval dataset called v1.0-trainval "not a v2xsim
+    dataset"; it is one, of another version, and stays."""
+    out = make_dataset(tmp_path / "gr", SyntheticSource(seed=9, frames=2), scenes=2)
+    before = tree_digest(out)
+    with pytest.raises(
+        UserError,
+        match=r"holds a v2xsim dataset of another version \(v1\.0-trainval\), .*\(v2\); "
+        r"pass --version v1\.0-trainval to replace it",
+    ):
+        make_dataset(out, overwrite=True, version="v2")
+    assert tree_digest(out) == before
+
+
 def test_a_kill_while_overwriting_leaves_no_dataset_that_looks_whole(tmp_path, monkeypatch):
     """The tables and their marker went last, after the multi-GiB samples/ (session 55): a kill
     there left a half-deleted folder that `V2XSim` loaded and `--resume` took as complete."""
@@ -218,9 +232,10 @@ def test_a_config_file_of_the_wrong_shape_is_one_line(tmp_path, text, message):
         generate_cmd.sim_config_from_args(_parse("--config", str(path)))
 
 
-@pytest.mark.parametrize("value", ["0", "-5", "nan"])
+@pytest.mark.parametrize("value", ["0", "-5", "nan", "inf"])
 def test_annotation_range_must_be_positive(tmp_path, value):
-    """-5 wrote a dataset with no annotations at all, and `validate` called it valid."""
+    """-5 wrote a dataset with no annotations at all, and `validate` called it valid; inf was
+    taken (every vehicle of the town annotated)."""
     out = tmp_path / "ds"
     with pytest.raises(UserError, match=f"--annotation-range-m must be > 0 .*got {float(value)}"):
         generate_cmd.run(
@@ -312,6 +327,24 @@ def test_default_options_keep_earlier_job_descriptions(dataset_dir):
 def test_bad_first_scene_or_split(options, message, tmp_path):
     with pytest.raises(UserError, match=message.replace("(", r"\(")):
         make_dataset(tmp_path / "bad", scenes=1, **options)
+
+
+@pytest.mark.parametrize(
+    "argv", [["--scenes", "99999999999"], ["--first-scene", "9999", "--scenes", "2"]]
+)
+def test_more_scenes_than_their_names_hold_are_refused_before_any_write(tmp_path, argv):
+    """--scenes 99999999999 wrote .v2xsim-work/job.json, then was OOM-killed at ~17 GB building
+    the list of scene indices; names are scene_%04d, so indices stop at 9999."""
+    out = tmp_path / "huge"
+    with pytest.raises(UserError, match="passes scene index 9999: .* must be at most 10000"):
+        generate_cmd.run(_parse(*argv, "--frames", "2", "--out", str(out)))
+    assert not out.exists()
+
+
+def test_the_last_scene_index_a_name_holds_is_allowed(tmp_path):
+    out = make_dataset(tmp_path / "last", scenes=1, first_scene=9999)
+    splits = json.loads((out / "v1.0-trainval" / "splits.json").read_text())
+    assert sum(splits.values(), []) == ["scene_9999"]
 
 
 def test_resume_with_another_first_scene_is_refused(tmp_path):
