@@ -49,17 +49,31 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
         f.write(data)
 
 
+def check_output_dir(out: Path) -> None:
+    """The one-line error `make_output_dir(out)` would give for a file or a dangling link in
+    the way, without creating anything: a command checks before its slow part, not after."""
+    for parent in [out, *out.parents]:
+        try:
+            dangling = parent.is_symlink() and not parent.exists()
+            a_file = parent.exists() and not parent.is_dir()
+        except OSError:  # e.g. no permission to look: mkdir itself will say
+            return
+        if dangling:
+            raise UserError(
+                f"cannot create output folder {out}: {parent} is a link to "
+                f"{os.readlink(parent)}, which does not exist"
+            )
+        if a_file:
+            where = "a file is there" if parent == out else f"{parent} is a file, not a folder"
+            raise UserError(f"cannot create output folder {out}: {where}")
+
+
 def make_output_dir(out: Path) -> None:
     """mkdir -p, with a one-line error when a parent is in the way (a file, a dangling link)."""
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        for parent in [out, *out.parents]:
-            if parent.is_symlink() and not parent.exists():
-                raise UserError(
-                    f"cannot create output folder {out}: {parent} is a link to "
-                    f"{os.readlink(parent)}, which does not exist"
-                ) from None
+        check_output_dir(out)
         raise UserError(
             f"cannot create output folder {out}: {exc.strerror} ({exc.filename})"
         ) from None

@@ -109,8 +109,9 @@ class V2XSim:
         self.verbose = verbose
         self.table_names = list(TABLE_NAMES)
         root = self.table_root
-        if not self.dataroot.is_dir():
-            raise UserError(f"no dataset at {self.dataroot} (directory does not exist)")
+        if not self.dataroot.is_dir():  # the same words as validate_dataset
+            what = "not a folder" if self.dataroot.exists() else "directory does not exist"
+            raise UserError(f"no dataset at {self.dataroot} ({what})")
         if not root.is_dir():
             if (self.dataroot / WORK_DIR).exists():
                 raise UserError(

@@ -16,6 +16,7 @@ import numpy as np
 
 from v2xsim.constants import (
     COMPLETE_MARKER,
+    DEFAULT_VERSION,
     MAX_AGENT_INDEX,
     POINT_BYTES,
     POINT_DIMS,
@@ -24,6 +25,7 @@ from v2xsim.constants import (
     TABLE_NAMES,
     WORK_DIR,
     agent_index_of_channel,
+    is_version_name,
 )
 from v2xsim.errors import UserError
 from v2xsim.files import read_json
@@ -104,6 +106,11 @@ class _Problems:
 def validate_dataset(dataroot: Path, version: str, check_points: bool = True) -> ProblemList:
     """Every problem of the dataset at `dataroot`/`version` as a one-line message (of many of
     one kind, the first few and a count: `ProblemList.total` counts them all)."""
+    if not is_version_name(version):  # as V2XSim and generate: `../ds` is no version name
+        raise UserError(
+            f"version {version!r} is not a version name like {DEFAULT_VERSION!r}: one folder "
+            "name inside the dataset folder, not a path, '.' or '..'"
+        )
     dataroot = Path(dataroot)
     root = dataroot / version
     if not dataroot.is_dir():
@@ -366,7 +373,8 @@ def _check_samples(
     actual: dict[str, dict[str, str]] = {r["token"]: {} for r in tables["sample"]}
     for sd in tables["sample_data"]:
         channel = channel_of[sd["token"]]
-        if sd.get("sample_token") in actual and sd.get("is_key_frame"):
+        # no channel (a broken sensor reference, reported as such): no agent to count
+        if channel is not None and sd.get("sample_token") in actual and sd.get("is_key_frame"):
             actual[sd["sample_token"]][channel] = sd["token"]
     low, high = agents_range
     agents_of_scene: dict[str, set[tuple[int, ...]]] = {}

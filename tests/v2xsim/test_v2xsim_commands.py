@@ -140,3 +140,53 @@ def test_a_reader_that_leaves_the_pipe_early_is_no_error(dataset_dir):
     err = proc.stderr.read()
     assert proc.wait() == 0, err
     assert "Traceback" not in err and "Broken pipe" not in err
+
+
+def test_render_under_a_file_is_one_line(dataset_dir, tmp_path):
+    """`render --out afile/r.png` with `afile` a file was a FileExistsError traceback."""
+    (tmp_path / "afile").write_text("not a folder")
+    with pytest.raises(UserError, match=r"cannot create output folder .*afile: a file is there"):
+        _run(render_cmd, str(dataset_dir), "--out", str(tmp_path / "afile" / "r.png"))
+    with pytest.raises(UserError, match=r"afile/sub: .*afile is a file, not a folder"):
+        _run(render_cmd, str(dataset_dir), "--out", str(tmp_path / "afile" / "sub" / "r.png"))
+
+
+def _drop(field: str):
+    return lambda table: [{k: v for k, v in rec.items() if k != field} for rec in table]
+
+
+#: (table, damage); `render` reads no splits, so that one is `info`'s alone
+_DAMAGE = {
+    "scene": lambda table: [],  # the audit's case: KeyError 'scene_0000'
+    "splits": lambda table: [],  # AttributeError
+    "sensor": _drop("channel"),
+    "sample": _drop("next"),
+    "sample_annotation": _drop("num_lidar_pts"),
+    "instance": lambda table: [1, 2],  # TypeError
+}
+
+
+@pytest.mark.parametrize(
+    ("module", "name"),
+    [(info_cmd, name) for name in _DAMAGE]
+    + [(render_cmd, name) for name in _DAMAGE if name != "splits"],
+    ids=lambda v: v if isinstance(v, str) else v.__name__.rsplit(".", 1)[-1],
+)
+def test_a_damaged_table_is_one_line_that_points_to_validate(dataset_copy, tmp_path, module, name):
+    """`info` / `render` on a table damaged so (a record without a key, a list of no records)
+    ended in a KeyError / TypeError / AttributeError traceback; `validate` names the damage."""
+    path = dataset_copy / "v1.0-trainval" / f"{name}.json"
+    path.write_text(json.dumps(_DAMAGE[name](json.loads(path.read_text()))))
+    argv = [str(dataset_copy)] + (["--out", str(tmp_path / "bev.png")] * (module is render_cmd))
+    with pytest.raises(
+        UserError,
+        match=f"dataset at {dataset_copy} is damaged .*run `v2xsim validate {dataset_copy}`",
+    ):
+        _run(module, *argv)
+
+
+def test_info_on_a_file_says_it_is_not_a_folder(tmp_path):
+    """It said "(directory does not exist)" of a file that exists; validate says "not a folder"."""
+    (tmp_path / "afile").write_text("")
+    with pytest.raises(UserError, match=r"no dataset at .*afile \(not a folder\)"):
+        _run(info_cmd, str(tmp_path / "afile"))

@@ -336,3 +336,21 @@ def test_a_marker_of_another_run_and_a_broken_map_are_named(dataset_copy):
     problems = validate_dataset(dataset_copy, VERSION, check_points=False)
     assert any("generation.json: scenes" in line for line in problems), list(problems)
     assert any("is not an image" in line for line in problems), list(problems)
+
+
+@pytest.mark.parametrize("version", ["../data", "a/b", "..", ""])
+def test_a_path_as_the_version_is_refused_as_info_and_generate_do(dataset_dir, version):
+    """`validate ds --version ../ds` listed 14 "missing file" problems (it looked in the
+    dataset's parent) where `info` and `generate` refuse the name."""
+    with pytest.raises(UserError, match=f"version {version!r} is not a version name like "):
+        validate_dataset(dataset_dir, version)
+
+
+@pytest.mark.parametrize(
+    ("name", "field"), [("sensor", "channel"), ("sample_data", "calibrated_sensor_token")]
+)
+def test_a_scan_of_no_known_channel_is_a_problem_not_a_crash(dataset_copy, name, field):
+    """A sensor without its channel (or a scan without its calibrated sensor) gave an
+    AttributeError traceback from the agent count; `info` points users here for such damage."""
+    _edit_table(dataset_copy, name, lambda t: [r.pop(field) for r in t])
+    assert validate_dataset(dataset_copy, VERSION, check_points=False).total > 0

@@ -6,6 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
+from v2xsim.commands import damage_as_user_error
 from v2xsim.constants import DEFAULT_DATAROOT, DEFAULT_VERSION
 from v2xsim.reader import V2XSim
 from v2xsim.summary import summarise
@@ -18,7 +19,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    summary = summarise(V2XSim(version=args.version, dataroot=args.dataroot))
+    with damage_as_user_error(args.dataroot, args.version):
+        summary = summarise(V2XSim(version=args.version, dataroot=args.dataroot))
     if args.json:
         print(json.dumps(summary.to_dict(), indent=1))
     else:
