@@ -1,7 +1,8 @@
 """The `v2xsim` command line: thin subcommands over library functions.
 
 Each subcommand module exposes `add_arguments(parser)` and `run(args) -> int`; `UserError`
-(and `ValueError` raised for bad values by library code) print as one line and exit 2.
+(and `ValueError` raised for bad values by library code) print as one line and exit 2, as do
+argparse's own errors (`OneLineErrorParser`).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import importlib
 import os
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 from v2xsim.errors import UserError
 
@@ -31,21 +33,32 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class OneLineErrorParser(argparse.ArgumentParser):
+    """argparse whose errors (a bad type, a bad choice, flags that exclude each other) are one
+    line, as the commands' own errors, not the whole usage block (17 lines for generate) first;
+    `--help` is argparse's own."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="v2xsim", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser = OneLineErrorParser(prog="v2xsim", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineErrorParser)
     sub.required = True
     for name, (module_name, help_text) in SUBCOMMANDS.items():
         module = importlib.import_module(module_name)
         p = sub.add_parser(name, help=help_text, description=help_text)
         module.add_arguments(p)
-        p.set_defaults(_run=module.run)
+        p.set_defaults(_run=module.run, _parser=p)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # as parse_args, but named by the subcommand that was given them
+        args._parser.error(f"unrecognized arguments: {' '.join(extra)}")
     try:
         return int(args._run(args) or 0)
     except (UserError, ValueError) as exc:

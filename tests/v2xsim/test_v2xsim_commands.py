@@ -190,3 +190,48 @@ def test_info_on_a_file_says_it_is_not_a_folder(tmp_path):
     (tmp_path / "afile").write_text("")
     with pytest.raises(UserError, match=r"no dataset at .*afile \(not a folder\)"):
         _run(info_cmd, str(tmp_path / "afile"))
+
+
+_NEEDS_BENCH = pytest.mark.skipif(
+    importlib.util.find_spec("benchmark.command") is None,
+    reason="the CLI also imports benchmark.command (another package), not there yet",
+)
+
+
+@_NEEDS_BENCH
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["generate", "--scenes", "1.5"], "argument --scenes: invalid int value: '1.5'"),
+        (["generate", "--resume", "--overwrite"], "argument --overwrite: not allowed with"),
+        (["bench", "disconet", "--eval-split", "train"], "argument --eval-split: invalid choice"),
+        (["info", "--bogus"], "unrecognized arguments: --bogus"),
+        (["frob"], "argument COMMAND: invalid choice: 'frob'"),
+    ],
+)
+def test_argparse_errors_are_one_line(argv, message, capsys):
+    """Each printed the whole usage block (17 lines for generate) before the error."""
+    from v2xsim.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2  # argparse's status
+    err = capsys.readouterr().err.splitlines()
+    prog = "v2xsim" if argv[0] == "frob" else f"v2xsim {argv[0]}"
+    assert len(err) == 1 and err[0].startswith(f"{prog}: error: {message}"), err
+    assert err[0].endswith(f"(see {prog} --help)")
+
+
+@_NEEDS_BENCH
+def test_help_is_still_argparse_help(capsys):
+    """The one-line errors leave `--help` as a plain argparse parser prints it."""
+    from v2xsim.cli import SUBCOMMANDS, main
+    from v2xsim.commands import generate as generate_cmd
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["generate", "--help"])
+    assert exit_info.value.code == 0
+    help_text = SUBCOMMANDS["generate"][1]
+    plain = argparse.ArgumentParser(prog="v2xsim generate", description=help_text)
+    generate_cmd.add_arguments(plain)
+    assert capsys.readouterr().out == plain.format_help()
