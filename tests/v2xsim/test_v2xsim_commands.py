@@ -140,3 +140,98 @@ def test_a_reader_that_leaves_the_pipe_early_is_no_error(dataset_dir):
     err = proc.stderr.read()
     assert proc.wait() == 0, err
     assert "Traceback" not in err and "Broken pipe" not in err
+
+
+def test_render_under_a_file_is_one_line(dataset_dir, tmp_path):
+    """`render --out afile/r.png` with `afile` a file was a FileExistsError traceback."""
+    (tmp_path / "afile").write_text("not a folder")
+    with pytest.raises(UserError, match=r"cannot create output folder .*afile: a file is there"):
+        _run(render_cmd, str(dataset_dir), "--out", str(tmp_path / "afile" / "r.png"))
+    with pytest.raises(UserError, match=r"afile/sub: .*afile is a file, not a folder"):
+        _run(render_cmd, str(dataset_dir), "--out", str(tmp_path / "afile" / "sub" / "r.png"))
+
+
+def _drop(field: str):
+    return lambda table: [{k: v for k, v in rec.items() if k != field} for rec in table]
+
+
+#: (table, damage); `render` reads no splits, so that one is `info`'s alone
+_DAMAGE = {
+    "scene": lambda table: [],  # the audit's case: KeyError 'scene_0000'
+    "splits": lambda table: [],  # AttributeError
+    "sensor": _drop("channel"),
+    "sample": _drop("next"),
+    "sample_annotation": _drop("num_lidar_pts"),
+    "instance": lambda table: [1, 2],  # TypeError
+}
+
+
+@pytest.mark.parametrize(
+    ("module", "name"),
+    [(info_cmd, name) for name in _DAMAGE]
+    + [(render_cmd, name) for name in _DAMAGE if name != "splits"],
+    ids=lambda v: v if isinstance(v, str) else v.__name__.rsplit(".", 1)[-1],
+)
+def test_a_damaged_table_is_one_line_that_points_to_validate(dataset_copy, tmp_path, module, name):
+    """`info` / `render` on a table damaged so (a record without a key, a list of no records)
+    ended in a KeyError / TypeError / AttributeError traceback; `validate` names the damage."""
+    path = dataset_copy / "v1.0-trainval" / f"{name}.json"
+    path.write_text(json.dumps(_DAMAGE[name](json.loads(path.read_text()))))
+    argv = [str(dataset_copy)] + (["--out", str(tmp_path / "bev.png")] * (module is render_cmd))
+    with pytest.raises(
+        UserError,
+        match=f"dataset at {dataset_copy} is damaged .*run `v2xsim validate {dataset_copy}`",
+    ):
+        _run(module, *argv)
+
+
+def test_info_on_a_file_says_it_is_not_a_folder(tmp_path):
+    """It said "(directory does not exist)" of a file that exists; validate says "not a folder"."""
+    (tmp_path / "afile").write_text("")
+    with pytest.raises(UserError, match=r"no dataset at .*afile \(not a folder\)"):
+        _run(info_cmd, str(tmp_path / "afile"))
+
+
+_NEEDS_BENCH = pytest.mark.skipif(
+    importlib.util.find_spec("benchmark.command") is None,
+    reason="the CLI also imports benchmark.command (another package), not there yet",
+)
+
+
+@_NEEDS_BENCH
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["generate", "--scenes", "1.5"], "argument --scenes: invalid int value: '1.5'"),
+        (["generate", "--resume", "--overwrite"], "argument --overwrite: not allowed with"),
+        (["bench", "disconet", "--eval-split", "train"], "argument --eval-split: invalid choice"),
+        (["info", "--bogus"], "unrecognized arguments: --bogus"),
+        (["frob"], "argument COMMAND: invalid choice: 'frob'"),
+    ],
+)
+def test_argparse_errors_are_one_line(argv, message, capsys):
+    """Each printed the whole usage block (17 lines for generate) before the error."""
+    from v2xsim.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2  # argparse's status
+    err = capsys.readouterr().err.splitlines()
+    prog = "v2xsim" if argv[0] == "frob" else f"v2xsim {argv[0]}"
+    assert len(err) == 1 and err[0].startswith(f"{prog}: error: {message}"), err
+    assert err[0].endswith(f"(see {prog} --help)")
+
+
+@_NEEDS_BENCH
+def test_help_is_still_argparse_help(capsys):
+    """The one-line errors leave `--help` as a plain argparse parser prints it."""
+    from v2xsim.cli import SUBCOMMANDS, main
+    from v2xsim.commands import generate as generate_cmd
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["generate", "--help"])
+    assert exit_info.value.code == 0
+    help_text = SUBCOMMANDS["generate"][1]
+    plain = argparse.ArgumentParser(prog="v2xsim generate", description=help_text)
+    generate_cmd.add_arguments(plain)
+    assert capsys.readouterr().out == plain.format_help()
