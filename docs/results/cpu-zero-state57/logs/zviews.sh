@@ -1,0 +1,7 @@
+#!/bin/bash
+cd /work/main/runs
+for N in 7 8 9 10 11 12 13 14; do
+  if [ "$N" -le 10 ]; then S=ties54-s$N; else S=seeds56-s$N; fi
+  V=zero57-view-s$N; mkdir -p $V
+  for M in disconet v2vnet when2com-pose-aware lower-bound v2vnet-zero-state; do ln -sfn ../$S/$M $V/$M; done
+done
