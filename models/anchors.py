@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from models.bev_geometry import BevGridSpec
+from models.bev_geometry import BevGridSpec, are_numbers
 
 #: (w, l, yaw) of the reference code's 6 anchors a cell.
 REFERENCE_ANCHORS_WLYAW: tuple[tuple[float, float, float], ...] = (
@@ -43,7 +43,7 @@ class AnchorConfig:
         if not self.shapes_wlyaw:
             raise ValueError("AnchorConfig.shapes_wlyaw is empty; need at least one (w, l, yaw)")
         for shape in self.shapes_wlyaw:
-            if not _is_numbers(shape, 3):
+            if not are_numbers(shape, 3):
                 raise ValueError(
                     f"shapes_wlyaw={self.shapes_wlyaw!r}: each anchor is three numbers "
                     f"(w, l, yaw), like ((1.8, 4.5, 0.0),), got {shape!r}"
@@ -56,15 +56,6 @@ class AnchorConfig:
     def num_anchors(self) -> int:
         """K, anchors a cell."""
         return len(self.shapes_wlyaw)
-
-
-def _is_numbers(value: object, n: int) -> bool:
-    """True for a tuple or list of `n` real numbers (bools are not)."""
-    return (
-        isinstance(value, (tuple, list))
-        and len(value) == n
-        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-    )
 
 
 def make_anchors(grid: BevGridSpec, config: AnchorConfig) -> torch.Tensor:

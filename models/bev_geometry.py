@@ -23,6 +23,16 @@ import numpy as np
 import torch
 
 
+def are_numbers(value: object, n: int) -> bool:
+    """True for a tuple or list of `n` real numbers (bools are not): what a config's ranges and
+    anchor shapes must be before they are unpacked."""
+    return (
+        isinstance(value, (tuple, list))
+        and len(value) == n
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    )
+
+
 @dataclass(frozen=True)
 class BevGridSpec:
     """Extent and resolution of the BEV occupancy grid, in metres, in an agent's LiDAR frame.
@@ -41,11 +51,7 @@ class BevGridSpec:
     def __post_init__(self) -> None:
         for name in ("x_range_m", "y_range_m", "z_range_m"):
             value = getattr(self, name)
-            if not (
-                isinstance(value, (tuple, list))
-                and len(value) == 2
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-            ):
+            if not are_numbers(value, 2):
                 raise ValueError(f"{name}={value!r}: need two numbers (min, max), like (-3, 2)")
             lo, hi = value
             if not hi > lo:
