@@ -203,9 +203,8 @@ class EvalConfig:
             )
         if self.merge_iou is not None and not 0.0 < self.merge_iou <= 1.0:
             raise ValueError(f"eval.merge_iou={self.merge_iou}: allowed (0, 1] or None")
-        if self.max_candidates is not None and (
-            isinstance(self.max_candidates, bool) or self.max_candidates < 1
-        ):
+        cap = self.max_candidates
+        if cap is not None and (not isinstance(cap, int) or isinstance(cap, bool) or cap < 1):
             raise ValueError(
                 f"eval.max_candidates={self.max_candidates}: allowed a whole number >= 1 or None"
             )

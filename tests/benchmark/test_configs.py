@@ -350,3 +350,10 @@ def test_a_field_set_twice_is_refused_rather_than_the_last_winning_unseen() -> N
     assert "\n" not in str(info.value)
     both = get_config("cpu", ["train.lambda_kd=2", "eval.merge_iou=None"])  # two fields: fine
     assert both.train.lambda_kd == 2.0 and both.eval.merge_iou is None
+
+
+def test_paper_refuses_a_candidate_cap_that_is_not_a_whole_number() -> None:
+    """`paper`'s cap is None, so `--set` takes any literal: 1.5 passed and would fail in topk."""
+    with pytest.raises(ValueError, match=r"eval.max_candidates=1.5: allowed a whole number >= 1"):
+        get_config("paper", ["eval.max_candidates=1.5"])
+    assert get_config("paper", ["eval.max_candidates=5000"]).eval.max_candidates == 5000
