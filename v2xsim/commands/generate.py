@@ -87,7 +87,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--version", default=DEFAULT_VERSION, help=f"table folder name (default {DEFAULT_VERSION})"
     )
     parser.add_argument(
-        "--workers", type=int, default=1, help="scene jobs run in parallel (default 1)"
+        "--workers",
+        type=int,
+        default=1,
+        help="scene jobs run in parallel as local processes (default 1; with --backend ray, Ray "
+        "runs one job per CPU of its cluster instead)",
     )
     parser.add_argument(
         "--backend",
