@@ -1,0 +1,360 @@
+"""Pictures of a benchmark run: AP against bandwidth (paper Fig. 5), BEV detections with ground
+truth, DiscoNet's matrix-valued edge weights as heat maps (paper Fig. 4).
+
+Uses matplotlib's object API with the Agg canvas (no pyplot, no global backend state, no display
+needed); every PNG is written atomically. BEV pictures follow the grid convention of
+`models.bev_geometry`: x (forward) to the right, y (left) up, grids indexed `[row = y, col = x]`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
+from matplotlib.ticker import FuncFormatter, LogLocator
+
+from benchmark.evaluate import PrecisionRecall
+from benchmark.report import MethodResult, kd_pairs, signed
+from benchmark.rotated_iou import as_boxes
+from sim.geometry import bev_box_corners
+from v2xsim.files import atomic_output
+
+GT_COLOUR = "#1a9e3a"  # green
+PRED_COLOUR = "#d62728"  # red
+DPI = 120
+
+
+def _save(fig: Figure, out_path: Path) -> Path:
+    out = Path(out_path)
+    FigureCanvasAgg(fig)
+    with atomic_output(out) as f:
+        fig.savefig(f, format="png", dpi=DPI, bbox_inches="tight")
+    return out
+
+
+def _decimal_bytes(value: float) -> str:
+    """Tick label of a power of ten: '100 B', '1 kB', '10 MB' (decimal prefixes)."""
+    for factor, unit in ((1e9, "GB"), (1e6, "MB"), (1e3, "kB")):
+        if value >= factor:
+            return f"{value / factor:g} {unit}"
+    return f"{value:g} B"
+
+
+def _stacked_centres(centres: Sequence[float], sizes: Sequence[float]) -> list[float]:
+    """Centres of boxes of `sizes` stacked top to bottom around the mean of `centres`."""
+    top = float(np.mean(centres)) + sum(sizes) / 2
+    out = []
+    for size in sizes:
+        out.append(top - size / 2)
+        top -= size
+    return out
+
+
+def spread_label_boxes(boxes: np.ndarray, gap: float = 1.0) -> np.ndarray:
+    """Vertical shifts that part overlapping label boxes (x0, y0, x1, y1; y up) and keep their
+    order: labels whose x-ranges chain together form a column, and in a column each run of
+    labels that would touch (closer than `gap`) is stacked, top to bottom in the order of their
+    centres (level ones in their given order), around the mean of its centres, the runs merged
+    until none touch. The same boxes always give the same shifts."""
+    boxes = np.asarray(boxes, dtype=float).reshape(-1, 4)
+    shift = np.zeros(len(boxes))
+    left_first = np.argsort(boxes[:, 0], kind="stable")
+    columns: list[list[int]] = []
+    right = -np.inf
+    for i in left_first:  # connected x-ranges: one column
+        if not columns or boxes[i, 0] >= right:
+            columns.append([])
+            right = boxes[i, 2]
+        columns[-1].append(int(i))
+        right = max(right, boxes[i, 2])
+    for column in columns:
+        centre = (boxes[column, 1] + boxes[column, 3]) / 2
+        height = boxes[column, 3] - boxes[column, 1]
+        order = sorted(range(len(column)), key=lambda k: (-centre[k], column[k]))
+        runs = [[k] for k in order]  # top to bottom
+
+        def layout(run: list[int], centre=centre, height=height) -> list[float]:
+            return _stacked_centres([centre[k] for k in run], [height[k] + gap for k in run])
+
+        merged = True
+        while merged:
+            merged = False
+            for r in range(len(runs) - 1):
+                upper, lower = layout(runs[r]), layout(runs[r + 1])
+                upper_bottom = upper[-1] - (height[runs[r][-1]] + gap) / 2
+                lower_top = lower[0] + (height[runs[r + 1][0]] + gap) / 2
+                if lower_top > upper_bottom + 1e-9:
+                    runs[r : r + 2] = [runs[r] + runs[r + 1]]
+                    merged = True
+                    break
+        for run in runs:
+            for k, y in zip(run, layout(run), strict=True):
+                shift[column[k]] = y - centre[k]
+    return shift
+
+
+def _part_labels(fig: Figure, ax, labels: Sequence) -> None:
+    """Moves the annotations `labels` of `ax` apart where they overlap (same bytes, close AP),
+    each moved one with a thin line back to its dot."""
+    if len(labels) < 2:
+        return
+    renderer = fig.canvas.get_renderer()
+    boxes = np.array([t.get_window_extent(renderer).extents for t in labels])
+    for text, dy_px in zip(labels, spread_label_boxes(boxes, gap=1.0), strict=True):
+        if abs(dy_px) < 0.5:
+            continue
+        dx, dy = text.xyann
+        colour = text.get_color()
+        text.remove()
+        ax.annotate(
+            text.get_text(), text.xy, xytext=(dx, dy + dy_px * 72.0 / fig.dpi),
+            textcoords="offset points", fontsize=text.get_fontsize(), color=colour, va="baseline",
+            arrowprops={"arrowstyle": "-", "lw": 0.5, "color": colour, "shrinkA": 0, "shrinkB": 3},
+        )  # fmt: skip
+
+
+def plot_ap_vs_bandwidth(results: Sequence[MethodResult], out_path: Path) -> Path:
+    """AP@0.5 and AP@0.7 (two panels) against bytes per frame on a log x-axis, as paper Fig. 5.
+
+    Methods that send nothing (the lower-bound) are dashed horizontal lines; every other method
+    is a dot with its label, labels that would overlap moved apart. Rows with a NaN AP are left
+    out of that panel.
+    """
+    fig = ap_vs_bandwidth_figure(results)
+    return _save(fig, out_path)
+
+
+def ap_vs_bandwidth_figure(results: Sequence[MethodResult]) -> Figure:
+    """The figure `plot_ap_vs_bandwidth` writes."""
+    fig = Figure(figsize=(11, 4.6), dpi=DPI)
+    FigureCanvasAgg(fig)
+    sending = [r for r in results if r.bytes_per_frame > 0]
+    silent = [r for r in results if r.bytes_per_frame <= 0]
+    if sending:
+        lo = min(r.bytes_per_frame for r in sending)
+        hi = max(r.bytes_per_frame for r in sending)
+        x_range = (
+            10 ** (math.floor(math.log10(lo)) - 0.3),
+            10 ** (math.ceil(math.log10(hi)) + 0.3),
+        )
+    else:
+        x_range = (1.0, 1e6)
+    colours = [f"C{k}" for k in range(10)]
+    markers = "osD^v"  # a new shape each time the ten colours come round again
+    panels = []
+    for panel, (key, name) in enumerate((("ap_50", "AP@IoU 0.5"), ("ap_70", "AP@IoU 0.7"))):
+        ax = fig.add_subplot(1, 2, panel + 1)
+        ax.set_xscale("log")
+        ax.set_xlim(*x_range)
+        for r in silent:
+            ap = getattr(r, key)
+            if math.isnan(ap):
+                continue
+            ax.axhline(100 * ap, ls="--", color="0.35", lw=1.2)
+            ax.text(
+                x_range[0] * 1.3, 100 * ap, f" {r.label} (0 B)", va="bottom", fontsize=8,
+                color="0.25",
+            )  # fmt: skip
+        labels = []
+        for k, r in enumerate(sending):
+            ap = getattr(r, key)
+            if math.isnan(ap):
+                continue
+            colour = colours[k % len(colours)]
+            marker = markers[(k // len(colours)) % len(markers)]
+            ax.scatter([r.bytes_per_frame], [100 * ap], s=46, color=colour, marker=marker, zorder=3)
+            labels.append(ax.annotate(
+                r.label, (r.bytes_per_frame, 100 * ap), xytext=(5, 4), textcoords="offset points",
+                fontsize=8, color=colour,
+            ))  # fmt: skip
+        panels.append((ax, labels))
+        aps = [100 * getattr(r, key) for r in results if not math.isnan(getattr(r, key))]
+        if aps:
+            ax.set_ylim(max(0.0, min(aps) - 8), min(100.0, max(aps) + 8))
+        ax.xaxis.set_major_locator(LogLocator(base=10))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: _decimal_bytes(v)))
+        ax.set_xlabel("communication volume: bytes one agent sends per frame (log scale)")
+        ax.set_ylabel(f"{name} (%)")
+        ax.set_title(f"({'ab'[panel]}) {name}")
+        ax.grid(True, which="major", alpha=0.3)
+    fig.tight_layout()
+    for ax, labels in panels:  # after the layout: it fixes where the dots are on the canvas
+        _part_labels(fig, ax, labels)
+    return fig
+
+
+def plot_kd_gain(results: Sequence[MethodResult], out_path: Path) -> Path:
+    """Paper Table 3 as bars: AP@0.5 and AP@0.7 of each strategy without and with KD
+    (`report.kd_pairs`), the gain printed over each pair."""
+    pairs = kd_pairs(results)
+    if not pairs:
+        raise ValueError("no network was trained both without and with KD (rows *-nokd, *-kd)")
+    names = [off.label.removesuffix(" w/o KD") for off, _ in pairs]
+    x = np.arange(len(pairs))
+    fig = Figure(figsize=(max(5.0, 0.95 * len(pairs)) * 2, 4.2))
+    for k, (attr, title) in enumerate((("ap_50", "(a) AP@IoU 0.5"), ("ap_70", "(b) AP@IoU 0.7"))):
+        ax = fig.add_subplot(1, 2, k + 1)
+        off = np.array([100 * getattr(o, attr) for o, _ in pairs])
+        on = np.array([100 * getattr(w, attr) for _, w in pairs])
+        ax.bar(x - 0.2, off, 0.4, label="w/o KD", color="#9ecae1")
+        ax.bar(x + 0.2, on, 0.4, label="w/ KD", color="#3182bd")
+        finite = np.concatenate([off, on])
+        finite = finite[np.isfinite(finite)]
+        low = max(0.0, float(finite.min()) - 5) if finite.size else 0.0
+        high = float(finite.max()) + 3 if finite.size else 100.0
+        ax.set_ylim(low, high)
+        for xi, a, b in zip(x, off, on, strict=True):
+            if np.isfinite(a) and np.isfinite(b):
+                ax.text(xi, max(a, b) + 0.4, signed(float(b - a)), ha="center", fontsize=8)
+        ax.set_xticks(x, names, rotation=20, ha="right")
+        ax.set_ylabel(f"{title[4:]} (%)")
+        ax.set_title(title)
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8)
+    fig.suptitle("Collaboration strategies without and with KD (gain over each pair)")
+    fig.tight_layout()
+    return _save(fig, out_path)
+
+
+def plot_precision_recall(curves: Mapping[str, PrecisionRecall], out_path: Path) -> Path:
+    """Precision against recall, one line per labelled curve (`evaluate.precision_recall_curve`),
+    with its AP in the legend."""
+    fig = Figure(figsize=(5.6, 4.6))
+    ax = fig.add_subplot(1, 1, 1)
+    for label, curve in curves.items():
+        if curve.recall.size and not np.isnan(curve.recall).all():
+            recall = np.concatenate([[0.0], curve.recall])
+            precision = np.concatenate([[curve.precision[0]], curve.precision])
+            ax.plot(recall, precision, lw=1.4, label=f"{label} (AP {100 * curve.ap:.1f})")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("recall")
+    ax.set_ylabel("precision")
+    ax.grid(True, alpha=0.3)
+    if ax.lines:
+        ax.legend(loc="lower left", fontsize=8)
+    return _save(fig, out_path)
+
+
+def _draw_boxes(ax, boxes: np.ndarray, colour: str, scores: np.ndarray | None, label: str) -> None:
+    corners = bev_box_corners(boxes)  # (N, 4, 2), counter-clockwise; corners 0, 1 are the front
+    for k, quad in enumerate(corners):
+        ax.add_patch(
+            Polygon(
+                quad,
+                closed=True,
+                fill=False,
+                edgecolor=colour,
+                lw=1.3,
+                label=label if k == 0 else None,
+            )
+        )
+        front = quad[:2].mean(axis=0)
+        ax.plot([boxes[k, 0], front[0]], [boxes[k, 1], front[1]], color=colour, lw=1.0)
+        if scores is not None:
+            ax.text(quad[1, 0], quad[1, 1], f"{scores[k]:.2f}", color=colour, fontsize=6)
+
+
+def render_bev_detections(
+    out_path: Path,
+    *,
+    gt_boxes: np.ndarray,
+    pred_boxes: np.ndarray,
+    occupancy: np.ndarray | None = None,
+    points: np.ndarray | None = None,
+    pred_scores: np.ndarray | None = None,
+    extent_m: float = 32.0,
+    title: str | None = None,
+) -> Path:
+    """One agent's BEV: its input (occupancy grid or points), ground truth green, predictions red.
+
+    occupancy: (C, H, W) or (H, W) grid over [-extent_m, extent_m]^2, indexed [row = y, col = x]
+    (collapsed over C); points: (N, >=2) x, y in the same frame as the boxes; gt_boxes (M, 5) and
+    pred_boxes (K, 5) as (x, y, w, l, yaw); pred_scores (K,) are written beside the boxes.
+    A short line marks each box's heading; the ego (origin) is a black triangle.
+    """
+    gt = as_boxes(gt_boxes, "gt_boxes")
+    pred = as_boxes(pred_boxes, "pred_boxes")
+    scores = None if pred_scores is None else np.asarray(pred_scores, dtype=float).reshape(-1)
+    if scores is not None and scores.shape[0] != pred.shape[0]:
+        raise ValueError(f"pred_scores has {scores.shape[0]} values for {pred.shape[0]} boxes")
+    if extent_m <= 0:
+        raise ValueError(f"extent_m must be > 0, got {extent_m}")
+    fig = Figure(figsize=(6.4, 6.4))
+    ax = fig.add_subplot(1, 1, 1)
+    if occupancy is not None:
+        grid = np.asarray(occupancy)
+        if grid.ndim == 3:
+            grid = grid.max(axis=0)
+        if grid.ndim != 2:
+            raise ValueError(
+                f"occupancy must be (C, H, W) or (H, W), got shape {np.shape(occupancy)}"
+            )
+        ax.imshow(
+            grid > 0, origin="lower", extent=(-extent_m, extent_m, -extent_m, extent_m),
+            cmap="Greys", vmin=0, vmax=1.6, interpolation="nearest",
+        )  # fmt: skip
+    if points is not None:
+        pts = np.asarray(points)
+        if pts.ndim != 2 or pts.shape[1] < 2:
+            raise ValueError(f"points must have shape (N, >=2), got {pts.shape}")
+        ax.scatter(pts[:, 0], pts[:, 1], s=0.3, c="0.35", linewidths=0)
+    _draw_boxes(ax, gt, GT_COLOUR, None, f"ground truth ({gt.shape[0]})")
+    _draw_boxes(ax, pred, PRED_COLOUR, scores, f"prediction ({pred.shape[0]})")
+    ax.plot([0], [0], marker="^", color="k", ms=6)
+    ax.set_xlim(-extent_m, extent_m)
+    ax.set_ylim(-extent_m, extent_m)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m, forward)")
+    ax.set_ylabel("y (m, left)")
+    if title:
+        ax.set_title(title)
+    if gt.shape[0] or pred.shape[0]:
+        ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
+    return _save(fig, out_path)
+
+
+def plot_edge_weights(
+    out_path: Path,
+    weights: np.ndarray,
+    agent_labels: Sequence[str] | None = None,
+    *,
+    ego_label: str = "1",
+    extent_m: float = 32.0,
+    title: str | None = None,
+) -> Path:
+    """Heat maps of ego agent i's edge weights W_{j->i}, one panel per agent j, as paper Fig. 4.
+
+    weights: (A, h, w) per-cell weights in agent i's frame, indexed [row = y, col = x] (DiscoNet:
+    a softmax over agents, so they sum to 1 per cell); agent_labels: A names of the agents j
+    (default "1".."A"), ego_label: the name of i. One colour scale [0, 1] for all panels.
+    """
+    w = np.asarray(weights, dtype=float)
+    if w.ndim != 3 or w.shape[0] < 1:
+        raise ValueError(f"weights must have shape (A, h, w) with A >= 1, got {w.shape}")
+    labels = (
+        list(agent_labels) if agent_labels is not None else [str(k + 1) for k in range(w.shape[0])]
+    )
+    if len(labels) != w.shape[0]:
+        raise ValueError(f"agent_labels has {len(labels)} names for {w.shape[0]} weight maps")
+    n = w.shape[0]
+    fig = Figure(figsize=(3.3 * n + 0.8, 3.6))
+    axes = [fig.add_subplot(1, n, k + 1) for k in range(n)]
+    image = None
+    for ax, weight_map, label in zip(axes, w, labels, strict=True):
+        image = ax.imshow(
+            weight_map, origin="lower", extent=(-extent_m, extent_m, -extent_m, extent_m),
+            cmap="viridis", vmin=0.0, vmax=1.0, interpolation="nearest",
+        )  # fmt: skip
+        ax.set_title(rf"$\mathbf{{W}}_{{{label} \to {ego_label}}}$")
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.colorbar(image, ax=axes, fraction=0.025, pad=0.02)
+    if title:
+        fig.suptitle(title)
+    return _save(fig, out_path)

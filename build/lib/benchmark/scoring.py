@@ -1,0 +1,211 @@
+"""Scoring a bench run's rows: each network's predictions on the scored frames, its AP (over
+all cars and over the cars only partners see), its bytes per frame, its detections file and
+its pictures (BEV detections, DiscoNet's edge weights, AP against bandwidth)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from benchmark.configs import BenchConfig, EvalConfig
+from benchmark.plan import Row
+
+
+def load_row_network(row: Row, config: BenchConfig, out: Path, epoch: int | None = None):
+    """The network `row.method` with the trained weights of `row.job` (eval mode, CPU), or its
+    weights after `epoch` (a `--keep-epochs` snapshot); ValueError when the checkpoint is
+    missing or was trained with another config."""
+    from benchmark.train import load_trained
+
+    return load_trained(out, config, row.job, method=row.method, epoch=epoch)
+
+
+def predict_row(
+    model, row: Row, dataset, config: BenchConfig, eval_config: EvalConfig | None = None, **options
+) -> list:
+    """`inference.predict` of a row's network as a bench run scores it: the row's input grid,
+    the config's post-processing (`eval_config`, default `config.eval`) and batch size.
+    `options` go to `predict` (device, progress, ...)."""
+    from benchmark.inference import predict
+
+    ec = eval_config or config.eval
+    return predict(
+        model,
+        dataset,
+        row.job.input_grid,
+        ec.score_threshold,
+        ec.nms_iou,
+        batch_frames=config.train.batch_frames,
+        merge_iou=ec.merge_iou,
+        max_candidates=ec.max_candidates,
+        **options,
+    )
+
+
+def _showcase_frame(test_set, limit: int = 50) -> int:
+    """Index of the early test frame whose first agent has the most ground-truth boxes."""
+    best, best_n = 0, -1
+    for i in range(min(limit, len(test_set))):
+        n = len(test_set.frame_labels(i).boxes_of(0))
+        if n > best_n:
+            best, best_n = i, n
+    return best
+
+
+def row_bytes_per_frame(row: Row, mean_points: float, boxes_sent_per_agent: float) -> int:
+    """Bytes one agent sends per frame for a row. Early fusion sends its points; "+ late" adds
+    its boxes on top (upper-bound + late sends both: the points for the holistic grid, then
+    the boxes for the global NMS); intermediate methods send their message."""
+    from models.bandwidth import message_bytes_per_frame
+    from models.registry import METHODS
+
+    mc = row.job.model_config
+    if METHODS[row.method].collaboration == "early":
+        nbytes = message_bytes_per_frame(row.method, config=mc, num_points=int(round(mean_points)))
+    elif not row.late:
+        nbytes = message_bytes_per_frame(row.method, config=mc)
+    else:
+        nbytes = 0
+    if row.late:
+        nbytes += message_bytes_per_frame(
+            row.method, config=mc, late=True, num_boxes=int(round(boxes_sent_per_agent))
+        )
+    return int(nbytes)
+
+
+def _render_row(results_dir: Path, row: Row, p, test_set, config: BenchConfig) -> None:
+    """A row's pictures of the showcase frame `p`: its first agent's BEV with the ground truth
+    and the detections, and (for a graph) the edge weights W_(j->i) into that agent."""
+    from benchmark.bev import unpack_dense
+    from benchmark.plots import plot_edge_weights, render_bev_detections
+
+    on_teacher = row.job.input_grid == "teacher"
+    frame = test_set.cached_frame(p.dataset_index, teacher=on_teacher)
+    packed = frame.teacher_packed if on_teacher else frame.occupancy_packed
+    ego = int(frame.agent_indices[0])
+    render_bev_detections(
+        results_dir / f"bev_{row.key}.png",
+        gt_boxes=frame.boxes_of(0),
+        pred_boxes=p.boxes[0],
+        pred_scores=p.scores[0],
+        occupancy=unpack_dense(packed[:1], config.grid)[0],
+        extent_m=config.grid.x_half_range_m,
+        title=f"{row.label}: test frame {p.dataset_index}, agent {ego}",
+    )
+    if p.edge_weights is not None:
+        plot_edge_weights(
+            results_dir / f"edge_weights_{row.key}.png",
+            p.edge_weights[0],
+            agent_labels=[str(int(k)) for k in frame.agent_indices],
+            ego_label=str(ego),
+            extent_m=config.grid.x_half_range_m,
+            title=f"{row.label}: W_(j->i) of agent {ego}, test frame {p.dataset_index}",
+        )
+
+
+def score_rows(
+    rows: list[Row],
+    config: BenchConfig,
+    test_set,
+    out: Path,
+    results_dir: Path,
+    seed: int = 0,
+    train_seconds: dict[str, float] | None = None,
+    log: Callable[[str], None] | None = None,
+    progress: bool = True,
+    others_only: list[np.ndarray] | None = None,
+) -> list:
+    """A `MethodResult` per row (AP pooled over every agent of every test frame) + pictures.
+
+    With `others_only` (per entry, the ground truth only other agents see) each row also gets
+    the AP on those cars alone (`extra["ap_others_only"]`), where collaboration has to pay.
+    """
+    import torch
+
+    from benchmark.detections_file import detections_path, write_detections
+    from benchmark.inference import entry_keys, score
+    from benchmark.plots import plot_ap_vs_bandwidth, plot_kd_gain
+    from benchmark.report import MethodResult, kd_pairs, others_only_ap
+    from models.registry import METHODS
+
+    log = log or (lambda s: None)
+    ec = config.eval
+    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    points = [test_set.frame_labels(i).num_points for i in range(len(test_set))]
+    mean_points = float(np.mean(np.concatenate(points))) if points else 0.0
+    preds_by_net: dict[tuple[str, str], list] = {}
+    keys_by_net: dict[tuple[str, str], list[tuple[str, int]]] = {}  # rows of a network share them
+    results = []
+    showcase = _showcase_frame(test_set)
+    results_dir.mkdir(parents=True, exist_ok=True)
+    for row in rows:
+        key = (row.job.run_name, row.method)
+        if key not in preds_by_net:
+            model = load_row_network(row, config, out)
+            preds_by_net[key] = predict_row(
+                model,
+                row,
+                test_set,
+                config,
+                device=device,
+                keep_edge_weights=showcase + 1,  # the pictures show that frame's weights
+                progress=progress,
+                desc=f"scoring {row.key}",
+            )
+            keys_by_net[key] = entry_keys(preds_by_net[key], test_set)
+        preds = preds_by_net[key]
+        s = score(preds, test_set, tuple(ec.iou_thresholds), row.late, ec.nms_iou, others_only)
+        write_detections(
+            detections_path(results_dir, row.key),
+            row=row.key,
+            label=row.label,
+            keys=keys_by_net[key],
+            detections=s.detections,
+            ground_truths=s.ground_truths,
+            others_only=others_only,
+            meta={"seed": seed, "network": row.job.describe(), "config": config.name},
+        )
+        spec = METHODS[row.method]
+        nbytes = row_bytes_per_frame(row, mean_points, s.boxes_sent_per_agent)
+        result = MethodResult(
+            method=row.method,
+            label=row.label,
+            early=spec.collaboration == "early",
+            intermediate=spec.collaboration == "intermediate",
+            late=row.late,
+            ap_50=float(s.ap.get(0.5, float("nan"))),
+            ap_70=float(s.ap.get(0.7, float("nan"))),
+            bytes_per_frame=nbytes,
+            extra={
+                "row": row.key,
+                "network": row.job.describe(),
+                "seed": seed,
+                "entries": s.entries,
+                "mean_boxes_per_agent": s.boxes_sent_per_agent,
+                "train_seconds": (train_seconds or {}).get(row.job.run_name),
+                "ap": {str(k): v for k, v in s.ap.items()},
+            },
+        )
+        hidden = ""
+        if "ap_others_only" in s.extra:
+            result.extra["ap_others_only"] = {
+                str(k): v for k, v in s.extra["ap_others_only"].items()
+            }
+            result.extra["others_only_cars"] = s.extra["others_only_cars"]
+            hidden = (
+                f"others only {100 * others_only_ap(result, 0.5):.1f} / "
+                f"{100 * others_only_ap(result, 0.7):.1f}, "
+            )
+        results.append(result)
+        log(
+            f"  {row.label}: AP@0.5 {100 * result.ap_50:.1f}, AP@0.7 {100 * result.ap_70:.1f}, "
+            f"{hidden}{nbytes} B/frame"
+        )
+        if not row.late and len(preds) > showcase:
+            _render_row(results_dir, row, preds[showcase], test_set, config)
+    plot_ap_vs_bandwidth(results, results_dir / "ap_vs_bandwidth.png")
+    if kd_pairs(results):  # Table 3: the strategies send the same bytes; bars tell them apart
+        plot_kd_gain(results, results_dir / "kd_gain.png")
+    return results

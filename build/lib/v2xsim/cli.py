@@ -1,0 +1,76 @@
+"""The `v2xsim` command line: thin subcommands over library functions.
+
+Each subcommand module exposes `add_arguments(parser)` and `run(args) -> int`; `UserError`
+(and `ValueError` raised for bad values by library code) print as one line and exit 2, as do
+argparse's own errors (`OneLineErrorParser`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import sys
+from collections.abc import Sequence
+from typing import NoReturn
+
+from v2xsim.errors import UserError
+
+#: subcommand -> (module with add_arguments/run, one-line help)
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "generate": ("v2xsim.commands.generate", "simulate a town and write a nuScenes-format dataset"),
+    "validate": ("v2xsim.commands.validate", "check a dataset's tables, tokens and files"),
+    "info": ("v2xsim.commands.info", "summarise a dataset (scenes, frames, agents, size)"),
+    "render": (
+        "v2xsim.commands.render",
+        "bird's-eye picture of a sample: every agent's points + boxes",
+    ),
+    "bench": ("benchmark.command", "train and score DiscoNet and the baselines (paper Tables 1-3)"),
+    "seeds": (
+        "benchmark.seeds_command",
+        "mean, spread and the paper's ordering over several seeds' bench results",
+    ),
+}
+
+
+class OneLineErrorParser(argparse.ArgumentParser):
+    """argparse whose errors (a bad type, a bad choice, flags that exclude each other) are one
+    line, as the commands' own errors, not the whole usage block (17 lines for generate) first;
+    `--help` is argparse's own."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineErrorParser(prog="v2xsim", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineErrorParser)
+    sub.required = True
+    for name, (module_name, help_text) in SUBCOMMANDS.items():
+        module = importlib.import_module(module_name)
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run, _parser=p)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # as parse_args, but named by the subcommand that was given them
+        args._parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    try:
+        return int(args._run(args) or 0)
+    except (UserError, ValueError) as exc:
+        print(f"v2xsim {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        # on a terminal a progress bar may hold the line: start a new one
+        start = "\n" if sys.stderr.isatty() else ""
+        print(f"{start}v2xsim {args.command}: interrupted (resume with --resume)", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        # `v2xsim info | head`: the reader left, which is no error; Python would print one
+        # when it flushes stdout at exit, so stdout goes to devnull first
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
