@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
-from matplotlib.patches import Polygon
+from matplotlib.patches import Patch, Polygon
 from matplotlib.ticker import FuncFormatter, LogLocator
 
 from benchmark.evaluate import PrecisionRecall
@@ -26,6 +27,9 @@ from v2xsim.files import atomic_output
 
 GT_COLOUR = "#1a9e3a"  # green
 PRED_COLOUR = "#d62728"  # red
+OWN_CELL_COLOUR = "0.45"  # grey: cells the agent's own points occupy
+PARTNER_CELL_COLOUR = "#8fc1e3"  # light blue: cells only the partners' points occupy
+PARTNER_COLOUR = "#1f5fa8"  # blue: the partners' positions
 DPI = 120
 
 
@@ -241,7 +245,14 @@ def plot_precision_recall(curves: Mapping[str, PrecisionRecall], out_path: Path)
     return _save(fig, out_path)
 
 
-def _draw_boxes(ax, boxes: np.ndarray, colour: str, scores: np.ndarray | None, label: str) -> None:
+def _draw_boxes(
+    ax,
+    boxes: np.ndarray,
+    colour: str,
+    scores: np.ndarray | None,
+    label: str,
+    linestyle: str | tuple = "-",
+) -> None:
     corners = bev_box_corners(boxes)  # (N, 4, 2), counter-clockwise; corners 0, 1 are the front
     for k, quad in enumerate(corners):
         ax.add_patch(
@@ -251,6 +262,7 @@ def _draw_boxes(ax, boxes: np.ndarray, colour: str, scores: np.ndarray | None, l
                 fill=False,
                 edgecolor=colour,
                 lw=1.3,
+                linestyle=linestyle,
                 label=label if k == 0 else None,
             )
         )
@@ -268,6 +280,9 @@ def render_bev_detections(
     occupancy: np.ndarray | None = None,
     points: np.ndarray | None = None,
     pred_scores: np.ndarray | None = None,
+    partner_occupancy: np.ndarray | None = None,
+    partner_positions: Mapping[str, Sequence[float]] | None = None,
+    gt_others_only: np.ndarray | None = None,
     extent_m: float = 32.0,
     title: str | None = None,
 ) -> Path:
@@ -277,36 +292,63 @@ def render_bev_detections(
     (collapsed over C); points: (N, >=2) x, y in the same frame as the boxes; gt_boxes (M, 5) and
     pred_boxes (K, 5) as (x, y, w, l, yaw); pred_scores (K,) are written beside the boxes.
     A short line marks each box's heading; the ego (origin) is a black triangle.
+
+    What collaboration adds, so that one can see it: partner_occupancy, a grid like `occupancy`
+    of every agent's points (the holistic view), draws the cells only partners' points occupy in
+    light blue; partner_positions {name: (x, y)} marks the partners in blue; gt_others_only (M,)
+    bool dashes the ground-truth cars none of the agent's own points hit.
     """
     gt = as_boxes(gt_boxes, "gt_boxes")
     pred = as_boxes(pred_boxes, "pred_boxes")
     scores = None if pred_scores is None else np.asarray(pred_scores, dtype=float).reshape(-1)
     if scores is not None and scores.shape[0] != pred.shape[0]:
         raise ValueError(f"pred_scores has {scores.shape[0]} values for {pred.shape[0]} boxes")
+    hidden = np.zeros(gt.shape[0], dtype=bool)
+    if gt_others_only is not None:
+        hidden = np.asarray(gt_others_only, dtype=bool).reshape(-1)
+        if hidden.shape[0] != gt.shape[0]:
+            raise ValueError(f"gt_others_only has {hidden.shape[0]} values for {gt.shape[0]} boxes")
     if extent_m <= 0:
         raise ValueError(f"extent_m must be > 0, got {extent_m}")
     fig = Figure(figsize=(6.4, 6.4))
     ax = fig.add_subplot(1, 1, 1)
-    if occupancy is not None:
-        grid = np.asarray(occupancy)
-        if grid.ndim == 3:
-            grid = grid.max(axis=0)
-        if grid.ndim != 2:
+    own = None if occupancy is None else _bev_cells(occupancy, "occupancy")
+    layers: list[tuple[np.ndarray, str, str]] = []
+    if partner_occupancy is not None:
+        everyone = _bev_cells(partner_occupancy, "partner_occupancy")
+        if own is not None and own.shape != everyone.shape:
             raise ValueError(
-                f"occupancy must be (C, H, W) or (H, W), got shape {np.shape(occupancy)}"
+                f"partner_occupancy's grid {everyone.shape} is not occupancy's {own.shape}"
             )
+        partners_only = everyone if own is None else everyone & ~own
+        layers.append((partners_only, PARTNER_CELL_COLOUR, "partners' points"))
+    if own is not None:
+        layers.append((own, OWN_CELL_COLOUR, "own points"))
+    for cells, colour, _ in layers:
+        rgba = np.zeros((*cells.shape, 4))
+        rgba[cells] = to_rgba(colour)
         ax.imshow(
-            grid > 0, origin="lower", extent=(-extent_m, extent_m, -extent_m, extent_m),
-            cmap="Greys", vmin=0, vmax=1.6, interpolation="nearest",
+            rgba, origin="lower", extent=(-extent_m, extent_m, -extent_m, extent_m),
+            interpolation="nearest",
         )  # fmt: skip
     if points is not None:
         pts = np.asarray(points)
         if pts.ndim != 2 or pts.shape[1] < 2:
             raise ValueError(f"points must have shape (N, >=2), got {pts.shape}")
         ax.scatter(pts[:, 0], pts[:, 1], s=0.3, c="0.35", linewidths=0)
-    _draw_boxes(ax, gt, GT_COLOUR, None, f"ground truth ({gt.shape[0]})")
+    _draw_boxes(ax, gt[~hidden], GT_COLOUR, None, f"ground truth ({int((~hidden).sum())})")
+    if hidden.any():
+        label = f"ground truth only partners see ({int(hidden.sum())})"
+        _draw_boxes(ax, gt[hidden], GT_COLOUR, None, label, linestyle=(0, (2.5, 2.5)))
     _draw_boxes(ax, pred, PRED_COLOUR, scores, f"prediction ({pred.shape[0]})")
-    ax.plot([0], [0], marker="^", color="k", ms=6)
+    ax.plot([0], [0], marker="^", color="k", ms=6, ls="none", label="this agent")
+    for k, (name, (x, y)) in enumerate((partner_positions or {}).items()):
+        label = "partners" if k == 0 else None
+        ax.plot([x], [y], marker="^", color=PARTNER_COLOUR, ms=6, ls="none", label=label)
+        ax.annotate(
+            str(name), (x, y), xytext=(3, -9), textcoords="offset points",
+            color=PARTNER_COLOUR, fontsize=7, annotation_clip=True,
+        )  # fmt: skip
     ax.set_xlim(-extent_m, extent_m)
     ax.set_ylim(-extent_m, extent_m)
     ax.set_aspect("equal")
@@ -314,9 +356,22 @@ def render_bev_detections(
     ax.set_ylabel("y (m, left)")
     if title:
         ax.set_title(title)
-    if gt.shape[0] or pred.shape[0]:
-        ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
+    handles, _ = ax.get_legend_handles_labels()
+    if partner_occupancy is not None:  # which colour is whose points only matters beside the other
+        handles += [Patch(color=colour, label=label) for _, colour, label in layers]
+    if len(handles) > 1:  # more than "this agent"
+        ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.8)
     return _save(fig, out_path)
+
+
+def _bev_cells(grid: np.ndarray, name: str) -> np.ndarray:
+    """(H, W) bool: the cells of a (C, H, W) or (H, W) occupancy grid that hold any point."""
+    cells = np.asarray(grid)
+    if cells.ndim == 3:
+        cells = cells.max(axis=0)
+    if cells.ndim != 2:
+        raise ValueError(f"{name} must be (C, H, W) or (H, W), got shape {np.shape(grid)}")
+    return cells > 0
 
 
 def plot_edge_weights(
@@ -325,6 +380,7 @@ def plot_edge_weights(
     agent_labels: Sequence[str] | None = None,
     *,
     ego_label: str = "1",
+    agent_positions: np.ndarray | None = None,
     extent_m: float = 32.0,
     title: str | None = None,
 ) -> Path:
@@ -333,6 +389,8 @@ def plot_edge_weights(
     weights: (A, h, w) per-cell weights in agent i's frame, indexed [row = y, col = x] (DiscoNet:
     a softmax over agents, so they sum to 1 per cell); agent_labels: A names of the agents j
     (default "1".."A"), ego_label: the name of i. One colour scale [0, 1] for all panels.
+    agent_positions: (A, 2) x, y of each agent j in i's frame; each panel then marks i (black)
+    and its j (white), so a weight can be read against where its sender is.
     """
     w = np.asarray(weights, dtype=float)
     if w.ndim != 3 or w.shape[0] < 1:
@@ -342,19 +400,38 @@ def plot_edge_weights(
     )
     if len(labels) != w.shape[0]:
         raise ValueError(f"agent_labels has {len(labels)} names for {w.shape[0]} weight maps")
+    positions = None
+    if agent_positions is not None:
+        positions = np.asarray(agent_positions, dtype=float)
+        if positions.shape != (w.shape[0], 2):
+            raise ValueError(
+                f"agent_positions must have shape ({w.shape[0]}, 2), got {positions.shape}"
+            )
     n = w.shape[0]
     fig = Figure(figsize=(3.3 * n + 0.8, 3.6))
     axes = [fig.add_subplot(1, n, k + 1) for k in range(n)]
     image = None
-    for ax, weight_map, label in zip(axes, w, labels, strict=True):
+    for k, (ax, weight_map, label) in enumerate(zip(axes, w, labels, strict=True)):
         image = ax.imshow(
             weight_map, origin="lower", extent=(-extent_m, extent_m, -extent_m, extent_m),
             cmap="viridis", vmin=0.0, vmax=1.0, interpolation="nearest",
         )  # fmt: skip
+        if positions is not None:
+            ax.plot([0], [0], marker="^", color="k", ms=8, mec="w", mew=0.8)
+            if np.abs(positions[k]).max() > 1e-6:  # j is not i itself
+                x, y = positions[k]
+                ax.plot([x], [y], marker="^", color="w", ms=8, mec="k", mew=0.8)
+            ax.set_xlim(-extent_m, extent_m)
+            ax.set_ylim(-extent_m, extent_m)
         ax.set_title(rf"$\mathbf{{W}}_{{{label} \to {ego_label}}}$")
         ax.set_xticks([])
         ax.set_yticks([])
     fig.colorbar(image, ax=axes, fraction=0.025, pad=0.02)
     if title:
         fig.suptitle(title)
+    if positions is not None:
+        fig.text(
+            0.5, 0.02, f"black ▲ agent {ego_label} (the receiver i), white ▲ the sender j",
+            ha="center", fontsize=9,
+        )  # fmt: skip
     return _save(fig, out_path)

@@ -75,22 +75,40 @@ def row_bytes_per_frame(row: Row, mean_points: float, boxes_sent_per_agent: floa
     return int(nbytes)
 
 
-def _render_row(results_dir: Path, row: Row, p, test_set, config: BenchConfig) -> None:
+def _render_row(
+    results_dir: Path,
+    row: Row,
+    p,
+    test_set,
+    config: BenchConfig,
+    others_only: np.ndarray | None = None,
+) -> None:
     """A row's pictures of the showcase frame `p`: its first agent's BEV with the ground truth
-    and the detections, and (for a graph) the edge weights W_(j->i) into that agent."""
+    and the detections, and (for a graph) the edge weights W_(j->i) into that agent.
+
+    For a row that collaborates, the BEV also shows what the partners add: the cells only their
+    points occupy and where they are. `others_only` (bool over that agent's ground truth) dashes
+    the cars only partners see."""
     from benchmark.bev import unpack_dense
     from benchmark.plots import plot_edge_weights, render_bev_detections
+    from models.registry import METHODS
 
-    on_teacher = row.job.input_grid == "teacher"
-    frame = test_set.cached_frame(p.dataset_index, teacher=on_teacher)
-    packed = frame.teacher_packed if on_teacher else frame.occupancy_packed
+    collaborates = METHODS[row.method].collaboration != "none"
+    frame = test_set.cached_frame(p.dataset_index, teacher=True)
+    own = unpack_dense(frame.occupancy_packed[:1], config.grid)[0]
+    everyone = unpack_dense(frame.teacher_packed[:1], config.grid)[0]
     ego = int(frame.agent_indices[0])
+    xy = frame.lidar_i_SE3_lidar_j[0, :, :2, 3]  # every agent's position in the ego's frame
+    partners = {str(int(k)): xy[j] for j, k in enumerate(frame.agent_indices) if j > 0}
     render_bev_detections(
         results_dir / f"bev_{row.key}.png",
         gt_boxes=frame.boxes_of(0),
         pred_boxes=p.boxes[0],
         pred_scores=p.scores[0],
-        occupancy=unpack_dense(packed[:1], config.grid)[0],
+        occupancy=own,
+        partner_occupancy=everyone if collaborates else None,
+        partner_positions=partners if collaborates else None,
+        gt_others_only=others_only,
         extent_m=config.grid.x_half_range_m,
         title=f"{row.label}: test frame {p.dataset_index}, agent {ego}",
     )
@@ -100,6 +118,7 @@ def _render_row(results_dir: Path, row: Row, p, test_set, config: BenchConfig) -
             p.edge_weights[0],
             agent_labels=[str(int(k)) for k in frame.agent_indices],
             ego_label=str(ego),
+            agent_positions=xy,
             extent_m=config.grid.x_half_range_m,
             title=f"{row.label}: W_(j->i) of agent {ego}, test frame {p.dataset_index}",
         )
@@ -204,7 +223,10 @@ def score_rows(
             f"{hidden}{nbytes} B/frame"
         )
         if not row.late and len(preds) > showcase:
-            _render_row(results_dir, row, preds[showcase], test_set, config)
+            hidden_cars = None
+            if others_only is not None:  # the showcase's first agent's entry
+                hidden_cars = others_only[sum(len(q.boxes) for q in preds[:showcase])]
+            _render_row(results_dir, row, preds[showcase], test_set, config, hidden_cars)
     plot_ap_vs_bandwidth(results, results_dir / "ap_vs_bandwidth.png")
     if kd_pairs(results):  # Table 3: the strategies send the same bytes; bars tell them apart
         plot_kd_gain(results, results_dir / "kd_gain.png")

@@ -9,11 +9,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from bench_fixtures import TABLE1_NETWORKS
+from matplotlib.colors import to_rgb
+from matplotlib.image import imread
 
 from benchmark.detections_file import read_detections
 from benchmark.evaluate import evaluate_detections, subset_matches
+from benchmark.plots import PARTNER_CELL_COLOUR
 from benchmark.report import signed
 from v2xsim import V2XSim
 from v2xsim.cli import main
@@ -104,6 +108,12 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
         assert "of the lower-bound → upper-bound gap at AP@0.5 (the paper: 83 %)" in text
     for picture in ("ap_vs_bandwidth.png", "bev_disconet.png", "edge_weights_disconet.png"):
         assert (out / "all" / picture).stat().st_size > 1000
+    # a collaborating row's BEV shows the cells only partners' points fill; the lower-bound's not
+    partner_cells = np.array(to_rgb(PARTNER_CELL_COLOUR))
+    for row, shown in (("disconet", True), ("upper-bound", True), ("lower-bound", False)):
+        image = imread(out / "all" / f"bev_{row}.png")[..., :3]
+        blue = int((np.abs(image - partner_cells) < 0.02).all(axis=-1).sum())
+        assert (blue > 100) == shown, (row, blue)
     # every row's detections file, re-scored without the networks, gives the row's AP exactly
     for r in doc["results"]:
         run = read_detections(out / "all" / f"detections_{r['extra']['row']}.json")

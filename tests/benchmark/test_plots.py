@@ -144,6 +144,42 @@ def test_bev_detections_draw_green_truth_and_red_predictions(tmp_path):
         )
 
 
+def test_bev_detections_show_what_the_partners_add(tmp_path):
+    """The holistic grid's cells the own scan leaves empty are light blue, the partners blue
+    triangles, the cars only partners see dashed; without them the picture has no blue."""
+    own = np.zeros((64, 64), dtype=np.uint8)
+    own[:, :20] = 1
+    everyone = own.copy()
+    everyone[:, 40:] = 1  # only the partners' points reach the right third
+    gt = np.array([[-20.0, 0.0, 2.0, 4.5, 0.0], [20.0, 0.0, 2.0, 4.5, 0.0]])
+    kwargs = dict(gt_boxes=gt, pred_boxes=np.zeros((0, 5)), occupancy=own)
+    plain = imread(render_bev_detections(tmp_path / "plain.png", **kwargs))
+    shown = imread(
+        render_bev_detections(
+            tmp_path / "partners.png", partner_occupancy=everyone,
+            partner_positions={"2": (25.0, 10.0)}, gt_others_only=np.array([False, True]),
+            **kwargs,
+        )
+    )  # fmt: skip
+    light_blue = (0x8F / 255, 0xC1 / 255, 0xE3 / 255)
+    blue = (0x1F / 255, 0x5F / 255, 0xA8 / 255)
+    assert _count_colour(plain, light_blue, 0.05) == 0 and _count_colour(plain, blue, 0.05) == 0
+    assert _count_colour(shown, light_blue, 0.05) > 5000  # a third of the axes
+    assert _count_colour(shown, blue, 0.05) > 10  # the partner's triangle and its name
+    grey = (0.45, 0.45, 0.45)
+    own_cells = _count_colour(plain, grey, 0.03)  # the own scan stays as it was (+ legend)
+    assert own_cells > 5000 and abs(_count_colour(shown, grey, 0.03) - own_cells) < 0.01 * own_cells
+    # the hidden car's box (right, below the legend) is dashed: fewer green pixels than solid
+    green = (0x1A / 255, 0x9E / 255, 0x3A / 255)
+    height, width = shown.shape[:2]
+    band = (slice(int(0.35 * height), int(0.65 * height)), slice(width // 2, width))
+    assert 0 < _count_colour(shown[band], green) < 0.8 * _count_colour(plain[band], green)
+    with pytest.raises(ValueError, match="gt_others_only has 1 values for 2 boxes"):
+        render_bev_detections(tmp_path / "x.png", gt_others_only=np.array([True]), **kwargs)
+    with pytest.raises(ValueError, match=r"partner_occupancy's grid \(32, 32\)"):
+        render_bev_detections(tmp_path / "x.png", partner_occupancy=np.ones((32, 32)), **kwargs)
+
+
 def test_edge_weights(tmp_path):
     h = w = 32
     logits = np.stack(
@@ -158,6 +194,15 @@ def test_edge_weights(tmp_path):
         plot_edge_weights(tmp_path / "bad.png", weights, agent_labels=["1"])
     with pytest.raises(ValueError, match=r"\(A, h, w\)"):
         plot_edge_weights(tmp_path / "bad.png", weights[0])
+    # with the agents' positions each panel marks the ego (black) and its sender (white)
+    positions = np.array([[0.0, 0.0], [20.0, 20.0], [-20.0, 10.0]])
+    marked = imread(plot_edge_weights(tmp_path / "marked.png", weights, agent_positions=positions))
+    white, black = (1.0, 1.0, 1.0), (0.0, 0.0, 0.0)
+    panels = imread(out)
+    assert _count_colour(marked, white, 0.02) > _count_colour(panels, white, 0.02) + 20
+    assert _count_colour(marked, black, 0.1) > _count_colour(panels, black, 0.1) + 20
+    with pytest.raises(ValueError, match=r"agent_positions must have shape \(3, 2\)"):
+        plot_edge_weights(tmp_path / "bad.png", weights, agent_positions=positions[:2])
 
 
 def test_precision_recall(tmp_path):
