@@ -44,13 +44,18 @@ def predict_row(
     )
 
 
-def _showcase_frame(test_set, limit: int = 50) -> int:
-    """Index of the early test frame whose first agent has the most ground-truth boxes."""
-    best, best_n = 0, -1
+def _showcase_frame(test_set, others_only: list[np.ndarray] | None = None, limit: int = 50) -> int:
+    """Index of the early test frame whose first agent has the most cars only its partners see
+    (`others_only`, one mask per entry in `benchmark.inference.entries` order), then the most
+    ground truth: the pictures should show what collaboration is for."""
+    best, best_key, entry = 0, (-1, -1), 0
     for i in range(min(limit, len(test_set))):
-        n = len(test_set.frame_labels(i).boxes_of(0))
-        if n > best_n:
-            best, best_n = i, n
+        labels = test_set.frame_labels(i)
+        hidden = int(np.count_nonzero(others_only[entry])) if others_only is not None else 0
+        key = (hidden, len(labels.boxes_of(0)))
+        if key > best_key:
+            best, best_key = i, key
+        entry += labels.num_agents
     return best
 
 
@@ -157,7 +162,7 @@ def score_rows(
     preds_by_net: dict[tuple[str, str], list] = {}
     keys_by_net: dict[tuple[str, str], list[tuple[str, int]]] = {}  # rows of a network share them
     results = []
-    showcase = _showcase_frame(test_set)
+    showcase = _showcase_frame(test_set, others_only)
     results_dir.mkdir(parents=True, exist_ok=True)
     for row in rows:
         key = (row.job.run_name, row.method)

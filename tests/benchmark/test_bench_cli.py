@@ -160,6 +160,8 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
     for name in ("upper-bound", "disconet"):
         assert again["train_seconds"][name] == pytest.approx(first["train_seconds"][name], rel=0.2)
         assert again["train_seconds"][name] > 0
+    for row in single["results"]:  # and each row says how long its network trained
+        assert row["extra"]["train_seconds"] == again["train_seconds"][row["extra"]["row"]]
 
     # the paper's V2VNet row (the reference code's zero state) trains beside Table 1's networks
     # in the same --out, and leaves their checkpoints valid (a model setting would not)
