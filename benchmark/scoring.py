@@ -86,19 +86,21 @@ def _render_row(
     p,
     test_set,
     config: BenchConfig,
+    detections,
     others_only: np.ndarray | None = None,
 ) -> None:
     """A row's pictures of the showcase frame `p`: its first agent's BEV with the ground truth
-    and the detections, and (for a graph) the edge weights W_(j->i) into that agent.
+    and the row's `detections` there (a `FrameDetections`: after late fusion for a "+ late"
+    row), and (for a graph) the edge weights W_(j->i) into that agent.
 
-    For a row that collaborates, the BEV also shows what the partners add: the cells only their
-    points occupy and where they are. `others_only` (bool over that agent's ground truth) dashes
-    the cars only partners see."""
+    The BEV also shows what the partners add: for a row that fuses points or features, the cells
+    only their points occupy; for that and a "+ late" row, where the partners are.
+    `others_only` (bool over that agent's ground truth) dashes the cars only partners see."""
     from benchmark.bev import unpack_dense
     from benchmark.plots import plot_edge_weights, render_bev_detections
     from models.registry import METHODS
 
-    collaborates = METHODS[row.method].collaboration != "none"
+    fuses_inputs = METHODS[row.method].collaboration != "none"
     frame = test_set.cached_frame(p.dataset_index, teacher=True)
     own = unpack_dense(frame.occupancy_packed[:1], config.grid)[0]
     everyone = unpack_dense(frame.teacher_packed[:1], config.grid)[0]
@@ -108,16 +110,16 @@ def _render_row(
     render_bev_detections(
         results_dir / f"bev_{row.key}.png",
         gt_boxes=frame.boxes_of(0),
-        pred_boxes=p.boxes[0],
-        pred_scores=p.scores[0],
+        pred_boxes=detections.boxes,
+        pred_scores=detections.scores,
         occupancy=own,
-        partner_occupancy=everyone if collaborates else None,
-        partner_positions=partners if collaborates else None,
+        partner_occupancy=everyone if fuses_inputs else None,
+        partner_positions=partners if fuses_inputs or row.late else None,
         gt_others_only=others_only,
         extent_m=config.grid.x_half_range_m,
         title=f"{row.label}: test frame {p.dataset_index}, agent {ego}",
     )
-    if p.edge_weights is not None:
+    if p.edge_weights is not None and not row.late:
         plot_edge_weights(
             results_dir / f"edge_weights_{row.key}.png",
             p.edge_weights[0],
@@ -227,11 +229,13 @@ def score_rows(
             f"  {row.label}: AP@0.5 {100 * result.ap_50:.1f}, AP@0.7 {100 * result.ap_70:.1f}, "
             f"{hidden}{nbytes} B/frame"
         )
-        if not row.late and len(preds) > showcase:
-            hidden_cars = None
-            if others_only is not None:  # the showcase's first agent's entry
-                hidden_cars = others_only[sum(len(q.boxes) for q in preds[:showcase])]
-            _render_row(results_dir, row, preds[showcase], test_set, config, hidden_cars)
+        if len(preds) > showcase:
+            entry = sum(len(q.boxes) for q in preds[:showcase])  # the showcase's first agent
+            hidden_cars = None if others_only is None else others_only[entry]
+            _render_row(
+                results_dir, row, preds[showcase], test_set, config, s.detections[entry],
+                hidden_cars,
+            )  # fmt: skip
     plot_ap_vs_bandwidth(results, results_dir / "ap_vs_bandwidth.png")
     if kd_pairs(results):  # Table 3: the strategies send the same bytes; bars tell them apart
         plot_kd_gain(results, results_dir / "kd_gain.png")

@@ -17,7 +17,7 @@ from matplotlib.image import imread
 
 from benchmark.detections_file import read_detections
 from benchmark.evaluate import evaluate_detections, subset_matches
-from benchmark.plots import PARTNER_CELL_COLOUR
+from benchmark.plots import PARTNER_CELL_COLOUR, PARTNER_COLOUR
 from benchmark.report import signed
 from v2xsim import V2XSim
 from v2xsim.cli import main
@@ -110,10 +110,20 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
         assert (out / "all" / picture).stat().st_size > 1000
     # a collaborating row's BEV shows the cells only partners' points fill; the lower-bound's not
     partner_cells = np.array(to_rgb(PARTNER_CELL_COLOUR))
-    for row, shown in (("disconet", True), ("upper-bound", True), ("lower-bound", False)):
+    partners = np.array(to_rgb(PARTNER_COLOUR))
+    for row, cells, marks in (
+        ("disconet", True, True),
+        ("upper-bound", True, True),
+        ("lower-bound+late", False, True),  # partners' boxes, not their points
+        ("lower-bound", False, False),
+    ):
         image = imread(out / "all" / f"bev_{row}.png")[..., :3]
         blue = int((np.abs(image - partner_cells) < 0.02).all(axis=-1).sum())
-        assert (blue > 100) == shown, (row, blue)
+        assert (blue > 100) == cells, (row, blue)
+        assert ((np.abs(image - partners) < 0.05).all(axis=-1).sum() > 10) == marks, row
+    assert (out / "all" / "bev_upper-bound+late.png").is_file()  # every row has its BEV
+    weights = sorted(p.name for p in (out / "all").glob("edge_weights_*.png"))
+    assert weights == ["edge_weights_disconet-r16.png", "edge_weights_disconet.png"]
     # every row's detections file, re-scored without the networks, gives the row's AP exactly
     for r in doc["results"]:
         run = read_detections(out / "all" / f"detections_{r['extra']['row']}.json")
