@@ -75,9 +75,10 @@ def generate_and_time(args: argparse.Namespace) -> None:
         result = generate_dataset(source, options)
         seconds = time.perf_counter() - t0
         m = result.marker
+        ran_on = "Ray" if args.backend == "ray" else f"workers {args.workers}"  # Ray: its CPUs
         print(
             f"generate: {m['scenes']} scenes, {m['frames']} frames, {m['scans']} scans, "
-            f"workers {args.workers}: {seconds:.1f} s ({seconds / m['scenes']:.2f} s/scene, "
+            f"{ran_on}: {seconds:.1f} s ({seconds / m['scenes']:.2f} s/scene, "
             f"{m['scans'] / seconds:.1f} scans/s, {m['frames'] / seconds:.1f} frames/s), "
             f"disk {disk_bytes(out) / 2**20:.1f} MiB"
         )

@@ -54,3 +54,21 @@ def test_a_bad_value_is_one_line_and_exit_2(argv, says, tmp_path):
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and says in lines[0], run.stderr
     assert lines[0].startswith(f"{argv[0]}: error: ")
+
+
+@pytest.mark.parametrize(
+    ("flags", "ran_on"), [(["--workers", "2"], "workers 2:"), (["--backend", "ray"], "Ray:")]
+)
+def test_bench_generate_says_where_the_scenes_ran(flags, ran_on):
+    """Under --backend ray, Ray runs a job per CPU whatever --workers says: the line says Ray."""
+    if "ray" in flags:
+        pytest.importorskip("ray")
+    run = subprocess.run(
+        [
+            sys.executable, str(SCRIPTS / "bench_generate.py"), "--scenes", "2", "--frames", "2",
+            "--no-progress", "--table-scenes", "1", "--table-frames", "2", *flags,
+        ],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "generate: 2 scenes, 4 frames, " in run.stdout and ran_on in run.stdout
