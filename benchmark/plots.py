@@ -310,7 +310,7 @@ def render_bev_detections(
             raise ValueError(f"gt_others_only has {hidden.shape[0]} values for {gt.shape[0]} boxes")
     if extent_m <= 0:
         raise ValueError(f"extent_m must be > 0, got {extent_m}")
-    fig = Figure(figsize=(6.4, 6.4))
+    fig = Figure(figsize=(8.4, 6.4))  # the legend beside the axes, not over the points
     ax = fig.add_subplot(1, 1, 1)
     own = None if occupancy is None else _bev_cells(occupancy, "occupancy")
     layers: list[tuple[np.ndarray, str, str]] = []
@@ -360,7 +360,7 @@ def render_bev_detections(
     if partner_occupancy is not None:  # which colour is whose points only matters beside the other
         handles += [Patch(color=colour, label=label) for _, colour, label in layers]
     if len(handles) > 1:  # more than "this agent"
-        ax.legend(handles=handles, loc="upper right", fontsize=8, framealpha=0.8)
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     return _save(fig, out_path)
 
 
