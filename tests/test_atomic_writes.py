@@ -37,7 +37,7 @@ SAVE_FUNCTIONS = {
 
 
 def _is_write_mode(call: ast.Call) -> bool:
-    modes = [a for a in call.args[1:2]] + [k.value for k in call.keywords if k.arg == "mode"]
+    modes = [*call.args[1:2], *(k.value for k in call.keywords if k.arg == "mode")]
     return any(
         isinstance(m, ast.Constant) and isinstance(m.value, str) and set(m.value) & set("wax")
         for m in modes
