@@ -22,7 +22,7 @@ import torch.distributed as dist
 from torch.utils.data import DataLoader, DistributedSampler
 from tqdm import tqdm
 
-from benchmark.configs import BenchConfig
+from benchmark.configs import BenchConfig, TrainConfig
 from benchmark.data import FrameBatch, FrameDataset, collate_frames
 from benchmark.hardware import (
     machine_name,
@@ -506,46 +506,48 @@ def _save_epoch(
     )
 
 
-@deterministic_algorithms()
-def train_job(
+@dataclass
+class _Training:
+    """What one network's training loop works with, built in the order the random stream is
+    drawn (the network, then the teacher, then a resumed run's state), so a resume draws what
+    the uninterrupted run drew."""
+
+    model: torch.nn.Module
+    net: torch.nn.Module  #: the model, or its DDP wrapper
+    teacher: torch.nn.Module | None
+    optimizer: torch.optim.Optimizer
+    scheduler: torch.optim.lr_scheduler.MultiStepLR
+    sampler: DistributedSampler
+    loader: DataLoader
+    steps: int  #: optimiser steps an epoch
+    anchors_hwk5: torch.Tensor
+    step_precision: str  #: what this machine trains in (`benchmark.hardware`)
+    epoch_losses: list[float]
+
+
+def _check_batch_split(batch_frames: int, info: DistInfo) -> None:
+    if batch_frames % info.world_size:
+        # each process takes batch_frames / world_size frames a step: a remainder would train
+        # another batch than the config says (and than a single process trains)
+        raise ValueError(
+            f"train.batch_frames={batch_frames} does not split over {info.world_size} "
+            "processes; run a number of processes that divides it, or set "
+            "train.batch_frames to a multiple of it"
+        )
+
+
+def _start_training(
     job: TrainJob,
     config: BenchConfig,
     train_set: FrameDataset,
     out_dir: Path,
-    seed: int = 0,
-    resume: bool = False,
-    stop_after_epochs: int | None = None,
-    progress: bool = True,
-    dist_info: DistInfo | None = None,
-    on_epoch_end: Callable[[int, float], None] | None = None,
-    progress_position: int = 0,
-    keep_epochs: bool = False,
-) -> TrainResult:
-    """Train `job` to `config.train.epochs` epochs, checkpointing each; reuse a finished one.
-
-    `stop_after_epochs` stops after that many epochs of this call (what a kill leaves behind);
-    `resume` continues an unfinished checkpoint, without it one is an error (never overwritten).
-    `progress_position`: the progress bar's line (`benchmark.scheduler` trains several at once).
-    `keep_epochs`: also keep each epoch's weights (`epoch_snapshot_path`, about the size of the
-    weights each); they change nothing in the training or its checkpoint.
-    """
-    import time
-
-    info = dist_info or setup_distributed()
+    seed: int,
+    info: DistInfo,
+    ckpt: dict | None,
+    path: Path,
+) -> _Training:
+    """The network, optimiser, schedule, teacher and data order, fresh or from `ckpt`."""
     tc = config.train
-    if tc.batch_frames % info.world_size:
-        # each process takes batch_frames / world_size frames a step: a remainder would train
-        # another batch than the config says (and than a single process trains)
-        raise ValueError(
-            f"train.batch_frames={tc.batch_frames} does not split over {info.world_size} "
-            "processes; run a number of processes that divides it, or set "
-            "train.batch_frames to a multiple of it"
-        )
-    path = checkpoint_path(out_dir, job.run_name)
-    start_epoch, ckpt, finished = _reuse_or_resume(path, config, job, seed, resume)
-    if finished is not None:
-        return finished
-
     _seed_everything(seed)
     step_precision = training_precision(tc.autocast_bf16, info.device)
     memory_format = (
@@ -578,8 +580,113 @@ def train_job(
     anchors_hwk5 = head_anchors(train_set).to(info.device)  # the corner loss decodes boxes
     need_teacher_grid = job.input_grid == INPUT_TEACHER or teacher is not None
     train_set.with_teacher = need_teacher_grid  # skip unpacking grids nobody reads
+    return _Training(
+        model=model,
+        net=net,
+        teacher=teacher,
+        optimizer=optimizer,
+        scheduler=scheduler,
+        sampler=sampler,
+        loader=loader,
+        steps=steps,
+        anchors_hwk5=anchors_hwk5,
+        step_precision=step_precision,
+        epoch_losses=epoch_losses,
+    )
 
-    precision, machine = step_precision, machine_name(info.device)
+
+def _train_step(
+    run: _Training,
+    job: TrainJob,
+    tc: TrainConfig,
+    batch: FrameBatch,
+    epoch: int,
+    step: int,
+    device: torch.device,
+) -> tuple[float, dict[str, float]]:
+    """One optimiser step on `batch`: (its loss, the loss's parts for the progress bar)."""
+    batch = batch.to(device)
+    with _autocast(run.step_precision, device):
+        out = run.net(input_bev(batch, job.input_grid), batch.agent_mask, batch.lidar_i_SE3_lidar_j)
+        t_out = None
+        if run.teacher is not None:
+            with torch.no_grad():
+                t_out = run.teacher(batch.teacher_bev, batch.agent_mask, batch.lidar_i_SE3_lidar_j)
+    loss, parts = compute_loss(
+        _float_output(out),
+        batch,
+        _float_output(t_out),
+        job.kd_layers,
+        kd_weight(tc.lambda_kd, tc.kd_warmup_epochs, epoch, step, run.steps),
+        tc.box_loss,
+        tc.box_weight,
+        run.anchors_hwk5,
+        kd_car_weight=tc.kd_car_weight,
+        det_loss_norm=tc.det_loss_norm,
+    )
+    run.optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    run.optimizer.step()
+    value = float(loss.detach())
+    if not math.isfinite(value):
+        raise ValueError(f"{job.run_name}: loss became {value} at epoch {epoch + 1} step {step}")
+    return value, parts
+
+
+def _train_epoch(
+    run: _Training, job: TrainJob, tc: TrainConfig, epoch: int, info: DistInfo, bar: tqdm
+) -> float:
+    """One epoch (at most `run.steps` steps); the mean loss over every process's steps."""
+    run.sampler.set_epoch(epoch)
+    run.net.train()
+    total, count = 0.0, 0
+    for step, batch in enumerate(run.loader):
+        if step >= run.steps:
+            break
+        value, parts = _train_step(run, job, tc, batch, epoch, step, info.device)
+        total += value
+        count += 1
+        bar.set_postfix(loss=f"{value:.4f}", **{k: f"{v:.4f}" for k, v in parts.items()})
+        bar.update(1)
+    run.scheduler.step()
+    return _mean_across_ranks(total, count, info)
+
+
+@deterministic_algorithms()
+def train_job(
+    job: TrainJob,
+    config: BenchConfig,
+    train_set: FrameDataset,
+    out_dir: Path,
+    seed: int = 0,
+    resume: bool = False,
+    stop_after_epochs: int | None = None,
+    progress: bool = True,
+    dist_info: DistInfo | None = None,
+    on_epoch_end: Callable[[int, float], None] | None = None,
+    progress_position: int = 0,
+    keep_epochs: bool = False,
+) -> TrainResult:
+    """Train `job` to `config.train.epochs` epochs, checkpointing each; reuse a finished one.
+
+    `stop_after_epochs` stops after that many epochs of this call (what a kill leaves behind);
+    `resume` continues an unfinished checkpoint, without it one is an error (never overwritten).
+    `progress_position`: the progress bar's line (`benchmark.scheduler` trains several at once).
+    `keep_epochs`: also keep each epoch's weights (`epoch_snapshot_path`, about the size of the
+    weights each); they change nothing in the training or its checkpoint.
+    """
+    import time
+
+    info = dist_info or setup_distributed()
+    tc = config.train
+    _check_batch_split(tc.batch_frames, info)
+    path = checkpoint_path(out_dir, job.run_name)
+    start_epoch, ckpt, finished = _reuse_or_resume(path, config, job, seed, resume)
+    if finished is not None:
+        return finished
+    run = _start_training(job, config, train_set, out_dir, seed, info, ckpt, path)
+
+    precision, machine = run.step_precision, machine_name(info.device)
     if ckpt is not None and ckpt.get("precision") not in (None, precision):
         precision = f"{ckpt['precision']}, resumed in {precision}"  # a resume on another machine
     t0 = time.perf_counter()
@@ -588,69 +695,39 @@ def train_job(
     for epoch in range(start_epoch, tc.epochs):
         if stop_after_epochs is not None and done_here >= stop_after_epochs:
             break
-        sampler.set_epoch(epoch)
-        net.train()
-        total, count = 0.0, 0
         bar = tqdm(
-            total=steps,
+            total=run.steps,
             desc=f"{job.run_name} epoch {epoch + 1}/{tc.epochs}",
             unit="step",
             disable=not (progress and info.is_main),
             leave=False,
             position=progress_position,
         )
-        for step, batch in enumerate(loader):
-            if step >= steps:
-                break
-            batch = batch.to(info.device)
-            with _autocast(step_precision, info.device):
-                out = net(
-                    input_bev(batch, job.input_grid), batch.agent_mask, batch.lidar_i_SE3_lidar_j
-                )
-                t_out = None
-                if teacher is not None:
-                    with torch.no_grad():
-                        t_out = teacher(
-                            batch.teacher_bev, batch.agent_mask, batch.lidar_i_SE3_lidar_j
-                        )
-            loss, parts = compute_loss(
-                _float_output(out),
-                batch,
-                _float_output(t_out),
-                job.kd_layers,
-                kd_weight(tc.lambda_kd, tc.kd_warmup_epochs, epoch, step, steps),
-                tc.box_loss,
-                tc.box_weight,
-                anchors_hwk5,
-                kd_car_weight=tc.kd_car_weight,
-                det_loss_norm=tc.det_loss_norm,
-            )
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
-            value = float(loss.detach())
-            if not math.isfinite(value):
-                raise ValueError(
-                    f"{job.run_name}: loss became {value} at epoch {epoch + 1} step {step}"
-                )
-            total += value
-            count += 1
-            bar.set_postfix(loss=f"{value:.4f}", **{k: f"{v:.4f}" for k, v in parts.items()})
-            bar.update(1)
-        bar.close()
-        scheduler.step()
-        mean_loss = _mean_across_ranks(total, count, info)
-        epoch_losses.append(mean_loss)
+        try:
+            mean_loss = _train_epoch(run, job, tc, epoch, info, bar)
+        finally:
+            bar.close()
+        run.epoch_losses.append(mean_loss)
         done_here += 1
         if info.is_main:
             state = {
                 "precision": precision,
                 "machine": machine,
                 "epoch": epoch + 1,
-                "epoch_losses": epoch_losses,
+                "epoch_losses": run.epoch_losses,
                 "train_seconds": earlier_seconds + time.perf_counter() - t0,
             }
-            _save_epoch(out_dir, job, config, seed, model, optimizer, scheduler, state, keep_epochs)
+            _save_epoch(
+                out_dir,
+                job,
+                config,
+                seed,
+                run.model,
+                run.optimizer,
+                run.scheduler,
+                state,
+                keep_epochs,
+            )
         _barrier(info)
         if on_epoch_end is not None:
             on_epoch_end(epoch + 1, mean_loss)
@@ -658,7 +735,7 @@ def train_job(
     return TrainResult(
         path,
         start_epoch + done_here,
-        epoch_losses,
+        run.epoch_losses,
         seconds=seconds,
         recorded_seconds=earlier_seconds + seconds,
         resumed_from=start_epoch,
