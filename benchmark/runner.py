@@ -421,6 +421,7 @@ def run_bench(
     from benchmark.train import setup_distributed
     from benchmark.visibility import seen_by_self
     from v2xsim.constants import DEFAULT_DATAROOT, DEFAULT_VERSION
+    from v2xsim.provenance import package_version, source_revision
 
     dataroot = Path(dataroot) if dataroot is not None else DEFAULT_DATAROOT
     version = version or DEFAULT_VERSION
@@ -517,7 +518,11 @@ def run_bench(
         # what each network was trained with and on (None: an older checkpoint)
         "network_precision": {name: r.precision for name, r in trained.items()},
         "network_machine": {name: r.machine for name, r in trained.items()},
+        "network_revision": {name: r.revision for name, r in trained.items()},
         "torch": torch.__version__,
+        # the code that trained (where it trained here) and scored, `v2xsim.provenance`
+        "v2xsim": package_version(),
+        "source_revision": source_revision(),
         "total_seconds": time.perf_counter() - t0,
     }
     _write_report(target, results, results_dir, config, meta, data, len(test_set), say)

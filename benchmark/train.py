@@ -32,6 +32,7 @@ from benchmark.hardware import (
 )
 from models.config import ModelConfig
 from v2xsim.files import atomic_output
+from v2xsim.provenance import source_revision
 
 CHECKPOINT_FORMAT = 1
 #: which occupancy grid a network reads
@@ -81,6 +82,9 @@ class TrainResult:
     #: written before they were recorded)
     precision: str | None = None
     machine: str | None = None
+    #: the code that trained it (`v2xsim.provenance.source_revision`; None: not a git checkout,
+    #: or a checkpoint written before it was recorded)
+    revision: str | None = None
     resumed_from: int = 0  #: the epochs a checkpoint already held when this call went on from it
 
     def describe(self) -> str:
@@ -419,6 +423,7 @@ def _reuse_or_resume(
             threads=ckpt.get("threads"),
             precision=ckpt.get("precision"),
             machine=ckpt.get("machine"),
+            revision=ckpt.get("source_revision"),
         )
         return int(ckpt["epoch"]), ckpt, finished
     if not resume:
@@ -477,7 +482,7 @@ def _save_epoch(
 ) -> None:
     """The checkpoint after an epoch (atomically: a kill leaves the last whole one), and with
     `keep_epochs` that epoch's weights beside it. `state`: precision, machine, epoch,
-    epoch_losses and train_seconds."""
+    epoch_losses, train_seconds and source_revision."""
     identity = {
         "format": CHECKPOINT_FORMAT,
         "config_name": config.name,
@@ -488,6 +493,7 @@ def _save_epoch(
         "threads": torch.get_num_threads(),  # its last digits depend on it
         "precision": state["precision"],  # and on this
         "machine": state["machine"],
+        "source_revision": state["source_revision"],
         "epoch": state["epoch"],
         "epoch_losses": state["epoch_losses"],
         "model": model.state_dict(),
@@ -689,6 +695,9 @@ def train_job(
     precision, machine = run.step_precision, machine_name(info.device)
     if ckpt is not None and ckpt.get("precision") not in (None, precision):
         precision = f"{ckpt['precision']}, resumed in {precision}"  # a resume on another machine
+    revision = source_revision() if info.is_main else None
+    if ckpt is not None and ckpt.get("source_revision") not in (None, revision):
+        revision = f"{ckpt['source_revision']}, resumed at {revision or 'unknown code'}"
     t0 = time.perf_counter()
     earlier_seconds = float((ckpt or {}).get("train_seconds") or 0.0)  # before a resume
     done_here = 0
@@ -713,6 +722,7 @@ def train_job(
             state = {
                 "precision": precision,
                 "machine": machine,
+                "source_revision": revision,
                 "epoch": epoch + 1,
                 "epoch_losses": run.epoch_losses,
                 "train_seconds": earlier_seconds + time.perf_counter() - t0,
@@ -742,6 +752,7 @@ def train_job(
         threads=torch.get_num_threads(),
         precision=precision,
         machine=machine,
+        revision=revision,
     )
 
 

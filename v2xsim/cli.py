@@ -42,8 +42,29 @@ class OneLineErrorParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+def version_line() -> str:
+    """`v2xsim --version`: the package version, and the commit when run from a checkout."""
+    from v2xsim.provenance import package_version, source_revision
+
+    revision = source_revision()
+    return f"v2xsim {package_version()}" + (f" (commit {revision})" if revision else "")
+
+
+class _VersionAction(argparse.Action):
+    """`--version`, asking git only when it is given (not on every command)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs) -> None:
+        kwargs.setdefault("help", "print the version (and commit) and exit")
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None) -> NoReturn:
+        print(version_line())  # on stdout, as argparse's own version action
+        parser.exit(0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineErrorParser(prog="v2xsim", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineErrorParser)
     sub.required = True
     for name, (module_name, help_text) in SUBCOMMANDS.items():

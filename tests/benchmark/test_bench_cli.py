@@ -167,6 +167,13 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
     assert again["network_threads"] == {"upper-bound": 1, "disconet": 1}
     assert again["network_precision"] == {"upper-bound": "float32", "disconet": "float32"}
     assert set(again["network_machine"]) == {"upper-bound", "disconet"}
+    # which code trained each network (in its checkpoint, trained in worker processes) and
+    # which code scored them: here the same checkout
+    from v2xsim.provenance import package_version, source_revision
+
+    assert first["v2xsim"] == again["v2xsim"] == package_version()
+    assert first["source_revision"] == again["source_revision"] == source_revision()
+    assert again["network_revision"] == {n: source_revision() for n in ("upper-bound", "disconet")}
     for name in ("upper-bound", "disconet"):
         assert again["train_seconds"][name] == pytest.approx(first["train_seconds"][name], rel=0.2)
         assert again["train_seconds"][name] > 0

@@ -645,3 +645,28 @@ def test_predict_feeds_each_network_its_grid_and_keeps_each_frames_edge_weights(
             np.testing.assert_array_equal(p.edge_weights, out.edge_weights[f, :n, :n].numpy())
         first_only = predict(model, test, job.input_grid, 0.5, 0.5, progress=False)
         assert first_only[0].edge_weights is not None and first_only[1].edge_weights is None
+
+
+def test_the_checkpoint_records_the_code_that_trained_it_and_a_resume_on_other_code(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A network's checkpoint names the commit that trained it, so a later rescoring run can
+    say which code its networks came from; a resume on another commit says both."""
+    from benchmark import train
+
+    torch.set_num_threads(1)
+    data = _train_set(tmp_path, TWO_EPOCHS)
+    job = JobFactory(TWO_EPOCHS, "fake").plain("lower-bound")
+    monkeypatch.setattr(train, "source_revision", lambda: "aaaaaaaaaaaa")
+    first = train_job(
+        job, TWO_EPOCHS, data, tmp_path / "b", seed=3, progress=False, stop_after_epochs=1
+    )
+    assert first.revision == "aaaaaaaaaaaa"
+    saved = torch.load(first.checkpoint, map_location="cpu", weights_only=False)
+    assert saved["source_revision"] == "aaaaaaaaaaaa"
+
+    monkeypatch.setattr(train, "source_revision", lambda: "bbbbbbbbbbbb+dirty")
+    resumed = train_job(job, TWO_EPOCHS, data, tmp_path / "b", seed=3, resume=True, progress=False)
+    assert resumed.revision == "aaaaaaaaaaaa, resumed at bbbbbbbbbbbb+dirty"
+    reused = train_job(job, TWO_EPOCHS, data, tmp_path / "b", seed=3, progress=False)
+    assert reused.reused and reused.revision == resumed.revision
