@@ -39,6 +39,7 @@ def message_bytes_per_frame(
 
     check_method_name(method_name)
     spec = METHODS[method_name]
+    config = spec.pinned(config)  # what its network is built from (its rounds, compression)
     if late:
         if num_boxes is None or num_boxes < 0:
             raise ValueError(f"late fusion needs num_boxes >= 0, got {num_boxes!r}")

@@ -211,3 +211,29 @@ def test_spawned_workers_load_the_plugins_of_the_bench(tmp_path: Path, monkeypat
     done = scheduler.train_all(order, config, data, tmp_path / "two", progress=False, jobs=2)
     assert list(done) == ["gated-mean", "lower-bound"]
     assert all(r.epochs == 1 and not r.reused for r in done.values())
+
+
+def test_a_method_that_pins_its_rounds_or_compression_is_counted_as_it_is_built() -> None:
+    """The bytes in the results table come from the method's pinned settings, as its network
+    is built (the count read the config's 3 V2VNet rounds for a method pinned to 1, and the
+    config's compression for one pinned to 16x, while the network sent 1 round / 16x)."""
+    from models.collaboration.v2vnet import V2VNetFusion
+
+    one_round = dataclasses.replace(
+        METHODS["v2vnet"], name="v2vnet-one-round", fixed_settings=(("v2v_rounds", 1),)
+    )
+    squeezed = dataclasses.replace(
+        METHODS["mean"], name="mean-r16", fixed_settings=(("compression_ratio", 16),)
+    )
+    register_method(one_round)
+    register_method(squeezed)
+    config = JobFactory(SMOKE, "data").model_config
+    assert config.v2v_rounds == 3 and config.compression_ratio == 1
+    three = message_bytes_per_frame("v2vnet", config=config)
+    assert message_bytes_per_frame("v2vnet-one-round", config=config) == three // 3
+    model = registry.build_model("v2vnet-one-round", config=config)
+    assert isinstance(model.collaboration, V2VNetFusion)
+    assert model.message_bytes == three // 3
+    mean = message_bytes_per_frame("mean", config=config)
+    assert message_bytes_per_frame("mean-r16", config=config) == mean // 16
+    assert registry.build_model("mean-r16", config=config).message_bytes == mean // 16
