@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from matplotlib.colors import to_rgb
 from matplotlib.image import imread
 from matplotlib.text import Text
 
+from benchmark import plots
 from benchmark.evaluate import precision_recall_curve
 from benchmark.plots import (
+    OWN_CELL_COLOUR,
+    PARTNER_CELL_COLOUR,
+    PARTNER_COLOUR,
     ap_vs_bandwidth_figure,
     plot_ap_vs_bandwidth,
     plot_edge_weights,
@@ -38,6 +43,28 @@ def _is_png(path) -> bool:
 
 def _count_colour(image: np.ndarray, rgb: tuple[float, float, float], tol: float = 0.12) -> int:
     return int((np.abs(image[..., :3] - np.array(rgb)) < tol).all(axis=-1).sum())
+
+
+@pytest.fixture
+def saved_figures(monkeypatch) -> list:
+    """Every figure `benchmark.plots` saves during the test, in order (to read its artists)."""
+    figures = []
+    save = plots._save
+
+    def keep(fig, out_path):
+        figures.append(fig)
+        return save(fig, out_path)
+
+    monkeypatch.setattr(plots, "_save", keep)
+    return figures
+
+
+def _colour_at(fig, ax, x: float, y: float) -> np.ndarray:
+    """RGB the drawn figure has at the data point (x, y) of `ax`."""
+    fig.canvas.draw()
+    image = np.asarray(fig.canvas.buffer_rgba())[..., :3] / 255.0
+    col, row = ax.transData.transform((x, y))
+    return image[image.shape[0] - 1 - int(row), int(col)]
 
 
 def test_ap_vs_bandwidth(tmp_path):
@@ -180,6 +207,70 @@ def test_bev_detections_show_what_the_partners_add(tmp_path):
         render_bev_detections(tmp_path / "x.png", partner_occupancy=np.ones((32, 32)), **kwargs)
 
 
+def test_bev_cells_are_coloured_where_their_points_are(tmp_path, saved_figures):
+    """Each cell gets its owner's colour at its own place: the (C, H, W) grids collapsed over
+    the heights, [row = y, col = x]; empty cells stay white; without an own grid every cell of
+    the holistic one is the partners'."""
+    own = np.zeros((3, 32, 32), dtype=np.uint8)
+    own[2, :16, :10] = 1  # y < 0, x < -12 m, in the top height slice only
+    everyone = own.copy()
+    everyone[0, 16:, 20:] = 1  # y > 0, x > 8 m: only the partners' points, the lowest slice
+    kwargs = dict(gt_boxes=np.zeros((0, 5)), pred_boxes=np.zeros((0, 5)))
+    render_bev_detections(
+        tmp_path / "both.png", occupancy=own, partner_occupancy=everyone, **kwargs
+    )
+    render_bev_detections(tmp_path / "partners.png", partner_occupancy=everyone, **kwargs)
+    render_bev_detections(tmp_path / "own.png", occupancy=own, **kwargs)
+    both, partners_only, own_only = ((fig, fig.axes[0]) for fig in saved_figures)
+    grey, light_blue, white = to_rgb(OWN_CELL_COLOUR), to_rgb(PARTNER_CELL_COLOUR), (1, 1, 1)
+    for (fig, ax), expected in (
+        (both, {(-22, -16): grey, (22, 16): light_blue, (22, -16): white, (-22, 16): white}),
+        (partners_only, {(-22, -16): light_blue, (22, 16): light_blue, (22, -16): white}),
+        (own_only, {(-22, -16): grey, (22, 16): white, (-22, 16): white}),
+    ):
+        for (x, y), rgb in expected.items():
+            np.testing.assert_allclose(_colour_at(fig, ax, x, y), rgb, atol=0.02, err_msg=(x, y))
+
+
+def test_bev_legend_counts_names_and_stands_beside_the_axes(tmp_path, saved_figures):
+    """The legend counts the solid and the dashed ground truth apart, names the partners once
+    (one partner or more), the two cell colours only where partners' cells are drawn, and stands
+    right of the axes; the partners' triangles are at their (x, y); no legend for the ego alone."""
+    gt = np.array([[-20.0, 0.0, 2.0, 4.5, 0.0], [20.0, 0.0, 2.0, 4.5, 0.0], [0, 20, 2, 4.5, 0]])
+    kwargs = dict(
+        gt_boxes=gt, pred_boxes=gt[:1] + 0.2, occupancy=np.ones((8, 8)),
+        partner_positions={"2": (25.0, 10.0), "3": (-5.0, 20.0)},
+        gt_others_only=np.array([False, True, True]),
+    )  # fmt: skip
+    render_bev_detections(tmp_path / "a.png", partner_occupancy=np.ones((8, 8)), **kwargs)
+    one_partner = {**kwargs, "partner_positions": {"2": (25.0, 10.0)}}
+    render_bev_detections(tmp_path / "b.png", **one_partner)  # "+ late": no partners' cells
+    render_bev_detections(tmp_path / "c.png", gt_boxes=gt[:0], pred_boxes=gt[:0])
+    cells, late, empty = saved_figures
+    ax = cells.axes[0]
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert texts == [
+        "ground truth (1)",
+        "ground truth only partners see (2)",
+        "prediction (1)",
+        "this agent",
+        "partners",
+        "partners' points",
+        "own points",
+    ]
+    assert [t.get_text() for t in late.axes[0].get_legend().get_texts()] == texts[:5]
+    assert empty.axes[0].get_legend() is None
+    marks = [
+        (line.get_xdata()[0], line.get_ydata()[0])
+        for line in ax.get_lines()
+        if to_rgb(line.get_color()) == to_rgb(PARTNER_COLOUR)
+    ]
+    assert marks == [(25.0, 10.0), (-5.0, 20.0)]
+    cells.canvas.draw()
+    renderer = cells.canvas.get_renderer()
+    assert ax.get_legend().get_window_extent(renderer).x0 > ax.get_window_extent(renderer).x1
+
+
 def test_edge_weights(tmp_path):
     h = w = 32
     logits = np.stack(
@@ -203,6 +294,27 @@ def test_edge_weights(tmp_path):
     assert _count_colour(marked, black, 0.1) > _count_colour(panels, black, 0.1) + 20
     with pytest.raises(ValueError, match=r"agent_positions must have shape \(3, 2\)"):
         plot_edge_weights(tmp_path / "bad.png", weights, agent_positions=positions[:2])
+
+
+def test_edge_weight_panels_mark_the_receiver_black_and_their_own_sender_white(
+    tmp_path, saved_figures
+):
+    """Panel j: a black triangle at the receiver i (the origin), a white one at j's (x, y), none
+    on i's own panel; a sender beyond the grid leaves the panel's extent as it is."""
+    weights = np.full((3, 16, 16), 1 / 3)
+    positions = np.array([[0.0, 0.0], [20.0, -12.0], [50.0, 10.0]])  # agent 3: off the grid
+    plot_edge_weights(tmp_path / "w.png", weights, agent_positions=positions)
+    (fig,) = saved_figures
+    panels = fig.axes[:3]  # then the colour bar's
+    for k, ax in enumerate(panels):
+        marks = {
+            colour: [(line.get_xdata()[0], line.get_ydata()[0])
+                     for line in ax.get_lines() if to_rgb(line.get_color()) == rgb]
+            for colour, rgb in (("black", (0, 0, 0)), ("white", (1, 1, 1)))
+        }  # fmt: skip
+        assert marks["black"] == [(0.0, 0.0)], k
+        assert marks["white"] == ([] if k == 0 else [tuple(positions[k])]), k
+        assert ax.get_xlim() == (-32.0, 32.0) and ax.get_ylim() == (-32.0, 32.0), k
 
 
 def test_precision_recall(tmp_path):
