@@ -53,6 +53,13 @@ def _bench(capsys, *args: str) -> tuple[int, str, str]:
 
 
 @pytest.mark.slow
+def _axes_right_edge(image: np.ndarray) -> int:
+    """The pixel column of a picture's axes' right spine: the last column as dark as the
+    spines for most of their height (the legend beside the axes has a light frame)."""
+    dark = (image.sum(axis=-1) < 0.3).sum(axis=0)
+    return int(np.flatnonzero(dark > 0.5 * dark.max())[-1])
+
+
 def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "bench"
     rc, stdout, err = _bench(
@@ -118,8 +125,10 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
         ("lower-bound", False, False),
     ):
         image = imread(out / "all" / f"bev_{row}.png")[..., :3]
-        blue = int((np.abs(image - partner_cells) < 0.02).all(axis=-1).sum())
+        axes = image[:, : _axes_right_edge(image)]  # the cells, not the legend's patch of them
+        blue = int((np.abs(axes - partner_cells) < 0.02).all(axis=-1).sum())
         assert (blue > 100) == cells, (row, blue)
+        # the triangles, or the legend's (the smoke grid's 64 m may leave the partners outside)
         assert ((np.abs(image - partners) < 0.05).all(axis=-1).sum() > 10) == marks, row
     assert (out / "all" / "bev_upper-bound+late.png").is_file()  # every row has its BEV
     weights = sorted(p.name for p in (out / "all").glob("edge_weights_*.png"))
