@@ -6,11 +6,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from benchmark.configs import BenchConfig, EvalConfig
 from benchmark.plan import Row
+
+if TYPE_CHECKING:
+    from benchmark.inference import Scores
+    from benchmark.report import MethodResult
 
 
 def load_row_network(row: Row, config: BenchConfig, out: Path, epoch: int | None = None):
@@ -131,6 +136,61 @@ def _render_row(
         )
 
 
+def _method_result(
+    row: Row,
+    s: Scores,
+    mean_points: float,
+    seed: int,
+    train_seconds: dict[str, float] | None,
+) -> MethodResult:
+    """A row's `MethodResult` from its scores `s` (`benchmark.inference.Scores`): Table 1's
+    columns, and in `extra` what the row was (network, seed, training time) and its AP on the
+    cars only partners see where they were counted."""
+    from benchmark.report import MethodResult
+    from models.registry import METHODS
+
+    spec = METHODS[row.method]
+    result = MethodResult(
+        method=row.method,
+        label=row.label,
+        early=spec.collaboration == "early",
+        intermediate=spec.collaboration == "intermediate",
+        late=row.late,
+        ap_50=float(s.ap.get(0.5, float("nan"))),
+        ap_70=float(s.ap.get(0.7, float("nan"))),
+        bytes_per_frame=row_bytes_per_frame(row, mean_points, s.boxes_sent_per_agent),
+        extra={
+            "row": row.key,
+            "network": row.job.describe(),
+            "seed": seed,
+            "entries": s.entries,
+            "mean_boxes_per_agent": s.boxes_sent_per_agent,
+            "train_seconds": (train_seconds or {}).get(row.job.run_name),
+            "ap": {str(k): v for k, v in s.ap.items()},
+        },
+    )
+    if "ap_others_only" in s.extra:
+        result.extra["ap_others_only"] = {str(k): v for k, v in s.extra["ap_others_only"].items()}
+        result.extra["others_only_cars"] = s.extra["others_only_cars"]
+    return result
+
+
+def _result_line(result: MethodResult) -> str:
+    """The log line of a scored row."""
+    from benchmark.report import others_only_ap
+
+    hidden = ""
+    if "ap_others_only" in result.extra:
+        hidden = (
+            f"others only {100 * others_only_ap(result, 0.5):.1f} / "
+            f"{100 * others_only_ap(result, 0.7):.1f}, "
+        )
+    return (
+        f"  {result.label}: AP@0.5 {100 * result.ap_50:.1f}, AP@0.7 {100 * result.ap_70:.1f}, "
+        f"{hidden}{result.bytes_per_frame} B/frame"
+    )
+
+
 def score_rows(
     rows: list[Row],
     config: BenchConfig,
@@ -153,8 +213,7 @@ def score_rows(
     from benchmark.detections_file import detections_path, write_detections
     from benchmark.inference import entry_keys, score
     from benchmark.plots import plot_ap_vs_bandwidth, plot_kd_gain
-    from benchmark.report import MethodResult, kd_pairs, others_only_ap
-    from models.registry import METHODS
+    from benchmark.report import kd_pairs
 
     log = log or (lambda s: None)
     ec = config.eval
@@ -193,42 +252,9 @@ def score_rows(
             others_only=others_only,
             meta={"seed": seed, "network": row.job.describe(), "config": config.name},
         )
-        spec = METHODS[row.method]
-        nbytes = row_bytes_per_frame(row, mean_points, s.boxes_sent_per_agent)
-        result = MethodResult(
-            method=row.method,
-            label=row.label,
-            early=spec.collaboration == "early",
-            intermediate=spec.collaboration == "intermediate",
-            late=row.late,
-            ap_50=float(s.ap.get(0.5, float("nan"))),
-            ap_70=float(s.ap.get(0.7, float("nan"))),
-            bytes_per_frame=nbytes,
-            extra={
-                "row": row.key,
-                "network": row.job.describe(),
-                "seed": seed,
-                "entries": s.entries,
-                "mean_boxes_per_agent": s.boxes_sent_per_agent,
-                "train_seconds": (train_seconds or {}).get(row.job.run_name),
-                "ap": {str(k): v for k, v in s.ap.items()},
-            },
-        )
-        hidden = ""
-        if "ap_others_only" in s.extra:
-            result.extra["ap_others_only"] = {
-                str(k): v for k, v in s.extra["ap_others_only"].items()
-            }
-            result.extra["others_only_cars"] = s.extra["others_only_cars"]
-            hidden = (
-                f"others only {100 * others_only_ap(result, 0.5):.1f} / "
-                f"{100 * others_only_ap(result, 0.7):.1f}, "
-            )
+        result = _method_result(row, s, mean_points, seed, train_seconds)
         results.append(result)
-        log(
-            f"  {row.label}: AP@0.5 {100 * result.ap_50:.1f}, AP@0.7 {100 * result.ap_70:.1f}, "
-            f"{hidden}{nbytes} B/frame"
-        )
+        log(_result_line(result))
         if len(preds) > showcase:
             entry = sum(len(q.boxes) for q in preds[:showcase])  # the showcase's first agent
             hidden_cars = None if others_only is None else others_only[entry]
