@@ -122,19 +122,34 @@ def _part_labels(fig: Figure, ax, labels: Sequence) -> None:
         )  # fmt: skip
 
 
-def plot_ap_vs_bandwidth(results: Sequence[MethodResult], out_path: Path) -> Path:
+def plot_ap_vs_bandwidth(
+    results: Sequence[MethodResult],
+    out_path: Path,
+    spread: Sequence[tuple[float, float]] | None = None,
+    note: str = "",
+) -> Path:
     """AP@0.5 and AP@0.7 (two panels) against bytes per frame on a log x-axis, as paper Fig. 5.
 
     Methods that send nothing (the lower-bound) are dashed horizontal lines; every other method
     is a dot with its label, labels that would overlap moved apart. Rows with a NaN AP are left
-    out of that panel.
+    out of that panel. `spread` (one (AP@0.5, AP@0.7) pair a row, fractions, e.g. the standard
+    deviation over seeds) draws each dot's error bar and each line's band (NaN: none); `note`
+    is added to the panels' titles, e.g. "mean ± sd over 8 seeds".
     """
-    fig = ap_vs_bandwidth_figure(results)
+    fig = ap_vs_bandwidth_figure(results, spread, note)
     return _save(fig, out_path)
 
 
-def ap_vs_bandwidth_figure(results: Sequence[MethodResult]) -> Figure:
+def ap_vs_bandwidth_figure(
+    results: Sequence[MethodResult],
+    spread: Sequence[tuple[float, float]] | None = None,
+    note: str = "",
+) -> Figure:
     """The figure `plot_ap_vs_bandwidth` writes."""
+    if spread is not None and len(spread) != len(results):
+        raise ValueError(f"spread has {len(spread)} pairs for {len(results)} rows; give one a row")
+    half = {id(r): spread[k] if spread is not None else (math.nan, math.nan)
+            for k, r in enumerate(results)}  # fmt: skip
     fig = Figure(figsize=(11, 4.6), dpi=DPI)
     FigureCanvasAgg(fig)
     sending = [r for r in results if r.bytes_per_frame > 0]
@@ -156,10 +171,12 @@ def ap_vs_bandwidth_figure(results: Sequence[MethodResult]) -> Figure:
         ax.set_xscale("log")
         ax.set_xlim(*x_range)
         for r in silent:
-            ap = getattr(r, key)
+            ap, err = getattr(r, key), half[id(r)][panel]
             if math.isnan(ap):
                 continue
             ax.axhline(100 * ap, ls="--", color="0.35", lw=1.2)
+            if math.isfinite(err) and err > 0:
+                ax.axhspan(100 * (ap - err), 100 * (ap + err), color="0.35", alpha=0.12, lw=0)
             ax.text(
                 x_range[0] * 1.3, 100 * ap, f" {r.label} (0 B)", va="bottom", fontsize=8,
                 color="0.25",
@@ -172,6 +189,12 @@ def ap_vs_bandwidth_figure(results: Sequence[MethodResult]) -> Figure:
             colour = colours[k % len(colours)]
             marker = markers[(k // len(colours)) % len(markers)]
             ax.scatter([r.bytes_per_frame], [100 * ap], s=46, color=colour, marker=marker, zorder=3)
+            err = half[id(r)][panel]
+            if math.isfinite(err) and err > 0:
+                ax.errorbar(
+                    [r.bytes_per_frame], [100 * ap], yerr=[100 * err], fmt="none",
+                    ecolor=colour, elinewidth=1.2, capsize=3, zorder=2,
+                )  # fmt: skip
             labels.append(ax.annotate(
                 r.label, (r.bytes_per_frame, 100 * ap), xytext=(5, 4), textcoords="offset points",
                 fontsize=8, color=colour,
@@ -184,7 +207,7 @@ def ap_vs_bandwidth_figure(results: Sequence[MethodResult]) -> Figure:
         ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: _decimal_bytes(v)))
         ax.set_xlabel("communication volume: bytes one agent sends per frame (log scale)")
         ax.set_ylabel(f"{name} (%)")
-        ax.set_title(f"({'ab'[panel]}) {name}")
+        ax.set_title(f"({'ab'[panel]}) {name}" + (f", {note}" if note else ""))
         ax.grid(True, which="major", alpha=0.3)
     fig.tight_layout()
     for ax, labels in panels:  # after the layout: it fixes where the dots are on the canvas

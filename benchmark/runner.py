@@ -589,11 +589,11 @@ def run_bench_seeds(
     if not setup_distributed().is_main:
         return 0
     summary = summarize_seeds(folders)
-    json_path, md_path = write_seed_summary(
+    json_path, md_path, png_path = write_seed_summary(
         summary, results_folder(out, target, config_name, overrides, scored, split)
     )
     log(summary_markdown(summary))
-    log(f"wrote {json_path} and {md_path}")
+    log(f"wrote {json_path}, {md_path} and {png_path}")
     return 0
 
 

@@ -41,6 +41,7 @@ from v2xsim.files import make_output_dir
 
 SEEDS_JSON = "seeds.json"
 SEEDS_MD = "seeds.md"
+SEEDS_PNG = "ap_vs_bandwidth.png"
 SEEDS_FORMAT = "v2xsim-bench-seeds/1"
 THRESHOLDS: tuple[str, ...] = ("ap_50", "ap_70")
 #: AP on the cars only other agents see (results.json rows' `extra["ap_others_only"]`)
@@ -421,8 +422,33 @@ def summary_markdown(summary: SeedSummary) -> str:
     return "\n".join(lines)
 
 
-def write_seed_summary(summary: SeedSummary, out_dir: str | Path) -> tuple[Path, Path]:
-    """`out_dir/seeds.json` and `out_dir/seeds.md`, written atomically."""
+def plot_seed_summary(summary: SeedSummary, out_path: str | Path) -> Path:
+    """AP against bytes a frame over the seeds (paper Fig. 5): each row's mean, with the
+    standard deviation over seeds as its error bar (none for one seed)."""
+    from benchmark.plots import plot_ap_vs_bandwidth
+
+    rows = [
+        MethodResult(
+            method=r.key,
+            label=r.label,
+            early=False,
+            intermediate=False,
+            late=False,
+            ap_50=r.mean("ap_50"),
+            ap_70=r.mean("ap_70"),
+            bytes_per_frame=int(round(r.bytes_per_frame)),
+        )
+        for r in summary.rows
+    ]
+    spread = [(r.std("ap_50"), r.std("ap_70")) for r in summary.rows]
+    n = len(summary.seeds)
+    note = f"mean ± sd over {n} seeds" if n > 1 else "one seed"
+    return plot_ap_vs_bandwidth(rows, Path(out_path), spread, note)
+
+
+def write_seed_summary(summary: SeedSummary, out_dir: str | Path) -> tuple[Path, Path, Path]:
+    """`out_dir/seeds.json`, `out_dir/seeds.md` and the AP-against-bandwidth picture
+    `out_dir/ap_vs_bandwidth.png`, written atomically."""
     out = Path(out_dir)
     make_output_dir(out)
     doc = {
@@ -449,4 +475,4 @@ def write_seed_summary(summary: SeedSummary, out_dir: str | Path) -> tuple[Path,
     json_path, md_path = out / SEEDS_JSON, out / SEEDS_MD
     write_text_atomic(json_path, json.dumps(json_safe(doc), indent=2, ensure_ascii=False) + "\n")
     write_text_atomic(md_path, summary_markdown(summary))
-    return json_path, md_path
+    return json_path, md_path, plot_seed_summary(summary, out / SEEDS_PNG)

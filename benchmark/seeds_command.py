@@ -19,7 +19,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "of one `bench METHOD --out DIR` per method; one per seed",
     )
     parser.add_argument(
-        "--out", default=None, help="write seeds.json and seeds.md into this folder"
+        "--out",
+        default=None,
+        help="write seeds.json, seeds.md and ap_vs_bandwidth.png (mean ± sd) into this folder",
     )
 
 
@@ -34,6 +36,6 @@ def run(args: argparse.Namespace) -> int:
     summary = summarize_seeds(args.results)
     print(summary_markdown(summary), flush=True)
     if args.out is not None:
-        json_path, md_path = write_seed_summary(summary, args.out)
-        print(f"wrote {json_path} and {md_path}")
+        json_path, md_path, png_path = write_seed_summary(summary, args.out)
+        print(f"wrote {json_path}, {md_path} and {png_path}")
     return 0

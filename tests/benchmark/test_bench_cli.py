@@ -402,6 +402,8 @@ def test_seeds_trains_each_seed_and_summarises(tiny_dataset: Path, tmp_path: Pat
     assert sorted(p.name for p in out.iterdir()) == ["cache", "lower-bound", "seed-0", "seed-1"]
     assert not (out / "seed-0" / "cache").exists()  # one cache for every seed
     doc = json.loads((out / "lower-bound" / "seeds.json").read_text())
+    picture = out / "lower-bound" / "ap_vs_bandwidth.png"  # the means with their spread
+    assert picture.stat().st_size > 1000 and f"and {picture}" in stdout
     assert doc["seeds"] == [0, 1] and [r["key"] for r in doc["rows"]] == [
         "lower-bound",
         "lower-bound+late",

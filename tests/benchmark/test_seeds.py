@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from benchmark.report import MethodResult, write_results
+from benchmark.report import MethodResult, read_results, write_results
 from benchmark.seeds import PAPER_CHAIN, summarize_seeds, summary_markdown, write_seed_summary
 from v2xsim.cli import main
 
@@ -131,7 +131,7 @@ def test_written_summary_is_strict_json(tmp_path: Path) -> None:
     summary = summarize_seeds([one.parent])  # a folder works as well as its results.json
     (link,) = summary.chain  # members missing from the results are skipped, not fatal
     assert (link.upper, link.lower) == ("disconet", "lower-bound") and link.holds("ap_50") == 0
-    json_path, md_path = write_seed_summary(summary, tmp_path / "out")
+    json_path, md_path, _ = write_seed_summary(summary, tmp_path / "out")
     doc = json.loads(json_path.read_text())  # no NaN literal: strict parsers read it
     assert doc["format"] == "v2xsim-bench-seeds/1" and doc["seeds"] == [0]
     assert doc["chain"][0]["ap_50_interval"] == [None, None] and doc["interval_level"] == 0.95
@@ -280,7 +280,10 @@ def test_seeds_command(tmp_path: Path, capsys) -> None:
     out = capsys.readouterr().out
     assert rc == 0 and "## The paper's ordering, seed by seed" in out
     assert (tmp_path / "summary" / "seeds.md").read_text() in out
-    assert f"wrote {tmp_path / 'summary' / 'seeds.json'} and " in out
+    summary = tmp_path / "summary"
+    wrote = f"wrote {summary / 'seeds.json'}, {summary / 'seeds.md'} and "
+    assert wrote + f"{summary / 'ap_vs_bandwidth.png'}" in out
+    assert (summary / "ap_vs_bandwidth.png").stat().st_size > 1000
     rc = main(["seeds", str(paths[0]), str(paths[0])])
     err = capsys.readouterr().err
     assert rc == 2 and "is seed 0 again" in err and len(err.strip().splitlines()) == 1
@@ -388,3 +391,59 @@ def test_a_seed_folder_counts_the_precision_of_every_part(tmp_path: Path) -> Non
     assert summarize_seeds([mixed, plain]).seeds == (1, 1)
     with pytest.raises(ValueError, match="is seed 1 again"):
         summarize_seeds([plain, folder("plain-again", "float32")])
+
+
+def test_the_summary_pictures_each_rows_mean_ap_with_its_spread_over_seeds(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """ap_vs_bandwidth.png beside seeds.md: each sending row's mean AP at its bytes a frame with
+    the standard deviation over seeds as its error bar; a row that sends nothing, its line with
+    a band of that width."""
+    from matplotlib.collections import LineCollection
+
+    from benchmark import plots
+
+    figures = []
+    save = plots._save
+    monkeypatch.setattr(plots, "_save", lambda fig, out: (figures.append(fig), save(fig, out))[1])
+    runs = []
+    for seed, ap in ((0, 0.90), (1, 0.94), (2, 0.86)):
+        rows = [
+            MethodResult("disconet", "DiscoNet", False, True, False, ap, ap - 0.1, 131_072),
+            MethodResult("v2vnet", "V2VNet", False, True, False, ap - 0.02, ap, 393_216),
+            MethodResult("lower-bound", "Lower-bound", False, False, False, ap - 0.2, 0.5, 0),
+        ]
+        for r in rows:
+            r.extra["row"] = r.method
+        meta = {"target": "all", "seed": seed, "dataset_fingerprint": "d1"}
+        runs.append(
+            write_results(rows, tmp_path / f"s{seed}", config_name="cpu", config=CONFIG, meta=meta)[
+                0
+            ]
+        )
+    *_, png = write_seed_summary(summarize_seeds(runs), tmp_path / "out")
+    assert png == tmp_path / "out" / "ap_vs_bandwidth.png" and png.read_bytes()[:4] == b"\x89PNG"
+    (fig,) = figures
+    for panel, (title, bars, band) in enumerate(
+        (
+            ("(a) AP@IoU 0.5, mean ± sd over 3 seeds", [(86.0, 94.0), (84.0, 92.0)], (66.0, 74.0)),
+            ("(b) AP@IoU 0.7, mean ± sd over 3 seeds", [(76.0, 84.0), (86.0, 94.0)], None),
+        )
+    ):
+        ax = fig.axes[panel]
+        assert ax.get_title() == title
+        drawn = [
+            (float(seg[:, 0].mean()), float(seg[:, 1].min()), float(seg[:, 1].max()))
+            for c in ax.collections
+            if isinstance(c, LineCollection)
+            for seg in c.get_segments()
+        ]  # each error bar at its row's bytes, mean ± sd (in %)
+        assert [x for x, _, _ in drawn] == [131_072, 393_216]
+        assert [(lo, hi) for _, lo, hi in drawn] == [pytest.approx(b) for b in bars]
+        spans = [(p.get_y(), p.get_y() + p.get_height()) for p in ax.patches]  # data y
+        if band is None:  # the lower-bound's AP@0.7 is the same on every seed: no band
+            assert spans == []
+        else:
+            assert spans == [pytest.approx(band)]
+    with pytest.raises(ValueError, match="one a row"):
+        plots.ap_vs_bandwidth_figure(read_results(runs[0]), [(0.1, 0.1)])
