@@ -131,13 +131,32 @@ def plot_ap_vs_bandwidth(
     """AP@0.5 and AP@0.7 (two panels) against bytes per frame on a log x-axis, as paper Fig. 5.
 
     Methods that send nothing (the lower-bound) are dashed horizontal lines; every other method
-    is a dot with its label, labels that would overlap moved apart. Rows with a NaN AP are left
+    is a dot with its label, labels that would overlap moved apart, dots of rows that send the
+    same bytes a little apart around them (`DODGE_DECADES`). Rows with a NaN AP are left
     out of that panel. `spread` (one (AP@0.5, AP@0.7) pair a row, fractions, e.g. the standard
     deviation over seeds) draws each dot's error bar and each line's band (NaN: none); `note`
     is added to the panels' titles, e.g. "mean ± sd over 8 seeds".
     """
     fig = ap_vs_bandwidth_figure(results, spread, note)
     return _save(fig, out_path)
+
+
+#: rows that send the same bytes stand this far apart on the log axis (decades), around it
+DODGE_DECADES = 0.08
+
+
+def _dodged_bytes(rows: Sequence[MethodResult]) -> list[float]:
+    """Where each row's dot stands on the bytes axis: at its bytes, or, where rows send the
+    same bytes (DiscoNet and a V2VNet pinned to one round), side by side around them, in row
+    order, so that no dot hides another."""
+    groups: dict[int, list[int]] = {}
+    for k, r in enumerate(rows):
+        groups.setdefault(r.bytes_per_frame, []).append(k)
+    x = [float(r.bytes_per_frame) for r in rows]
+    for nbytes, members in groups.items():
+        for j, k in enumerate(members):
+            x[k] = nbytes * 10 ** (DODGE_DECADES * (j - (len(members) - 1) / 2))
+    return x
 
 
 def ap_vs_bandwidth_figure(
@@ -165,6 +184,7 @@ def ap_vs_bandwidth_figure(
         x_range = (1.0, 1e6)
     colours = [f"C{k}" for k in range(10)]
     markers = "osD^v"  # a new shape each time the ten colours come round again
+    x_at = _dodged_bytes(sending)
     panels = []
     for panel, (key, name) in enumerate((("ap_50", "AP@IoU 0.5"), ("ap_70", "AP@IoU 0.7"))):
         ax = fig.add_subplot(1, 2, panel + 1)
@@ -188,15 +208,16 @@ def ap_vs_bandwidth_figure(
                 continue
             colour = colours[k % len(colours)]
             marker = markers[(k // len(colours)) % len(markers)]
-            ax.scatter([r.bytes_per_frame], [100 * ap], s=46, color=colour, marker=marker, zorder=3)
+            x = x_at[k]
+            ax.scatter([x], [100 * ap], s=46, color=colour, marker=marker, zorder=3)
             err = half[id(r)][panel]
             if math.isfinite(err) and err > 0:
                 ax.errorbar(
-                    [r.bytes_per_frame], [100 * ap], yerr=[100 * err], fmt="none",
+                    [x], [100 * ap], yerr=[100 * err], fmt="none",
                     ecolor=colour, elinewidth=1.2, capsize=3, zorder=2,
                 )  # fmt: skip
             labels.append(ax.annotate(
-                r.label, (r.bytes_per_frame, 100 * ap), xytext=(5, 4), textcoords="offset points",
+                r.label, (x, 100 * ap), xytext=(5, 4), textcoords="offset points",
                 fontsize=8, color=colour,
             ))  # fmt: skip
         panels.append((ax, labels))

@@ -11,6 +11,7 @@ from matplotlib.text import Text
 from benchmark import plots
 from benchmark.evaluate import precision_recall_curve
 from benchmark.plots import (
+    DODGE_DECADES,
     OWN_CELL_COLOUR,
     PARTNER_CELL_COLOUR,
     PARTNER_COLOUR,
@@ -348,8 +349,19 @@ def test_ap_vs_bandwidth_draws_each_sending_row_on_a_log_axis_and_the_silent_one
     for ax, key in zip(fig.axes, ("ap_50", "ap_70"), strict=True):
         assert ax.get_xscale() == "log"
         shown = sending + ([nan_row] if key == "ap_70" else [])
-        dots = sorted(tuple(c.get_offsets()[0]) for c in ax.collections)
-        assert dots == sorted((r.bytes_per_frame, 100 * getattr(r, key)) for r in shown)
+        dots = {float(c.get_offsets()[0][1]): float(c.get_offsets()[0][0]) for c in ax.collections}
+        assert sorted(dots) == sorted(100 * getattr(r, key) for r in shown)
+        # each dot at its bytes; When2com and DiscoNet send the same, so they stand side by
+        # side, in row order, as far either side of their bytes on the log axis
+        apart = 10**DODGE_DECADES
+        for r in shown:
+            at = dots[100 * getattr(r, key)]
+            if r.method == "when2com":
+                assert at == pytest.approx(r.bytes_per_frame / apart**0.5)
+            elif r.method == "disconet":
+                assert at == pytest.approx(r.bytes_per_frame * apart**0.5)
+            else:
+                assert at == r.bytes_per_frame
         labels = {t.get_text() for t in ax.texts if not t.get_text().startswith(" ")}
         assert labels == {r.label for r in shown}
         lines = [line.get_ydata()[0] for line in ax.get_lines()]
