@@ -227,3 +227,59 @@ def test_score_rows_pictures_every_row_on_the_showcase_frames_first_agent(
         "lower-bound": (1, 2.0),
     }
     assert all(hidden is others_only[2] for _, _, hidden in rendered.values())
+
+
+def test_a_rows_result_holds_its_scores_its_networks_training_and_its_others_only_ap() -> None:
+    """`_method_result`: Table 1's columns from the row and its scores; in `extra` the row, its
+    network's training time (a "+ late" row and who2com are scored with another row's network),
+    the seed, and the AP on the cars only partners see where they were counted."""
+    import math
+
+    from benchmark.inference import Scores
+    from benchmark.scoring import _method_result
+
+    rows = {r.key: r for r in plan_rows("all", JobFactory(get_config("smoke"), "d"))}
+    hidden = {"ap_others_only": {0.5: 0.25, 0.7: 0.125}, "others_only_cars": 17}
+    s = Scores({0.5: 0.75, 0.7: 0.5}, 2.5, 12, hidden)
+    seconds = {"upper-bound": 50.0, "when2com": 40.0, "lower-bound": 30.0}
+    for key, flags, trained in (
+        ("upper-bound", (True, False, False), 50.0),
+        ("lower-bound+late", (False, False, True), 30.0),
+        ("who2com", (False, True, False), 40.0),
+        ("lower-bound", (False, False, False), 30.0),
+        ("disconet", (False, True, False), None),
+    ):
+        row = rows[key]
+        r = _method_result(row, s, 1000.6, 7, seconds)
+        assert (r.method, r.label, r.early, r.intermediate, r.late) == (
+            row.method, row.label, *flags
+        ), key  # fmt: skip
+        assert (r.ap_50, r.ap_70) == (0.75, 0.5)
+        assert r.bytes_per_frame == row_bytes_per_frame(row, 1000.6, 2.5)
+        assert r.extra == {
+            "row": key,
+            "network": row.job.describe(),
+            "seed": 7,
+            "entries": 12,
+            "mean_boxes_per_agent": 2.5,
+            "train_seconds": trained,
+            "ap": {"0.5": 0.75, "0.7": 0.5},
+            "ap_others_only": {"0.5": 0.25, "0.7": 0.125},
+            "others_only_cars": 17,
+        }, key
+    plain = _method_result(rows["disconet"], Scores({0.5: 0.75}, 0.0, 12), 1000.6, 7, None)
+    assert plain.ap_50 == 0.75 and math.isnan(plain.ap_70)
+    assert plain.extra["train_seconds"] is None
+    assert "ap_others_only" not in plain.extra and "others_only_cars" not in plain.extra
+
+
+def test_a_rows_log_line_gives_its_ap_its_others_only_ap_and_its_bytes() -> None:
+    from benchmark.report import MethodResult
+    from benchmark.scoring import _result_line
+
+    r = MethodResult("disconet", "DiscoNet", False, True, False, 0.5, 0.25, 1024, {})
+    assert _result_line(r) == "  DiscoNet: AP@0.5 50.0, AP@0.7 25.0, 1024 B/frame"
+    r.extra["ap_others_only"] = {"0.5": 0.125, "0.7": 0.07}
+    assert _result_line(r) == (
+        "  DiscoNet: AP@0.5 50.0, AP@0.7 25.0, others only 12.5 / 7.0, 1024 B/frame"
+    )

@@ -670,3 +670,127 @@ def test_the_checkpoint_records_the_code_that_trained_it_and_a_resume_on_other_c
     assert resumed.revision == "aaaaaaaaaaaa, resumed at bbbbbbbbbbbb+dirty"
     reused = train_job(job, TWO_EPOCHS, data, tmp_path / "b", seed=3, progress=False)
     assert reused.reused and reused.revision == resumed.revision
+
+
+def test_a_resume_on_the_same_code_or_of_an_older_checkpoint_names_one_revision(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Only a resume on other code names two commits: on the same code it is that commit, from
+    a checkpoint written before commits were recorded the resuming code's; a resume outside a
+    checkout says so in words, not "None"."""
+    from benchmark import train
+
+    torch.set_num_threads(1)
+    data = _train_set(tmp_path, TWO_EPOCHS)
+    job = JobFactory(TWO_EPOCHS, "fake").plain("lower-bound")
+
+    def resumed(out: Path, before: str, after: str | None, older: bool = False) -> str | None:
+        monkeypatch.setattr(train, "source_revision", lambda: before)
+        first = train_job(job, TWO_EPOCHS, data, out, seed=3, progress=False, stop_after_epochs=1)
+        if older:  # as written before the checkpoint named its code
+            ckpt = torch.load(first.checkpoint, map_location="cpu", weights_only=False)
+            del ckpt["source_revision"]
+            torch.save(ckpt, first.checkpoint)
+        monkeypatch.setattr(train, "source_revision", lambda: after)
+        return train_job(job, TWO_EPOCHS, data, out, seed=3, resume=True, progress=False).revision
+
+    a, b = "aaaaaaaaaaaa", "bbbbbbbbbbbb"
+    assert resumed(tmp_path / "same", a, a) == a
+    assert resumed(tmp_path / "older", a, b, older=True) == b
+    assert resumed(tmp_path / "wheel", a, None) == f"{a}, resumed at unknown code"
+
+
+def test_each_step_trains_with_its_kd_weight_of_the_warmup_also_on_resume(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A warm-up of 2 epochs of 2 steps: step s of epoch e trains with lambda_kd x (2e + s + 1)
+    / 4, a quarter at the first step, the whole at the ramp's last; a resume goes on from there."""
+    from benchmark import train
+
+    torch.set_num_threads(1)
+    tc = dataclasses.replace(TWO_EPOCHS.train, lambda_kd=8.0, kd_warmup_epochs=2)
+    config = dataclasses.replace(TWO_EPOCHS, train=tc)
+    data = _train_set(tmp_path, config)
+    job = JobFactory(config, "fake").plain("lower-bound")
+    weights: list[float] = []
+    loss = train.compute_loss
+
+    def watched(out, batch, t_out, layers, weight, *args, **kwargs):
+        weights.append(weight)
+        return loss(out, batch, t_out, layers, weight, *args, **kwargs)
+
+    monkeypatch.setattr(train, "compute_loss", watched)
+    train_job(job, config, data, tmp_path, progress=False, stop_after_epochs=1)
+    assert weights == [2.0, 4.0]
+    train_job(job, config, data, tmp_path, progress=False, resume=True)
+    assert weights == [2.0, 4.0, 6.0, 8.0]
+
+
+def test_each_epoch_draws_its_own_order_of_the_frames(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The frames come in the order the seed and the epoch fix (`DistributedSampler.set_epoch`):
+    each epoch its own shuffle, not the first epoch's again."""
+    from torch.utils.data import DistributedSampler
+
+    torch.set_num_threads(1)
+    config = dataclasses.replace(TWO_EPOCHS, train=dataclasses.replace(TWO_EPOCHS.train, epochs=3))
+    data = _train_set(tmp_path, config)
+    job = JobFactory(config, "fake").plain("lower-bound")
+    seen: list[int] = []
+    get = FrameDataset.__getitem__
+    monkeypatch.setattr(FrameDataset, "__getitem__", lambda self, i: seen.append(i) or get(self, i))
+    train_job(job, config, data, tmp_path, seed=3, progress=False)
+    per_epoch = config.train.batch_frames * config.train.steps_per_epoch
+    orders = []
+    for epoch in range(3):
+        sampler = DistributedSampler(data, num_replicas=1, rank=0, shuffle=True, seed=3)
+        sampler.set_epoch(epoch)
+        orders.append(list(sampler)[:per_epoch])
+    assert seen == [i for order in orders for i in order]
+    assert len({tuple(order) for order in orders}) > 1
+
+
+def test_an_epochs_loss_is_the_mean_of_its_steps_losses(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from benchmark import train
+
+    torch.set_num_threads(1)
+    data = _train_set(tmp_path, TWO_EPOCHS)
+    job = JobFactory(TWO_EPOCHS, "fake").plain("lower-bound")
+    values: list[float] = []
+    step = train._train_step
+
+    def watched(*args, **kwargs):
+        value, parts = step(*args, **kwargs)
+        values.append(value)
+        return value, parts
+
+    monkeypatch.setattr(train, "_train_step", watched)
+    result = train_job(job, TWO_EPOCHS, data, tmp_path, progress=False)
+    assert len(values) == 4 and values[0] != values[1]
+    assert result.epoch_losses == pytest.approx([np.mean(values[:2]), np.mean(values[2:])])
+
+
+@pytest.mark.parametrize("bad", [float("inf"), float("nan")])
+def test_a_loss_that_is_not_finite_stops_the_training_by_name(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, bad: float
+) -> None:
+    """An infinite loss is as fatal as a NaN one (its gradients make the weights NaN): the
+    training stops at that step, naming it, and writes no checkpoint of it."""
+    from benchmark import train
+
+    torch.set_num_threads(1)
+    data = _train_set(tmp_path, TWO_EPOCHS)
+    job = JobFactory(TWO_EPOCHS, "fake").plain("lower-bound")
+    loss = train.compute_loss
+
+    def broken(*args, **kwargs):
+        value, parts = loss(*args, **kwargs)
+        return value * bad, parts
+
+    monkeypatch.setattr(train, "compute_loss", broken)
+    with pytest.raises(ValueError, match=f"^lower-bound: loss became {bad} at epoch 1 step 0$"):
+        train_job(job, TWO_EPOCHS, data, tmp_path, progress=False)
+    assert not checkpoint_path(tmp_path, job.run_name).exists()
