@@ -167,15 +167,14 @@ def ap_vs_bandwidth_figure(
     """The figure `plot_ap_vs_bandwidth` writes."""
     if spread is not None and len(spread) != len(results):
         raise ValueError(f"spread has {len(spread)} pairs for {len(results)} rows; give one a row")
-    half = {id(r): spread[k] if spread is not None else (math.nan, math.nan)
-            for k, r in enumerate(results)}  # fmt: skip
+    errors = list(spread) if spread is not None else [(math.nan, math.nan)] * len(results)
     fig = Figure(figsize=(11, 4.6), dpi=DPI)
     FigureCanvasAgg(fig)
-    sending = [r for r in results if r.bytes_per_frame > 0]
-    silent = [r for r in results if r.bytes_per_frame <= 0]
+    sending = [(r, e) for r, e in zip(results, errors, strict=True) if r.bytes_per_frame > 0]
+    silent = [(r, e) for r, e in zip(results, errors, strict=True) if r.bytes_per_frame <= 0]
     if sending:
-        lo = min(r.bytes_per_frame for r in sending)
-        hi = max(r.bytes_per_frame for r in sending)
+        lo = min(r.bytes_per_frame for r, _ in sending)
+        hi = max(r.bytes_per_frame for r, _ in sending)
         x_range = (
             10 ** (math.floor(math.log10(lo)) - 0.3),
             10 ** (math.ceil(math.log10(hi)) + 0.3),
@@ -184,14 +183,14 @@ def ap_vs_bandwidth_figure(
         x_range = (1.0, 1e6)
     colours = [f"C{k}" for k in range(10)]
     markers = "osD^v"  # a new shape each time the ten colours come round again
-    x_at = _dodged_bytes(sending)
+    x_at = _dodged_bytes([r for r, _ in sending])
     panels = []
     for panel, (key, name) in enumerate((("ap_50", "AP@IoU 0.5"), ("ap_70", "AP@IoU 0.7"))):
         ax = fig.add_subplot(1, 2, panel + 1)
         ax.set_xscale("log")
         ax.set_xlim(*x_range)
-        for r in silent:
-            ap, err = getattr(r, key), half[id(r)][panel]
+        for r, row_errors in silent:
+            ap, err = getattr(r, key), row_errors[panel]
             if math.isnan(ap):
                 continue
             ax.axhline(100 * ap, ls="--", color="0.35", lw=1.2)
@@ -202,7 +201,7 @@ def ap_vs_bandwidth_figure(
                 color="0.25",
             )  # fmt: skip
         labels = []
-        for k, r in enumerate(sending):
+        for k, (r, row_errors) in enumerate(sending):
             ap = getattr(r, key)
             if math.isnan(ap):
                 continue
@@ -210,7 +209,7 @@ def ap_vs_bandwidth_figure(
             marker = markers[(k // len(colours)) % len(markers)]
             x = x_at[k]
             ax.scatter([x], [100 * ap], s=46, color=colour, marker=marker, zorder=3)
-            err = half[id(r)][panel]
+            err = row_errors[panel]
             if math.isfinite(err) and err > 0:
                 ax.errorbar(
                     [x], [100 * ap], yerr=[100 * err], fmt="none",
