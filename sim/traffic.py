@@ -25,6 +25,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from sim.config import SimConfig
+from sim.scratch import scratch_directory
 from sim.town import Town, sumo_home
 from sim.vehicles import CAR_MODELS, sumo_to_box, vtypes_xml
 
@@ -119,7 +120,7 @@ def run_random_trips(
     """
     home = sumo_home()
     script = home / "tools" / "randomTrips.py"
-    with tempfile.TemporaryDirectory(prefix="v2xsim_trips_") as tmp:
+    with scratch_directory("v2xsim_trips_") as tmp:
         folder = Path(tmp)
         args = [
             sys.executable, str(script),
@@ -314,7 +315,7 @@ class TrafficSim:
         if _ACTIVE:
             raise RuntimeError("a libsumo simulation is already running in this process")
         os.environ.setdefault("SUMO_HOME", str(sumo_home()))
-        self._tmp = tempfile.TemporaryDirectory(prefix="v2xsim_sumo_")
+        self._tmp = scratch_directory("v2xsim_sumo_")
         folder = Path(self._tmp.name)
         write_inputs(self.inputs, folder, self._net_path)
         libsumo.start(["sumo", "-c", str(folder / SUMOCFG_FILE)])

@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from sim.scratch import scratch_under
 from v2xsim.constants import (
     COMPLETE_MARKER,
     MAPS_DIR,
@@ -55,6 +56,12 @@ def fragment_path(dataroot: Path, scene_index: int) -> Path:
     return scenes_dir(dataroot) / f"{scene_index:06d}.json"
 
 
+def scratch_dir(dataroot: Path) -> Path:
+    """Where running scene jobs keep SUMO's files (`sim.scratch`): inside the output, so that
+    what a killed job leaves there is found and removed (`remove_temp_files`)."""
+    return dataroot / WORK_DIR / "scratch"
+
+
 def write_scene(
     dataroot: Path,
     source: SceneJobSource,
@@ -68,7 +75,8 @@ def write_scene(
     agents asked for) is a one-line `UserError` naming the scene.
     """
     try:
-        return _write_scene(dataroot, source, scene_index, annotation_range_m, on_frame)
+        with scratch_under(scratch_dir(dataroot)):
+            return _write_scene(dataroot, source, scene_index, annotation_range_m, on_frame)
     except RuntimeError as exc:
         message = str(exc)
         if not message.startswith(f"scene {scene_index}"):
@@ -135,8 +143,16 @@ def completed_scenes(dataroot: Path) -> set[int]:
 
 
 def remove_temp_files(dataroot: Path) -> int:
-    """Delete temporary files left by a killed writer (`.<name>.tmp-<pid>`); returns the count."""
+    """Delete temporary files left by a killed writer (`.<name>.tmp-<pid>`) and the SUMO
+    scratch folders of killed scene jobs; returns the count of files and folders removed.
+    Only call it while no scene job of `dataroot` runs."""
     removed = 0
+    scratch = scratch_dir(dataroot)
+    if scratch.is_dir():
+        for folder in sorted(scratch.iterdir()):
+            # a killed job's randomTrips.py may still be finishing in its folder: never fail
+            shutil.rmtree(folder, ignore_errors=True) if folder.is_dir() else folder.unlink()
+            removed += 1
     for top in (SAMPLES_DIR, PROVENANCE_DIR, MAPS_DIR, WORK_DIR):
         for dirpath, _, filenames in os.walk(dataroot / top):
             for name in filenames:

@@ -2,6 +2,8 @@
 
 import dataclasses
 import re
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -176,3 +178,55 @@ def test_vehicles_enter_at_full_speed(small_config):
     assert sim.step_s == pytest.approx(0.05) and state.time_s == pytest.approx(0.05)
     assert len(state.vehicle_ids) > 0.8 * cfg.traffic.vehicles  # a few wait for room
     assert np.median(state.speed_mps) > 0.5 * cfg.town.speed_limit_mps
+
+
+def test_sumo_files_go_to_the_named_scratch_folder_and_are_removed(small_config, tmp_path):
+    """randomTrips' and libsumo's files live in the folder `scratch_under` names while they are
+    needed (a killed process's are found there, not lost in the system's temp folder) and are
+    gone after; without a name they go to the system's temp folder."""
+    from sim.scratch import scratch_directory, scratch_root, scratch_under
+    from sim.traffic import TrafficSim
+
+    town = build_town(small_config.town, small_config.seed)
+    scratch = tmp_path / "scratch"
+    assert scratch_root() is None
+    with scratch_under(scratch) as folder:
+        assert folder == scratch and scratch_root() == scratch and scratch.is_dir()
+        inputs = scene_inputs(town, small_config, np.random.default_rng(3))  # randomTrips
+        assert list(scratch.iterdir()) == []
+        with TrafficSim(inputs, town.net_path) as sim:
+            (running,) = scratch.iterdir()
+            assert running.name.startswith("v2xsim_sumo_")
+            assert (running / "routes.rou.xml").read_text() == inputs.routes_xml
+            sim.step(1)
+        assert list(scratch.iterdir()) == []
+        with scratch_under(tmp_path / "inner"):
+            with scratch_directory("x_") as inner:
+                assert Path(inner).parent == tmp_path / "inner"
+        assert scratch_root() == scratch
+    assert scratch_root() is None
+    with scratch_directory("x_") as outside:
+        assert Path(outside).parent == Path(tempfile.gettempdir())
+
+
+def test_randomtrips_runs_in_the_scratch_folder(small_config, tmp_path, monkeypatch):
+    """run_random_trips' working folder is made in the scratch root."""
+    import subprocess
+
+    import sim.traffic as traffic
+    from sim.scratch import scratch_under
+
+    seen = []
+    real_run = subprocess.run
+
+    def spy(args, **kwargs):
+        seen.append(Path(kwargs["cwd"]))
+        return real_run(args, **kwargs)
+
+    monkeypatch.setattr(traffic.subprocess, "run", spy)
+    town = build_town(small_config.town, small_config.seed)
+    with scratch_under(tmp_path / "s"):
+        routes = run_random_trips(town.net_path, 10, 1, 50.0, 1.0)
+    assert routes and len(seen) == 1
+    assert seen[0].parent == tmp_path / "s" and seen[0].name.startswith("v2xsim_trips_")
+    assert not seen[0].exists()

@@ -15,6 +15,7 @@ from v2xsim.errors import UserError
 from v2xsim.generation import GenerateOptions, generate_dataset
 from v2xsim.sources import SyntheticSource
 from v2xsim.validation import validate_dataset
+from v2xsim.writer import remove_temp_files, scratch_dir
 
 
 class Interrupted(Exception):
@@ -66,6 +67,10 @@ def test_kill_and_resume_equals_uninterrupted(dataset_dir, tmp_path):
     samples = out / "samples" / "LIDAR_TOP_id_1"
     (samples / "scene_0002_0000.pcd.bin").write_bytes(b"\0" * 13)
     (samples / ".scene_0002_0001.pcd.bin.tmp-12345").write_bytes(b"\0" * 40)
+    # ... and the SUMO folder of the killed scene job (sim.scratch)
+    stale = scratch_dir(out) / "v2xsim_sumo_abcd1234"
+    stale.mkdir(parents=True)
+    (stale / "routes.rou.xml").write_text("<routes/>")
     assert not (out / "v1.0-trainval").exists()
     with pytest.raises(UserError, match="incomplete"):
         V2XSim("v1.0-trainval", out)
@@ -76,10 +81,13 @@ def test_kill_and_resume_equals_uninterrupted(dataset_dir, tmp_path):
         make_dataset(out, scenes=SCENES + 1, resume=True)
 
     calls = []
+
+    def resumed(summary):
+        calls.append(summary.scene_index)
+        assert not stale.exists() and not list(samples.glob(".*.tmp-*"))  # removed before
+
     generate_dataset(
-        SOURCE,
-        GenerateOptions(out_dir=out, scenes=SCENES, progress=False, resume=True),
-        lambda s: calls.append(s.scene_index),
+        SOURCE, GenerateOptions(out_dir=out, scenes=SCENES, progress=False, resume=True), resumed
     )
     assert sorted(calls) == [2, 3]  # the complete scenes were kept
     assert tree_digest(out) == tree_digest(dataset_dir)
@@ -88,6 +96,24 @@ def test_kill_and_resume_equals_uninterrupted(dataset_dir, tmp_path):
     assert tree_digest(out) == tree_digest(dataset_dir)
     with pytest.raises(UserError, match="differ from the dataset"):
         make_dataset(out, scenes=SCENES - 1, resume=True)
+
+
+def test_remove_temp_files_counts_temp_files_and_scratch_folders(tmp_path):
+    """What killed writers leave: `.<name>.tmp-<pid>` files anywhere in the dataset's folders
+    and SUMO folders in the scratch folder; everything else stays."""
+    samples = tmp_path / "samples" / "LIDAR_TOP_id_1"
+    samples.mkdir(parents=True)
+    (samples / ".a.pcd.bin.tmp-1").write_bytes(b"x")
+    (samples / "a.pcd.bin").write_bytes(b"x")
+    for name in ("v2xsim_sumo_1", "v2xsim_trips_2"):
+        (scratch_dir(tmp_path) / name).mkdir(parents=True)
+        (scratch_dir(tmp_path) / name / "trips.xml").write_text("<t/>")
+    (scratch_dir(tmp_path) / "stray").write_text("x")
+    assert remove_temp_files(tmp_path) == 4
+    assert [p.name for p in samples.iterdir()] == ["a.pcd.bin"]
+    assert list(scratch_dir(tmp_path).iterdir()) == []
+    assert remove_temp_files(tmp_path) == 0
+    assert remove_temp_files(tmp_path / "nothing-here") == 0
 
 
 def test_killed_while_cleaning_up(dataset_dir, tmp_path):

@@ -141,7 +141,9 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
     ]
     code = "import sys; from v2xsim.cli import main; sys.exit(main(sys.argv[1:]))"
     killed = tmp_path / "killed"
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    system_temp = tmp_path / "system-temp"  # the killed run's $TMPDIR
+    system_temp.mkdir()
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "TMPDIR": str(system_temp)}
     proc = subprocess.Popen(
         [sys.executable, "-c", code, "generate", *args, "--out", str(killed)],
         env=env,
@@ -159,6 +161,13 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not (killed / "v1.0-trainval").exists()
+    # the killed scene's SUMO files are in the output, where --resume removes them
+    assert not list(system_temp.glob("v2xsim_*"))
+    assert [p.name[:12] for p in (killed / ".v2xsim-work" / "scratch").iterdir()] in (
+        [],
+        ["v2xsim_sumo_"],
+        ["v2xsim_trips"],
+    )
     subprocess.run(
         [sys.executable, "-c", code, "generate", *args, "--out", str(killed), "--resume"],
         env=env,
