@@ -20,6 +20,7 @@ from matplotlib.patches import Patch, Polygon
 from matplotlib.ticker import FuncFormatter, LogLocator
 
 from benchmark.evaluate import PrecisionRecall
+from benchmark.label_layout import place_labels
 from benchmark.report import MethodResult, kd_pairs, signed
 from benchmark.rotated_iou import as_boxes
 from sim.geometry import bev_box_corners
@@ -49,77 +50,55 @@ def _decimal_bytes(value: float) -> str:
     return f"{value:g} B"
 
 
-def _stacked_centres(centres: Sequence[float], sizes: Sequence[float]) -> list[float]:
-    """Centres of boxes of `sizes` stacked top to bottom around the mean of `centres`."""
-    top = float(np.mean(centres)) + sum(sizes) / 2
-    out = []
-    for size in sizes:
-        out.append(top - size / 2)
-        top -= size
-    return out
+#: the AP-against-bandwidth dots' marker area (points²) and error-bar cap length (points)
+DOT_AREA_PT2 = 46
+CAP_PT = 3
+#: where a dot's label starts: right of and above the dot (points)
+LABEL_OFFSET_PT = (5, 4)
 
 
-def spread_label_boxes(boxes: np.ndarray, gap: float = 1.0) -> np.ndarray:
-    """Vertical shifts that part overlapping label boxes (x0, y0, x1, y1; y up) and keep their
-    order: labels whose x-ranges chain together form a column, and in a column each run of
-    labels that would touch (closer than `gap`) is stacked, top to bottom in the order of their
-    centres (level ones in their given order), around the mean of its centres, the runs merged
-    until none touch. The same boxes always give the same shifts."""
-    boxes = np.asarray(boxes, dtype=float).reshape(-1, 4)
-    shift = np.zeros(len(boxes))
-    left_first = np.argsort(boxes[:, 0], kind="stable")
-    columns: list[list[int]] = []
-    right = -np.inf
-    for i in left_first:  # connected x-ranges: one column
-        if not columns or boxes[i, 0] >= right:
-            columns.append([])
-            right = boxes[i, 2]
-        columns[-1].append(int(i))
-        right = max(right, boxes[i, 2])
-    for column in columns:
-        centre = (boxes[column, 1] + boxes[column, 3]) / 2
-        height = boxes[column, 3] - boxes[column, 1]
-        order = sorted(range(len(column)), key=lambda k: (-centre[k], column[k]))
-        runs = [[k] for k in order]  # top to bottom
-
-        def layout(run: list[int], centre=centre, height=height) -> list[float]:
-            return _stacked_centres([centre[k] for k in run], [height[k] + gap for k in run])
-
-        merged = True
-        while merged:
-            merged = False
-            for r in range(len(runs) - 1):
-                upper, lower = layout(runs[r]), layout(runs[r + 1])
-                upper_bottom = upper[-1] - (height[runs[r][-1]] + gap) / 2
-                lower_top = lower[0] + (height[runs[r + 1][0]] + gap) / 2
-                if lower_top > upper_bottom + 1e-9:
-                    runs[r : r + 2] = [runs[r] + runs[r + 1]]
-                    merged = True
-                    break
-        for run in runs:
-            for k, y in zip(run, layout(run), strict=True):
-                shift[column[k]] = y - centre[k]
-    return shift
+def _mark_boxes(fig: Figure, ax, marks: Sequence[tuple[float, float, float]]) -> np.ndarray:
+    """Display boxes of the (x, y, error) dots with their error bars and caps, as drawn."""
+    radius = math.sqrt(DOT_AREA_PT2) / 2 * fig.dpi / 72.0
+    half_width = max(radius, CAP_PT * fig.dpi / 72.0)
+    boxes = []
+    for x, y, err in marks:
+        err = err if math.isfinite(err) and err > 0 else 0.0
+        (px, py), (_, low), (_, high) = ax.transData.transform([(x, y), (x, y - err), (x, y + err)])
+        boxes.append(
+            (px - half_width, min(low, py - radius), px + half_width, max(high, py + radius))
+        )
+    return np.array(boxes, dtype=float).reshape(-1, 4)
 
 
-def _part_labels(fig: Figure, ax, labels: Sequence) -> None:
-    """Moves the annotations `labels` of `ax` apart where they overlap (same bytes, close AP),
-    each moved one with a thin line back to its dot."""
-    if len(labels) < 2:
+def _annotate_at(fig: Figure, ax, text, box: Sequence[float]):
+    """`text` again, its lower-left corner at the display point `box[:2]`, with a thin line
+    back to its dot."""
+    px, py = ax.transData.transform(text.xy)
+    colour = text.get_color()
+    text.remove()
+    return ax.annotate(
+        text.get_text(), text.xy, xytext=((box[0] - px) * 72.0 / fig.dpi, (box[1] - py) * 72.0 / fig.dpi),
+        textcoords="offset points", fontsize=text.get_fontsize(), color=colour, ha="left", va="bottom",
+        arrowprops={"arrowstyle": "-", "lw": 0.5, "color": colour, "shrinkA": 0, "shrinkB": 3},
+    )  # fmt: skip
+
+
+def _place_labels(
+    fig: Figure, ax, labels: Sequence, marks: Sequence[tuple[float, float, float]]
+) -> None:
+    """Moves the annotations `labels` of `ax` (one a dot, `marks` its (x, y, error)) where none
+    covers a dot, an error bar or another label (`place_labels`); each moved one gets a thin
+    line back to its dot."""
+    if not labels:
         return
     renderer = fig.canvas.get_renderer()
-    boxes = np.array([t.get_window_extent(renderer).extents for t in labels])
-    for text, dy_px in zip(labels, spread_label_boxes(boxes, gap=1.0), strict=True):
-        if abs(dy_px) < 0.5:
-            continue
-        dx, dy = text.xyann
-        colour = text.get_color()
-        text.remove()
-        ax.annotate(
-            text.get_text(), text.xy, xytext=(dx, dy + dy_px * 72.0 / fig.dpi),
-            textcoords="offset points", fontsize=text.get_fontsize(), color=colour, va="baseline",
-            arrowprops={"arrowstyle": "-", "lw": 0.5, "color": colour, "shrinkA": 0, "shrinkB": 3},
-        )  # fmt: skip
+    boxes = np.array([t.get_window_extent(renderer).extents for t in labels])  # no arrows yet
+    gap = LABEL_OFFSET_PT[0] * fig.dpi / 72.0
+    places = place_labels(boxes, _mark_boxes(fig, ax, marks), ax.bbox.extents, mirror_gap=gap)
+    for text, box, place in zip(labels, boxes, places, strict=True):
+        if np.abs(place - box).max() >= 0.5:
+            _annotate_at(fig, ax, text, place)
 
 
 def plot_ap_vs_bandwidth(
@@ -131,8 +110,9 @@ def plot_ap_vs_bandwidth(
     """AP@0.5 and AP@0.7 (two panels) against bytes per frame on a log x-axis, as paper Fig. 5.
 
     Methods that send nothing (the lower-bound) are dashed horizontal lines; every other method
-    is a dot with its label, labels that would overlap moved apart, dots of rows that send the
-    same bytes a little apart around them (`DODGE_DECADES`). Rows with a NaN AP are left
+    is a dot with its label, each label where it covers no dot, error bar or other label
+    (`benchmark.label_layout`), dots of rows that send the same bytes a little apart around
+    them (`DODGE_DECADES`). Rows with a NaN AP are left
     out of that panel. `spread` (one (AP@0.5, AP@0.7) pair a row, fractions, e.g. the standard
     deviation over seeds) draws each dot's error bar and each line's band (NaN: none); `note`
     is added to the panels' titles, e.g. "mean ± sd over 8 seeds".
@@ -200,7 +180,7 @@ def ap_vs_bandwidth_figure(
                 x_range[0] * 1.3, 100 * ap, f" {r.label} (0 B)", va="bottom", fontsize=8,
                 color="0.25",
             )  # fmt: skip
-        labels = []
+        labels, marks = [], []
         for k, (r, row_errors) in enumerate(sending):
             ap = getattr(r, key)
             if math.isnan(ap):
@@ -208,18 +188,19 @@ def ap_vs_bandwidth_figure(
             colour = colours[k % len(colours)]
             marker = markers[(k // len(colours)) % len(markers)]
             x = x_at[k]
-            ax.scatter([x], [100 * ap], s=46, color=colour, marker=marker, zorder=3)
+            ax.scatter([x], [100 * ap], s=DOT_AREA_PT2, color=colour, marker=marker, zorder=3)
             err = row_errors[panel]
             if math.isfinite(err) and err > 0:
                 ax.errorbar(
                     [x], [100 * ap], yerr=[100 * err], fmt="none",
-                    ecolor=colour, elinewidth=1.2, capsize=3, zorder=2,
+                    ecolor=colour, elinewidth=1.2, capsize=CAP_PT, zorder=2,
                 )  # fmt: skip
             labels.append(ax.annotate(
-                r.label, (x, 100 * ap), xytext=(5, 4), textcoords="offset points",
+                r.label, (x, 100 * ap), xytext=LABEL_OFFSET_PT, textcoords="offset points",
                 fontsize=8, color=colour,
             ))  # fmt: skip
-        panels.append((ax, labels))
+            marks.append((x, 100 * ap, 100 * err))
+        panels.append((ax, labels, marks))
         aps = [100 * getattr(r, key) for r in results if not math.isnan(getattr(r, key))]
         if aps:
             ax.set_ylim(max(0.0, min(aps) - 8), min(100.0, max(aps) + 8))
@@ -230,8 +211,8 @@ def ap_vs_bandwidth_figure(
         ax.set_title(f"({'ab'[panel]}) {name}" + (f", {note}" if note else ""))
         ax.grid(True, which="major", alpha=0.3)
     fig.tight_layout()
-    for ax, labels in panels:  # after the layout: it fixes where the dots are on the canvas
-        _part_labels(fig, ax, labels)
+    for ax, labels, marks in panels:  # after the layout: it fixes where the dots are drawn
+        _place_labels(fig, ax, labels, marks)
     return fig
 
 

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from matplotlib.collections import LineCollection
 from matplotlib.colors import to_rgb
 from matplotlib.image import imread
 from matplotlib.text import Text
 
 from benchmark import plots
 from benchmark.evaluate import precision_recall_curve
+from benchmark.label_layout import boxes_overlap, place_labels
 from benchmark.plots import (
     DODGE_DECADES,
     OWN_CELL_COLOUR,
@@ -21,7 +23,6 @@ from benchmark.plots import (
     plot_kd_gain,
     plot_precision_recall,
     render_bev_detections,
-    spread_label_boxes,
 )
 from benchmark.report import MethodResult
 
@@ -89,21 +90,49 @@ def _overlapping(boxes: np.ndarray) -> list[tuple[int, int]]:
     ]  # fmt: skip
 
 
-def test_spread_label_boxes_parts_a_pile_and_leaves_the_rest():
-    pile = np.array([[0, 0, 10, 4]] * 4, dtype=float)  # four labels on one spot
-    apart = np.array([[20, 0, 30, 4], [0, 40, 10, 44]], dtype=float)  # beside / far above
-    boxes = np.concatenate([pile, apart])
-    shift = spread_label_boxes(boxes, gap=1.0)
-    moved = boxes + shift[:, None] * np.array([0, 1, 0, 1])
-    assert not _overlapping(moved)
-    assert np.all(np.diff(moved[:4, 1]) <= -5.0 + 1e-6)  # stacked in order, first on top
-    assert abs(shift[:4].mean()) < 1e-6  # about where they were
-    np.testing.assert_array_equal(shift[4:], 0.0)
-    np.testing.assert_array_equal(spread_label_boxes(boxes, gap=1.0), shift)  # deterministic
-    # order kept: a label that starts lower stays lower, however close
-    two = np.array([[0, 0, 10, 4], [5, 1, 15, 5]], dtype=float)
-    shift = spread_label_boxes(two, gap=1.0)
-    assert shift[1] > 0 > shift[0] and (two[1, 1] + shift[1]) - (two[0, 3] + shift[0]) >= 1.0 - 1e-9
+def test_a_clear_label_stays_and_a_covering_one_takes_the_nearest_clear_place():
+    """Boxes in pixels (x0, y0, x1, y1), y up; each label starts 5 px right of its dot."""
+    bounds = (0.0, 0.0, 400.0, 300.0)
+    marks = np.array([[96, 90, 104, 110], [196, 90, 204, 110]], dtype=float)  # two dots
+    labels = np.array([[105, 100, 145, 110], [205, 100, 245, 110]], dtype=float)
+    np.testing.assert_array_equal(place_labels(labels, marks, bounds, mirror_gap=5.0), labels)
+
+    # a tall error bar 5 px right of the first dot: that label slides just past it (2 px)
+    bar = np.array([[108, 20, 112, 180]], dtype=float)
+    marks3 = np.concatenate([marks, bar])
+    labels3 = np.concatenate([labels, [[120, 190, 150, 200]]])  # the bar's own label, clear
+    placed = place_labels(labels3, marks3, bounds, mirror_gap=5.0)
+    np.testing.assert_array_equal(placed[0], [114, 100, 154, 110])
+    np.testing.assert_array_equal(placed[1:], labels3[1:])
+
+    # ... unless that leaves the axes: then mirrored to the dot's left, 5 px clear of it
+    narrow = (0.0, 0.0, 150.0, 300.0)
+    placed = place_labels(labels3[[0, 2]], marks3[[0, 2]], narrow, mirror_gap=5.0)
+    np.testing.assert_array_equal(placed[0], [55, 100, 95, 110])
+
+    # the same boxes, the same places; a mark a label
+    np.testing.assert_array_equal(
+        place_labels(labels3, marks3, bounds, 5.0), place_labels(labels3, marks3, bounds, 5.0)
+    )
+    with pytest.raises(ValueError, match="3 labels for 2 marks"):
+        place_labels(labels3, marks, bounds, 5.0)
+
+
+def test_a_pile_of_labels_on_a_pile_of_dots_ends_clear_of_all():
+    """Six rows on almost one spot (the crowd at ~131 kB): every label ends inside the axes,
+    clear of every dot and bar and of every other label."""
+    bounds = (0.0, 0.0, 600.0, 400.0)
+    x = 300 + np.array([-6.0, 0.0, 6.0, 0.0, 3.0, -3.0])
+    y = 200 + np.array([0.0, 2.0, -1.0, -20.0, 5.0, 8.0])
+    marks = np.stack([x - 4, y - 15, x + 4, y + 15], axis=1)
+    labels = np.stack([x + 5, y + 3, x + 65, y + 13], axis=1)
+    placed = place_labels(labels, marks, bounds, mirror_gap=5.0)
+    others = ~np.eye(len(placed), dtype=bool)
+    assert not boxes_overlap(placed, marks).any()
+    assert not (boxes_overlap(placed, placed) & others).any()
+    assert (placed[:, 0] >= 0).all() and (placed[:, 2] <= 600).all()
+    np.testing.assert_allclose(placed[:, 2] - placed[:, 0], 60.0)  # sizes kept
+    np.testing.assert_allclose(placed[:, 3] - placed[:, 1], 10.0)
 
 
 def test_ap_vs_bandwidth_labels_do_not_overlap():
@@ -122,6 +151,53 @@ def test_ap_vs_bandwidth_labels_do_not_overlap():
         # the text alone: an Annotation's extent also holds its leader line
         boxes = np.array([Text.get_window_extent(t, renderer).extents for t in labels])
         assert not _overlapping(boxes), [t.get_text() for t in labels]
+
+
+def test_ap_vs_bandwidth_labels_cover_no_dot_and_no_error_bar():
+    """Seeds 7-14's means and spreads (session 60): DiscoNet, V2VNet (1 round) and When2com*
+    crowd round 131 kB, next to V2VNet's long bar. Drawn, no label covers a dot, an error bar
+    or another label, and every label is inside its axes; a moved one keeps a line to its dot."""
+
+    def row(method, label, ap50, ap70, nbytes, sd50, sd70):
+        return MethodResult(method, label, False, True, False, ap50, ap70, nbytes), (sd50, sd70)
+
+    rows_spread = [
+        row("upper-bound", "Upper-bound", 0.961, 0.872, 191_648, 0.003, 0.008),
+        row("lower-bound+late", "Lower-bound + late", 0.939, 0.842, 216, 0.006, 0.020),
+        row("v2vnet", "V2VNet", 0.922, 0.786, 393_216, 0.007, 0.024),
+        row("disconet", "DiscoNet", 0.921, 0.785, 131_072, 0.006, 0.015),
+        row("when2com*", "When2com*", 0.893, 0.771, 135_296, 0.021, 0.021),
+        row("v2vnet-1-round", "V2VNet (1 round)", 0.921, 0.783, 131_072, 0.010, 0.018),
+        row("lower-bound", "Lower-bound", 0.831, 0.709, 0, 0.008, 0.012),
+    ]
+    rows = [r for r, _ in rows_spread]
+    fig = ap_vs_bandwidth_figure(rows, [e for _, e in rows_spread])
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    names = {r.label for r in rows if r.bytes_per_frame > 0}
+    radius = np.sqrt(46) / 2 * fig.dpi / 72
+    for ax in fig.axes:
+        obstacles = []
+        for c in ax.collections:
+            if isinstance(c, LineCollection):  # the error bars
+                for seg in c.get_segments():
+                    (x, y0), (_, y1) = ax.transData.transform(seg)
+                    obstacles.append([x - 1, min(y0, y1), x + 1, max(y0, y1)])
+            else:  # a dot
+                x, y = ax.transData.transform(c.get_offsets()[0])
+                obstacles.append([x - radius, y - radius, x + radius, y + radius])
+        texts = [t for t in ax.texts if t.get_text() in names]
+        assert sorted(t.get_text() for t in texts) == sorted(names)
+        boxes = np.array([Text.get_window_extent(t, renderer).extents for t in texts])
+        assert len(obstacles) == 2 * len(names)
+        assert not boxes_overlap(boxes, np.array(obstacles)).any()
+        assert not (boxes_overlap(boxes, boxes) & ~np.eye(len(boxes), dtype=bool)).any()
+        x0, y0, x1, y1 = ax.bbox.extents
+        assert (boxes[:, 0] >= x0).all() and (boxes[:, 2] <= x1).all()
+        assert (boxes[:, 1] >= y0).all() and (boxes[:, 3] <= y1).all()
+        moved = [t for t in texts if t.arrow_patch is not None]
+        assert moved, "the crowd at 131 kB moves some label"
+        assert "Upper-bound" not in {t.get_text() for t in moved}  # a clear one stays
 
 
 def test_kd_gain_bars(tmp_path):
