@@ -112,10 +112,10 @@ def plot_ap_vs_bandwidth(
     Methods that send nothing (the lower-bound) are dashed horizontal lines; every other method
     is a dot with its label, each label where it covers no dot, error bar or other label
     (`benchmark.label_layout`), dots of rows that send the same bytes a little apart around
-    them (`DODGE_DECADES`). Rows with a NaN AP are left
-    out of that panel. `spread` (one (AP@0.5, AP@0.7) pair a row, fractions, e.g. the standard
-    deviation over seeds) draws each dot's error bar and each line's band (NaN: none); `note`
-    is added to the panels' titles, e.g. "mean ± sd over 8 seeds".
+    them (`DODGE_DECADES`). Rows with a NaN AP are left out of that panel. `spread` (one
+    (AP@0.5, AP@0.7) pair a row, fractions, e.g. the standard deviation over seeds) draws each
+    dot's error bar and each line's band (NaN: none); `note` is added to the panels' titles,
+    e.g. "mean ± sd over 8 seeds".
     """
     fig = ap_vs_bandwidth_figure(results, spread, note)
     return _save(fig, out_path)
