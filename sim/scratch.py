@@ -22,8 +22,9 @@ _ROOT: ContextVar[Path | None] = ContextVar("v2xsim_sim_scratch_root", default=N
 @contextmanager
 def scratch_under(folder: Path) -> Iterator[Path]:
     """Within the block, the scratch folders `scratch_directory` makes are made in `folder`
-    (created if missing)."""
-    folder = Path(folder)
+    (created if missing). A relative `folder` is taken from the current folder now: the tools
+    run inside their scratch folder, where a relative path would name another place."""
+    folder = Path(folder).absolute()
     folder.mkdir(parents=True, exist_ok=True)
     token = _ROOT.set(folder)
     try:

@@ -230,3 +230,21 @@ def test_randomtrips_runs_in_the_scratch_folder(small_config, tmp_path, monkeypa
     assert routes and len(seen) == 1
     assert seen[0].parent == tmp_path / "s" and seen[0].name.startswith("v2xsim_trips_")
     assert not seen[0].exists()
+
+
+def test_a_relative_scratch_folder_works(small_config, tmp_path, monkeypatch):
+    """`generate --out data/demo/v2xsim` names a relative scratch folder; randomTrips runs
+    inside its own folder, so a relative path there named a folder that was not there
+    (FileNotFoundError for trips.xml: `make demo` failed)."""
+    from sim.scratch import scratch_root, scratch_under
+    from sim.traffic import TrafficSim
+
+    town = build_town(small_config.town, small_config.seed)
+    monkeypatch.chdir(tmp_path)
+    with scratch_under(Path("out") / "scratch") as folder:
+        assert folder == tmp_path / "out" / "scratch" and scratch_root() == folder
+        inputs = scene_inputs(town, small_config, np.random.default_rng(3))  # randomTrips
+        with TrafficSim(inputs, town.net_path) as sim:
+            sim.step(1)
+            assert [p.parent for p in folder.iterdir()] == [folder]
+    assert list(folder.iterdir()) == []

@@ -193,3 +193,13 @@ def test_too_little_traffic_is_a_one_line_error(tmp_path):
             SimSource(cfg), GenerateOptions(out_dir=tmp_path / "x", scenes=1, progress=False)
         )
     assert not (tmp_path / "x" / "v1.0-trainval").exists()
+
+
+def test_a_relative_output_folder_gives_the_same_dataset(real_dir, tmp_path, monkeypatch):
+    """`make demo` runs `generate --out data/demo/v2xsim`: with a relative output the SUMO
+    scratch folder was relative too, and randomTrips (run inside it) failed on scene 0."""
+    monkeypatch.chdir(tmp_path)
+    generate_dataset(
+        SOURCE, GenerateOptions(out_dir=Path("rel") / "data", scenes=2, progress=False)
+    )
+    assert tree_digest(tmp_path / "rel" / "data") == tree_digest(real_dir)
