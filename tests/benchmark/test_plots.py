@@ -81,13 +81,9 @@ def test_ap_vs_bandwidth(tmp_path):
 
 
 def _overlapping(boxes: np.ndarray) -> list[tuple[int, int]]:
-    return [
-        (i, j)
-        for i in range(len(boxes))
-        for j in range(i + 1, len(boxes))
-        if boxes[i, 0] < boxes[j, 2] and boxes[j, 0] < boxes[i, 2]
-        and boxes[i, 1] < boxes[j, 3] and boxes[j, 1] < boxes[i, 3]
-    ]  # fmt: skip
+    """The pairs (i < j) of `boxes` that overlap."""
+    i, j = np.nonzero(np.triu(boxes_overlap(boxes, boxes), k=1))
+    return list(zip(i.tolist(), j.tolist(), strict=True))
 
 
 def test_a_clear_label_stays_and_a_covering_one_takes_the_nearest_clear_place():
