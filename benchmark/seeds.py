@@ -8,7 +8,9 @@ table, config and dataset; `v2xsim bench --seeds` makes them, `v2xsim seeds` sum
 set on disk, a seed trained one `bench METHOD` at a time included) and reports, per row, the
 mean, sample standard deviation and range over seeds, and, per link of the paper's chain
 (upper-bound >= DiscoNet >= V2VNet >= When2com* >= lower-bound), the difference on each
-seed, its mean, a 95 % t-interval of that mean over seeds, and on how many seeds it holds.
+seed, its mean, a 95 % t-interval of that mean over seeds, and on how many seeds it holds;
+and the same for any pair of rows asked for (`--compare disconet,v2vnet`: your method against
+DiscoNet, DiscoNet(16) against V2VNet).
 The interval answers "is the mean gap over seeds above zero, not only these seeds'?" (one new
 seed can still fall below it; the test-set bootstrap of `benchmark.significance` answers it
 for new test frames).
@@ -72,7 +74,8 @@ class RowOverSeeds:
 
 @dataclass(frozen=True)
 class ChainLink:
-    """`upper` >= `lower` on each seed? The per-seed differences upper - lower (fractions)."""
+    """`upper` >= `lower` on each seed? The per-seed differences upper - lower (fractions).
+    A link of the paper's chain, or a pair of rows asked for (`SeedSummary.comparisons`)."""
 
     upper: str
     lower: str
@@ -110,6 +113,7 @@ class SeedSummary:
     sources: tuple[str, ...]  #: the results.json of each seed
     rows: tuple[RowOverSeeds, ...]
     chain: tuple[ChainLink, ...]
+    comparisons: tuple[ChainLink, ...] = ()  #: the pairs of `summarize_seeds(compare=...)`
 
 
 @dataclass(frozen=True)
@@ -242,9 +246,43 @@ def _draw(doc: dict) -> tuple[int, object, object]:
     return int(meta.get("seed", 0)), how, precisions
 
 
-def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CHAIN) -> SeedSummary:
+def _link(by_key: dict[str, RowOverSeeds], a: str, b: str) -> ChainLink:
+    """Row `a` - row `b` on each seed."""
+    return ChainLink(
+        upper=a,
+        lower=b,
+        upper_label=by_key[a].label,
+        lower_label=by_key[b].label,
+        **{
+            t: tuple(
+                x - y for x, y in zip(getattr(by_key[a], t), getattr(by_key[b], t), strict=True)
+            )
+            for t in THRESHOLDS + OTHERS_ONLY
+        },
+    )
+
+
+def _check_pairs(compare: Sequence[tuple[str, str]], keys: Sequence[str]) -> None:
+    """ValueError naming the first pair of `compare` that is not two different rows of `keys`."""
+    for a, b in compare:
+        for key in (a, b):
+            if key not in keys:
+                raise ValueError(
+                    f"--compare {a},{b}: no row {key!r} in every run; the rows: {', '.join(keys)}"
+                )
+        if a == b:
+            raise ValueError(f"--compare {a},{b}: a row against itself; name two rows")
+
+
+def summarize_seeds(
+    paths: Sequence[str | Path],
+    chain: Sequence[str] = PAPER_CHAIN,
+    compare: Sequence[tuple[str, str]] = (),
+) -> SeedSummary:
     """Read the results of runs that differ only in their seed; ValueError names the first
-    file that does not fit (another target, config or dataset, or the same seed twice)."""
+    file that does not fit (another target, config or dataset, or the same seed twice).
+    `compare`: pairs of row keys (a, b) whose difference a - b is summarised like a link of
+    the chain (ValueError for a key that is not a row of every run)."""
     if not paths:
         raise ValueError("no results given; pass the results.json (or its folder) of each seed")
     docs = [_load(p) for p in paths]
@@ -284,22 +322,9 @@ def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CH
         for k in keys
     )
     by_key = {r.key: r for r in rows}
+    _check_pairs(compare, keys)
     present = [k for k in chain if k in by_key]
-    links = tuple(
-        ChainLink(
-            upper=a,
-            lower=b,
-            upper_label=by_key[a].label,
-            lower_label=by_key[b].label,
-            **{
-                t: tuple(
-                    x - y for x, y in zip(getattr(by_key[a], t), getattr(by_key[b], t), strict=True)
-                )
-                for t in THRESHOLDS + OTHERS_ONLY
-            },
-        )
-        for a, b in zip(present, present[1:], strict=False)
-    )
+    links = tuple(_link(by_key, a, b) for a, b in zip(present, present[1:], strict=False))
     return SeedSummary(
         target=", ".join(
             dict.fromkeys(str(r.doc.get("meta", {}).get("target", "?")) for r in docs)
@@ -309,6 +334,7 @@ def summarize_seeds(paths: Sequence[str | Path], chain: Sequence[str] = PAPER_CH
         sources=tuple(str(run.path) for run in docs),
         rows=rows,
         chain=links,
+        comparisons=tuple(_link(by_key, a, b) for a, b in compare),
     )
 
 
@@ -350,14 +376,22 @@ def _row_table(summary: SeedSummary, thresholds: tuple[str, str]) -> list[str]:
     return lines
 
 
-def _chain_table(summary: SeedSummary, thresholds: tuple[str, str]) -> list[str]:
+def _chain_table(
+    summary: SeedSummary, thresholds: tuple[str, str], comparisons: bool = False
+) -> list[str]:
+    """The chain's links ("A ≥ B", "holds") or, with `comparisons`, the pairs asked for
+    ("A − B", "ahead": on how many runs A - B ≥ 0)."""
     n = len(summary.seeds)
+    if comparisons:
+        first, count, links = "Pair", "ahead", summary.comparisons
+    else:
+        first, count, links = "Link", "holds", summary.chain
     lines = [
-        "| Link | AP@0.5 per run | mean [interval] | holds "
-        "| AP@0.7 per run | mean [interval] | holds |",
+        f"| {first} | AP@0.5 per run | mean [interval] | {count} "
+        f"| AP@0.7 per run | mean [interval] | {count} |",
         "|---|--:|--:|:-:|--:|--:|:-:|",
     ]
-    for link in summary.chain:
+    for link in links:
         cells = []
         for t in thresholds:
             diffs = getattr(link, t)
@@ -368,7 +402,10 @@ def _chain_table(summary: SeedSummary, thresholds: tuple[str, str]) -> list[str]
                 signed_points(100.0 * float(np.mean(diffs))) + bracket,
                 f"{link.holds(t)}/{n}",
             ]
-        lines.append(f"| {link.upper_label} ≥ {link.lower_label} | " + " | ".join(cells) + " |")
+        relation = "−" if comparisons else "≥"
+        lines.append(
+            f"| {link.upper_label} {relation} {link.lower_label} | " + " | ".join(cells) + " |"
+        )
     return lines
 
 
@@ -398,6 +435,17 @@ def summary_markdown(summary: SeedSummary) -> str:
             "",
             *_chain_table(summary, THRESHOLDS),
         ]
+    if summary.comparisons:
+        lines += [
+            "",
+            "## The pairs asked for (`--compare`)",
+            "",
+            "Each pair's AP difference A − B on each run (points), its mean with a "
+            f"{100 * SEED_INTERVAL_LEVEL:.0f} % Student-t interval over the runs, and on how many "
+            "runs A is ahead (≥ 0).",
+            "",
+            *_chain_table(summary, THRESHOLDS, comparisons=True),
+        ]
     if _has_split(summary):
         lines += [
             "",
@@ -410,6 +458,8 @@ def summary_markdown(summary: SeedSummary) -> str:
         ]
         if summary.chain:
             lines += ["", *_chain_table(summary, OTHERS_ONLY)]
+        if summary.comparisons:
+            lines += ["", *_chain_table(summary, OTHERS_ONLY, comparisons=True)]
     elif summary.rows:
         missing = ", ".join(f"`{s}`" for s in _runs_without_split(summary))
         lines += [
@@ -446,6 +496,16 @@ def plot_seed_summary(summary: SeedSummary, out_path: str | Path) -> Path:
     return plot_ap_vs_bandwidth(rows, Path(out_path), spread, note)
 
 
+def _link_document(link: ChainLink) -> dict:
+    """A link (or a compared pair) as seeds.json holds it: the per-seed differences, and per
+    threshold on how many seeds it holds and its interval."""
+    return {
+        **asdict(link),
+        **{f"{t}_holds": link.holds(t) for t in THRESHOLDS + OTHERS_ONLY},
+        **{f"{t}_interval": list(link.interval(t)) for t in THRESHOLDS + OTHERS_ONLY},
+    }
+
+
 def write_seed_summary(summary: SeedSummary, out_dir: str | Path) -> tuple[Path, Path, Path]:
     """`out_dir/seeds.json`, `out_dir/seeds.md` and the AP-against-bandwidth picture
     `out_dir/ap_vs_bandwidth.png`, written atomically."""
@@ -453,7 +513,7 @@ def write_seed_summary(summary: SeedSummary, out_dir: str | Path) -> tuple[Path,
     make_output_dir(out)
     doc = {
         "format": SEEDS_FORMAT,
-        **{k: v for k, v in asdict(summary).items() if k not in ("rows", "chain")},
+        **{k: v for k, v in asdict(summary).items() if k not in ("rows", "chain", "comparisons")},
         "rows": [
             {
                 **asdict(r),
@@ -462,15 +522,10 @@ def write_seed_summary(summary: SeedSummary, out_dir: str | Path) -> tuple[Path,
             }
             for r in summary.rows
         ],
-        "chain": [
-            {
-                **asdict(link),
-                **{f"{t}_holds": link.holds(t) for t in THRESHOLDS + OTHERS_ONLY},
-                **{f"{t}_interval": list(link.interval(t)) for t in THRESHOLDS + OTHERS_ONLY},
-            }
-            for link in summary.chain
-        ],
+        "chain": [_link_document(link) for link in summary.chain],
     }
+    if summary.comparisons:  # only when asked for: earlier summaries rebuild byte for byte
+        doc["comparisons"] = [_link_document(link) for link in summary.comparisons]
     doc["interval_level"] = SEED_INTERVAL_LEVEL
     json_path, md_path = out / SEEDS_JSON, out / SEEDS_MD
     write_text_atomic(json_path, json.dumps(json_safe(doc), indent=2, ensure_ascii=False) + "\n")

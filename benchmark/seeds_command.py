@@ -10,6 +10,16 @@ from __future__ import annotations
 import argparse
 
 
+def _row_pair(text: str) -> tuple[str, str]:
+    """`--compare A,B`: two row keys of the results (e.g. disconet,v2vnet)."""
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 2 or not all(parts):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not two row keys joined by a comma (e.g. disconet,v2vnet)"
+        )
+    return parts[0], parts[1]
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "results",
@@ -17,6 +27,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="RESULTS",
         help="a results.json of `v2xsim bench` (or the folder holding it), or a seed's folder "
         "of one `bench METHOD --out DIR` per method; one per seed",
+    )
+    parser.add_argument(
+        "--compare",
+        type=_row_pair,
+        action="append",
+        default=[],
+        metavar="A,B",
+        help="also summarise row A - row B seed by seed, like a link of the paper's chain "
+        "(e.g. my-method,disconet); repeatable",
     )
     parser.add_argument(
         "--out",
@@ -33,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.out is not None:  # a bad --out fails before the table, not after it
         make_output_dir(Path(args.out))
-    summary = summarize_seeds(args.results)
+    summary = summarize_seeds(args.results, compare=args.compare)
     print(summary_markdown(summary), flush=True)
     if args.out is not None:
         json_path, md_path, png_path = write_seed_summary(summary, args.out)

@@ -447,3 +447,88 @@ def test_the_summary_pictures_each_rows_mean_ap_with_its_spread_over_seeds(
             assert spans == [pytest.approx(band)]
     with pytest.raises(ValueError, match="one a row"):
         plots.ap_vs_bandwidth_figure(read_results(runs[0]), [(0.1, 0.1)])
+
+
+def test_compared_pairs_are_summarised_like_links(tmp_path: Path) -> None:
+    """`--compare A,B`: A − B per seed, its mean, interval and count, for any two rows (session
+    62: every pre-registered series had needed a script of its own for this)."""
+    paths = _three_seeds(tmp_path)
+    plain = summarize_seeds(paths)
+    summary = summarize_seeds(paths, compare=[("disconet", "v2vnet"), ("v2vnet", "upper-bound")])
+
+    def fields(link):  # NaN != NaN: the others-only AP of these runs is NaN
+        return link.upper, link.lower, link.ap_50, link.ap_70
+
+    assert list(map(fields, summary.chain)) == list(map(fields, plain.chain))
+    assert not plain.comparisons
+    dv, vu = summary.comparisons
+    assert fields(dv) == fields(
+        {(c.upper, c.lower): c for c in plain.chain}[("disconet", "v2vnet")]
+    )
+    assert vu.ap_50 == pytest.approx((-0.04, -0.04, -0.02)) and vu.holds("ap_50") == 0
+    md = summary_markdown(summary)
+    assert "## The pairs asked for (`--compare`)" not in summary_markdown(plain)
+    section = md.split("## The pairs asked for (`--compare`)")[1]
+    assert "| Pair | AP@0.5 per run | mean [interval] | ahead |" in section
+    assert "| DiscoNet − V2VNet | +1.0, -1.0, -1.0 | -0.3 [-3.2, +2.5] | 1/3 |" in section
+    assert "| V2VNet − Upper-bound | -4.0, -4.0, -2.0 | -3.3 [" in section
+    low, high = vu.interval("ap_50")
+    assert low < high < 0
+    # seeds.json holds the pairs when asked for, and is as before when not
+    write_seed_summary(plain, tmp_path / "plain")
+    write_seed_summary(summary, tmp_path / "pairs")
+    doc = json.loads((tmp_path / "pairs" / "seeds.json").read_text())
+    assert "comparisons" not in json.loads((tmp_path / "plain" / "seeds.json").read_text())
+    assert [(c["upper"], c["lower"]) for c in doc["comparisons"]] == [
+        ("disconet", "v2vnet"),
+        ("v2vnet", "upper-bound"),
+    ]
+    assert doc["comparisons"][1]["ap_50_holds"] == 0
+    assert doc["comparisons"][1]["ap_50_interval"] == pytest.approx([low, high])
+
+
+def test_a_compared_pair_on_the_cars_only_partners_see(tmp_path: Path) -> None:
+    runs = []
+    for seed, (d, v) in enumerate([(0.75, 0.70), (0.72, 0.71)]):
+        path = _run(tmp_path / f"s{seed}", seed, {"disconet": 0.9, "v2vnet": 0.9})
+        doc = json.loads(path.read_text())
+        for row, ap in zip(doc["results"], (d, v), strict=True):
+            row["extra"]["ap_others_only"] = {"0.5": ap, "0.7": ap - 0.3}
+        path.write_text(json.dumps(doc))
+        runs.append(path)
+    md = summary_markdown(summarize_seeds(runs, compare=[("v2vnet", "disconet")]))
+    others = md.split("## Cars only other agents see")[1]
+    assert "| V2VNet − DiscoNet | -5.0, -1.0 | -3.0 [" in others and "| 0/2 |" in others
+
+
+def test_compare_names_rows_of_every_run(tmp_path: Path, capsys) -> None:
+    paths = _three_seeds(tmp_path)
+    with pytest.raises(ValueError, match=r"no row 'mine' in every run; the rows: upper-bound, "):
+        summarize_seeds(paths, compare=[("mine", "disconet")])
+    with pytest.raises(ValueError, match="a row against itself"):
+        summarize_seeds(paths, compare=[("disconet", "disconet")])
+    for bad, says in (
+        (["--compare", "disconet"], "'disconet' is not two row keys joined by a comma"),
+        (["--compare", "disconet,"], "is not two row keys"),
+        (["--compare", "a,b,c"], "is not two row keys"),
+        (["--compare", "disconet,mine"], "no row 'mine' in every run"),
+    ):
+        try:  # the parser refuses a malformed pair, the command a row that is not there
+            rc = main(["seeds", *map(str, paths), *bad])
+        except SystemExit as exit_:
+            rc = exit_.code
+        captured = capsys.readouterr()
+        assert rc == 2 and captured.out == "", bad
+        assert says in captured.err and len(captured.err.strip().splitlines()) == 1, bad
+    rc = main(
+        [
+            "seeds",
+            *map(str, paths),
+            "--compare",
+            "disconet,v2vnet",
+            "--compare",
+            "v2vnet,lower-bound",
+        ]
+    )
+    out = capsys.readouterr().out
+    assert rc == 0 and "| DiscoNet − V2VNet |" in out and "| V2VNet − Lower-bound |" in out
