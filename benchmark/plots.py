@@ -21,7 +21,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator
 
 from benchmark.evaluate import PrecisionRecall
 from benchmark.label_layout import place_labels
-from benchmark.report import MethodResult, kd_pairs, signed
+from benchmark.report import MethodResult, kd_pairs, row_key, signed
 from benchmark.rotated_iou import as_boxes
 from sim.geometry import bev_box_corners
 from v2xsim.files import atomic_output
@@ -32,6 +32,23 @@ OWN_CELL_COLOUR = "0.45"  # grey: cells the agent's own points occupy
 PARTNER_CELL_COLOUR = "#8fc1e3"  # light blue: cells only the partners' points occupy
 PARTNER_COLOUR = "#1f5fa8"  # blue: the partners' positions
 DPI = 120
+COLOURS = tuple(f"C{k}" for k in range(10))
+MARKERS = "osD^v"
+#: one colour and marker per row of the paper's Table 1, so that a method looks the same in every
+#: picture whatever rows are beside it; other rows (ablations, compressions, your own methods)
+#: take, in row order, the first pairs no other row of the same picture has (`row_styles`)
+ROW_STYLES: dict[str, tuple[str, str]] = {
+    "upper-bound": ("C0", "o"),
+    "upper-bound+late": ("C0", "s"),
+    "v2vnet": ("C1", "o"),
+    "v2vnet-zero-state": ("C1", "s"),
+    "when2com-pose-aware": ("C2", "o"),
+    "when2com": ("C2", "s"),
+    "disconet": ("C3", "o"),
+    "who2com-pose-aware": ("C4", "o"),
+    "who2com": ("C4", "s"),
+    "lower-bound+late": ("C7", "o"),
+}
 
 
 def _save(fig: Figure, out_path: Path) -> Path:
@@ -139,6 +156,17 @@ def _dodged_bytes(rows: Sequence[MethodResult]) -> list[float]:
     return x
 
 
+def row_styles(keys: Sequence[str]) -> list[tuple[str, str]]:
+    """(colour, marker) for each row key of one picture: `ROW_STYLES`' own for its rows, and for
+    the others, in order, the pairs (each colour with circles, then with squares, ...) that no
+    row of the picture has, coming round again after the 50th."""
+    pairs = [(c, m) for m in MARKERS for c in COLOURS]
+    taken = {ROW_STYLES[k] for k in keys if k in ROW_STYLES}
+    free = [p for p in pairs if p not in taken]
+    others = (free[k % len(free)] for k in range(len(keys)))
+    return [ROW_STYLES[k] if k in ROW_STYLES else next(others) for k in keys]
+
+
 def ap_vs_bandwidth_figure(
     results: Sequence[MethodResult],
     spread: Sequence[tuple[float, float]] | None = None,
@@ -161,8 +189,7 @@ def ap_vs_bandwidth_figure(
         )
     else:
         x_range = (1.0, 1e6)
-    colours = [f"C{k}" for k in range(10)]
-    markers = "osD^v"  # a new shape each time the ten colours come round again
+    styles = row_styles([row_key(r) for r, _ in sending])
     x_at = _dodged_bytes([r for r, _ in sending])
     panels = []
     for panel, (key, name) in enumerate((("ap_50", "AP@IoU 0.5"), ("ap_70", "AP@IoU 0.7"))):
@@ -185,8 +212,7 @@ def ap_vs_bandwidth_figure(
             ap = getattr(r, key)
             if math.isnan(ap):
                 continue
-            colour = colours[k % len(colours)]
-            marker = markers[(k // len(colours)) % len(markers)]
+            colour, marker = styles[k]
             x = x_at[k]
             ax.scatter([x], [100 * ap], s=DOT_AREA_PT2, color=colour, marker=marker, zorder=3)
             err = row_errors[panel]

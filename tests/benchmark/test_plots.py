@@ -441,3 +441,40 @@ def test_ap_vs_bandwidth_draws_each_sending_row_on_a_log_axis_and_the_silent_one
         low, high = ax.get_ylim()
         aps = [100 * getattr(r, key) for r in [*RESULTS, nan_row] if not np.isnan(getattr(r, key))]
         assert low <= min(aps) - 5 and max(aps) + 5 <= high and high - low < 70
+
+
+def _drawn_styles(rows: list[MethodResult]) -> dict[str, tuple[tuple[float, ...], str]]:
+    """Each sending row's label -> (its dot's colour, its marker's path vertices), as drawn."""
+    fig = ap_vs_bandwidth_figure(rows)
+    fig.canvas.draw()
+    ax = fig.axes[0]
+    dots = [c for c in ax.collections if not isinstance(c, LineCollection)]
+    styles = {}
+    for dot in dots:
+        (x, y), colour = dot.get_offsets()[0], tuple(dot.get_facecolor()[0])
+        (label,) = [t for t in ax.texts if t.xy == (x, y)]
+        styles[label.get_text()] = (colour, dot.get_paths()[0].vertices.round(3).tobytes())
+    return styles
+
+
+def test_a_method_looks_the_same_whatever_rows_are_beside_it():
+    """Colours followed row order: with DiscoNet(16) beside them, V2VNet and DiscoNet changed
+    colour between the seeds pictures of sessions 60 and 61."""
+    mine = MethodResult("my-method", "Mine", False, True, False, 0.58, 0.5, 4_096)
+    first = _drawn_styles(RESULTS[:4])
+    second = _drawn_styles([RESULTS[4], mine, *RESULTS[2:4], RESULTS[0]])
+    for label in ("Upper-bound", "V2VNet", "DiscoNet"):
+        assert first[label] == second[label], label
+    assert len(set(second.values())) == len(second)  # rows of one picture stay apart
+    assert first["DiscoNet"][0] == pytest.approx((*to_rgb("C3"), 1.0))
+
+
+def test_rows_without_a_style_of_their_own_take_pairs_no_row_has():
+    keys = ["disconet", "sum-kd", "upper-bound", "sum-nokd", *(f"r{k}" for k in range(60))]
+    styles = plots.row_styles(keys)
+    assert (
+        styles[0] == plots.ROW_STYLES["disconet"] and styles[2] == plots.ROW_STYLES["upper-bound"]
+    )
+    assert styles[1] == ("C1", "o") and styles[3] == ("C2", "o")  # C0 and C3 circles are taken
+    assert len(set(styles[:50])) == 50  # 50 colour-marker pairs before any comes round again
+    assert plots.ROW_STYLES["disconet"] not in styles[1:2] + styles[3:]
