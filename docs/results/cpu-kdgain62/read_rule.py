@@ -1,8 +1,12 @@
-"""The rules of prereg.md read off `v2xsim seeds`' summary: DiscoNet − the DiscoGraph without KD
-(the KD gain, primary) and the DiscoGraph without KD − V2VNet (secondary) over seeds 7-14, each
-with its 95 % t-interval, at AP@0.5 and AP@0.7, with each row's bytes a frame.
+"""The rules of prereg.md read off `v2xsim seeds`' summary, made with the pairs asked for:
 
+    v2xsim seeds runs/kdgain62-view-s{7..14} --compare disconet,discograph \
+        --compare discograph,v2vnet --compare disconet,v2vnet --out docs/results/cpu-kdgain62/series-7-14
     python docs/results/cpu-kdgain62/read_rule.py docs/results/cpu-kdgain62/series-7-14
+
+DiscoNet − the DiscoGraph without KD (the KD gain, primary) and the DiscoGraph without KD −
+V2VNet (secondary), each mean with its 95 % t-interval to three decimals (the summary's own
+tables round to one), at AP@0.5 and AP@0.7.
 """
 
 from __future__ import annotations
@@ -11,48 +15,34 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-from scipy import stats
-
-NOKD = "discograph"
-#: (a, b, the rule's name ("" where the pair is only reported), reading above 0, below 0)
-PAIRS = (
-    ("disconet", NOKD, "primary: the KD gain", "pays", "costs"),
-    (NOKD, "v2vnet", "secondary", "holds", "behind"),
-    ("disconet", "v2vnet", "", "", ""),
-)
-
-
-def interval(x: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
-    m = float(np.mean(x))
-    half = stats.t.ppf(0.5 + level / 2, len(x) - 1) * np.std(x, ddof=1) / np.sqrt(len(x))
-    return m, m - half, m + half
+#: (a, b) -> (the rule, the reading above zero, the reading below zero); other pairs are reported
+RULES = {
+    ("disconet", "discograph"): ("primary: the KD gain", "pays", "costs"),
+    ("discograph", "v2vnet"): ("secondary", "holds", "behind"),
+}
 
 
 def main() -> None:
     summary = json.loads((Path(sys.argv[1]) / "seeds.json").read_text())
     rows = {r["key"]: r for r in summary["rows"]}
     print(f"seeds {summary['seeds']}; AP in points")
-    for key in ("disconet", "v2vnet", NOKD):
-        print(f"  {key}: {rows[key].get('bytes_per_frame')} B a frame")
+    for key in ("disconet", "v2vnet", "discograph"):
+        print(f"  {key}: {rows[key]['bytes_per_frame']} B a frame")
     for metric in ("ap_50", "ap_70"):
         print(f"\n{metric}:" + ("" if metric == "ap_50" else " (the rules read AP@0.5 only)"))
-        nokd = 100 * np.asarray(rows[NOKD][metric])
-        print(
-            f"  {NOKD} per seed: "
-            + ", ".join(f"{v:.1f}" for v in nokd)
-            + f"; mean {nokd.mean():.1f}"
-        )
-        for a, b, rule, above, below in PAIRS:
-            d = 100 * (np.asarray(rows[a][metric]) - np.asarray(rows[b][metric]))
-            m, lo, hi = interval(d)
-            reading = above if lo > 0 else below if hi < 0 else "level"
-            ruled = metric == "ap_50" and rule
+        nokd = [100 * v for v in rows["discograph"][metric]]
+        print(f"  discograph per seed: {', '.join(f'{v:.1f}' for v in nokd)}")
+        for pair in summary["comparisons"]:
+            a, b = pair["upper"], pair["lower"]
+            diffs = [100 * d for d in pair[metric]]
+            mean = sum(diffs) / len(diffs)
+            low, high = (100 * v for v in pair[f"{metric}_interval"])
+            rule, above, below = RULES.get((a, b), ("", "", ""))
+            reading = above if low > 0 else below if high < 0 else "level"
             print(
-                f"  {a} - {b}: "
-                + ", ".join(f"{v:+.1f}" for v in d)
-                + f"; {m:+.3f} [{lo:+.3f}, {hi:+.3f}], ahead on {int((d >= 0).sum())}/{len(d)}"
-                + (f" -> {reading} ({rule})" if ruled else "")
+                f"  {a} - {b}: {', '.join(f'{d:+.1f}' for d in diffs)}; {mean:+.3f} "
+                f"[{low:+.3f}, {high:+.3f}], ahead on {pair[f'{metric}_holds']}/{len(diffs)}"
+                + (f" -> {reading} ({rule})" if rule and metric == "ap_50" else "")
             )
 
 
