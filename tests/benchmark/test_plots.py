@@ -443,7 +443,7 @@ def test_ap_vs_bandwidth_draws_each_sending_row_on_a_log_axis_and_the_silent_one
         assert low <= min(aps) - 5 and max(aps) + 5 <= high and high - low < 70
 
 
-def _drawn_styles(rows: list[MethodResult]) -> dict[str, tuple[tuple[float, ...], str]]:
+def _drawn_styles(rows: list[MethodResult]) -> dict[str, tuple[tuple[float, ...], bytes]]:
     """Each sending row's label -> (its dot's colour, its marker's path vertices), as drawn."""
     fig = ap_vs_bandwidth_figure(rows)
     fig.canvas.draw()
@@ -452,7 +452,7 @@ def _drawn_styles(rows: list[MethodResult]) -> dict[str, tuple[tuple[float, ...]
     styles = {}
     for dot in dots:
         (x, y), colour = dot.get_offsets()[0], tuple(dot.get_facecolor()[0])
-        (label,) = [t for t in ax.texts if t.xy == (x, y)]
+        (label,) = [t for t in ax.texts if getattr(t, "xy", None) == (x, y)]
         styles[label.get_text()] = (colour, dot.get_paths()[0].vertices.round(3).tobytes())
     return styles
 
