@@ -8,6 +8,7 @@ needed); every PNG is written atomically. BEV pictures follow the grid conventio
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -163,7 +164,7 @@ def row_styles(keys: Sequence[str]) -> list[tuple[str, str]]:
     pairs = [(c, m) for m in MARKERS for c in COLOURS]
     taken = {ROW_STYLES[k] for k in keys if k in ROW_STYLES}
     free = [p for p in pairs if p not in taken]
-    others = (free[k % len(free)] for k in range(len(keys)))
+    others = itertools.cycle(free)
     return [ROW_STYLES[k] if k in ROW_STYLES else next(others) for k in keys]
 
 
