@@ -25,6 +25,7 @@ from benchmark.configs import BenchConfig
 from benchmark.data import FrameDataset
 from benchmark.plugins import load_plugins, loaded_plugins
 from benchmark.train import DistInfo, TrainJob, TrainResult, is_finished, train_job
+from sim.processes import exit_with_parent
 
 
 def available_cores() -> int:
@@ -58,28 +59,7 @@ def _init_worker(threads: int, plugins: Sequence[str] = ()) -> None:
     load_plugins(plugins)  # the methods of `bench --plugin`, which a spawned process lacks
     torch.set_num_threads(threads)
     torch.set_num_interop_threads(1)
-    _exit_with_parent()
-
-
-def _exit_with_parent(poll_s: float = 1.0) -> None:
-    """End this worker once the process that started it is gone.
-
-    A `bench` killed by SIGTERM or SIGKILL runs no cleanup, and its workers went on training
-    unseen (and writing checkpoints into the run folder) for 40 minutes; an orphan is handed to
-    another parent, so a changed parent pid means the run is over. Its last finished epoch is
-    on disk (checkpoints are written atomically), so `--resume` continues from there."""
-    import threading
-    import time
-
-    parent = os.getppid()
-
-    def watch() -> None:
-        while True:
-            time.sleep(poll_s)
-            if os.getppid() != parent:
-                os._exit(1)
-
-    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+    exit_with_parent()  # a killed `bench` leaves no training behind (sim.processes)
 
 
 def train_all(

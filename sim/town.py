@@ -17,7 +17,6 @@ import hashlib
 import importlib.metadata
 import os
 import re
-import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +26,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon, box
 
 from sim.config import TownConfig
+from sim.processes import run_tied
 
 #: TownMap class values.
 MAP_CLASSES: tuple[str, ...] = ("ground", "road", "sidewalk", "building")
@@ -90,7 +90,7 @@ def generate_network(config: TownConfig, cache_dir: Path | None = None) -> Path:
     with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
         out = Path(tmp) / "net.net.xml"
         env = dict(os.environ, SUMO_HOME=str(sumo_home()))
-        result = subprocess.run(
+        result = run_tied(
             [str(sumo_binary("netgenerate")), *args, "--output-file", str(out)],
             capture_output=True,
             text=True,

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import os
-import subprocess
 import sys
 import tempfile
 from dataclasses import dataclass
@@ -25,6 +24,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from sim.config import SimConfig
+from sim.processes import run_tied
 from sim.scratch import scratch_directory
 from sim.town import Town, sumo_home
 from sim.vehicles import CAR_MODELS, sumo_to_box, vtypes_xml
@@ -112,7 +112,8 @@ def run_random_trips(
 ) -> list[tuple[str, ...]]:
     """`trips` randomTrips.py trips (seeded), routed by duarouter: each route's edge ids.
 
-    Runs the eclipse-sumo package's tools/randomTrips.py with this Python as a subprocess:
+    Runs the eclipse-sumo package's tools/randomTrips.py with this Python as a child process
+    (`run_tied`: killed with this one):
     `--seed`, one trip a second (`--period 1`, departure times are reassigned by the caller),
     start/end edges weighted by length (`-l`) and by `fringe_factor` on fringe edges,
     `--min-distance`, `--validate` and `-r` (duarouter shortest paths). Invalid trips are
@@ -134,7 +135,7 @@ def run_random_trips(
             "--min-distance", f"{min_distance_m:.3f}",
             "--validate",
         ]  # fmt: skip
-        result = subprocess.run(
+        result = run_tied(
             args,
             cwd=folder,
             capture_output=True,

@@ -21,6 +21,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from sim.processes import exit_with_parent
 from v2xsim.constants import (
     COMPLETE_MARKER,
     DEFAULT_VERSION,
@@ -286,7 +287,10 @@ def generate_dataset(
                 finished(write_scene(out, source, i, options.annotation_range_m, on_frame))
         else:
             ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=options.workers, mp_context=ctx) as pool:
+            # a worker of a killed run (SIGKILL or SIGTERM: no cleanup here) ends itself
+            with ProcessPoolExecutor(
+                max_workers=options.workers, mp_context=ctx, initializer=exit_with_parent
+            ) as pool:
                 futures = {
                     pool.submit(_run_job, out, source, i, options.annotation_range_m) for i in todo
                 }

@@ -211,19 +211,17 @@ def test_sumo_files_go_to_the_named_scratch_folder_and_are_removed(small_config,
 
 def test_randomtrips_runs_in_the_scratch_folder(small_config, tmp_path, monkeypatch):
     """run_random_trips' working folder is made in the scratch root."""
-    import subprocess
-
     import sim.traffic as traffic
     from sim.scratch import scratch_under
 
     seen = []
-    real_run = subprocess.run
+    real_run = traffic.run_tied
 
     def spy(args, **kwargs):
         seen.append(Path(kwargs["cwd"]))
         return real_run(args, **kwargs)
 
-    monkeypatch.setattr(traffic.subprocess, "run", spy)
+    monkeypatch.setattr(traffic, "run_tied", spy)
     town = build_town(small_config.town, small_config.seed)
     with scratch_under(tmp_path / "s"):
         routes = run_random_trips(town.net_path, 10, 1, 50.0, 1.0)

@@ -184,6 +184,77 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
     ).all()
 
 
+def _process_tree() -> dict[int, tuple[int, str]]:
+    """{pid: (parent pid, command line)} of every process /proc shows."""
+    tree = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            cmdline = (stat.parent / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except (OSError, IndexError, ValueError):
+            continue
+        tree[int(stat.parent.name)] = (ppid, cmdline)
+    return tree
+
+
+def _descendants(pid: int) -> dict[int, str]:
+    tree = _process_tree()
+    found, frontier = {}, [pid]
+    while frontier:
+        parent = frontier.pop()
+        for child, (ppid, cmdline) in tree.items():
+            if ppid == parent and child not in found:
+                found[child] = cmdline
+                frontier.append(child)
+    return found
+
+
+def _running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, IndexError):
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc (Linux)")
+def test_a_killed_parallel_run_leaves_nothing_running(tmp_path):
+    """`kill -9` of `generate --workers 2` left its two workers simulating beside the `--resume`
+    that followed, then waiting for work forever, and their randomTrips.py routing on."""
+    code = "import sys; from v2xsim.cli import main; sys.exit(main(sys.argv[1:]))"
+    args = ["--scenes", "4", "--frames", "12", "--blocks-x", "3", "--blocks-y", "3"]
+    args += ["--vehicles", "40", "--warmup-s", "2", "--seed", "1", "--no-progress"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, "generate", *args, "--workers", "2"]
+        + ["--out", str(tmp_path / "killed")],
+        env=env,
+        stderr=subprocess.DEVNULL,
+    )
+    seen: dict[int, str] = {}
+    deadline = time.monotonic() + 120
+    try:  # until a worker runs randomTrips.py: the workers and their child are all there
+        while time.monotonic() < deadline and proc.poll() is None:
+            seen.update(_descendants(proc.pid))
+            if any("randomTrips" in cmdline for cmdline in seen.values()):
+                break
+            time.sleep(0.02)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    if not any("randomTrips" in cmdline for cmdline in seen.values()):
+        pytest.skip("no randomTrips.py seen before the run ended")
+    workers = [pid for pid, cmdline in seen.items() if "spawn_main" in cmdline]
+    assert len(workers) == 2
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline and any(_running(pid) for pid in seen):
+        time.sleep(0.1)
+    left = {pid: cmdline[:80] for pid, cmdline in seen.items() if _running(pid)}
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"still running after the run was killed: {left}"
+
+
 def test_too_little_traffic_is_a_one_line_error(tmp_path):
     from v2xsim.errors import UserError
 
