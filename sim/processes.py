@@ -16,15 +16,12 @@ Files stay whole either way: everything the project writes goes to a temporary n
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
 import os
-import signal
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 #: prctl option of <linux/prctl.h>: the signal a process gets when its parent (thread) ends
@@ -49,33 +46,35 @@ def exit_with_parent(poll_s: float = 1.0) -> threading.Thread:
     return thread
 
 
-def _parent_death_signal() -> Callable[[], None] | None:
-    """A `preexec_fn` that asks Linux for SIGKILL when the parent ends; None elsewhere.
+#: what a tied child runs first, in a bare Python (-I -S: no site, no environment): ask Linux
+#: for SIGKILL when its parent ends, check that parent is still the one that started it (one
+#: killed in between would never signal), then become the program (the request survives exec)
+_TIE_AND_EXEC = (
+    "import ctypes, os, sys\n"
+    "libc = ctypes.CDLL(None)\n"
+    f"libc.prctl({_PR_SET_PDEATHSIG}, 9, 0, 0, 0)\n"
+    "if os.getppid() != int(sys.argv[1]):\n"
+    "    os._exit(1)\n"
+    "os.execvp(sys.argv[2], sys.argv[2:])\n"
+)
 
-    The prctl function is looked up here, in the parent, so the forked child only calls it
-    (no import, no library loading between fork and exec). The child then checks its parent
-    is still the one that forked it: a parent killed in between would never signal it."""
+
+def tied_args(args: Sequence[str]) -> list[str]:
+    """`args` as a command that Linux kills once the process (thread) that runs it ends; the
+    same `args` elsewhere."""
     if not sys.platform.startswith("linux"):
-        return None
-    libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
-    prctl = libc.prctl
-    prctl.argtypes = [ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong]
-    parent = os.getpid()
-
-    def preexec() -> None:
-        prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-        if os.getppid() != parent:
-            os._exit(1)
-
-    return preexec
+        return list(args)
+    return [sys.executable, "-I", "-S", "-c", _TIE_AND_EXEC, str(os.getpid()), *args]
 
 
 def run_tied(args: Sequence[str], **kwargs: Any) -> subprocess.CompletedProcess:
     """`subprocess.run(args, **kwargs)`, the child killed if this thread's process is.
 
-    Only the child itself is tied: one it starts in turn (randomTrips.py's duarouter) is not,
-    and finishes its few seconds of work alone. Not on macOS or Windows, where it is a plain
-    `subprocess.run`."""
+    Through a small Python that ties itself and then execs `args`, not through a
+    `preexec_fn`: that runs Python's fork hooks in this process, where a Ctrl-C landing at the
+    fork was swallowed ("Exception ignored in ... _releaseLock") and the run went on. Only the
+    child itself is tied: one it starts in turn (randomTrips.py's duarouter) finishes its few
+    seconds of work alone. Not on macOS or Windows, where it is a plain `subprocess.run`."""
     if "preexec_fn" in kwargs:
-        raise TypeError("run_tied sets preexec_fn itself")
-    return subprocess.run(list(args), preexec_fn=_parent_death_signal(), **kwargs)
+        raise TypeError("run_tied ties the child itself; it takes no preexec_fn")
+    return subprocess.run(tied_args(args), **kwargs)

@@ -81,7 +81,9 @@ def test_a_plain_child_outlives_its_killed_parent() -> None:
 
 @LINUX
 def test_a_watched_process_exits_once_its_parent_is_gone() -> None:
-    code = "import subprocess, sys; subprocess.run([sys.executable, '-c', sys.argv[1], sys.argv[2]])"
+    code = (
+        "import subprocess, sys; subprocess.run([sys.executable, '-c', sys.argv[1], sys.argv[2]])"
+    )
     child = kill_parent_of_sleeper(code, WATCHED, SLEEPER)
     assert gone_within(child, 5), f"process {child} still runs after its parent was killed"
 
@@ -91,6 +93,17 @@ def test_run_tied_runs_as_subprocess_run() -> None:
     assert (done.returncode, done.stdout) == (3, b"hi\n")
     with pytest.raises(TypeError, match="preexec_fn"):
         run_tied(["true"], preexec_fn=lambda: None)
+
+
+def test_run_tied_runs_no_fork_hook_here() -> None:
+    """A `preexec_fn` ran Python's fork hooks in this process, and a Ctrl-C that landed in one
+    was swallowed ("Exception ignored in ... _releaseLock"): the run went on to the end."""
+    calls = []
+    os.register_at_fork(before=lambda: calls.append("before"))
+    run_tied(["true"])
+    assert calls == []
+    subprocess.run(["true"], preexec_fn=lambda: None)  # what the first version did
+    assert calls == ["before"]
 
 
 def test_the_watch_thread_is_a_daemon() -> None:
