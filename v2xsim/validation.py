@@ -152,6 +152,8 @@ def validate_dataset(dataroot: Path, version: str, check_points: bool = True) ->
         tables[name] = table
     if len(tables) < len(TABLE_NAMES):
         return p.finish()
+    if not _check_structure(tables, p):  # the checks below index, hash and iterate these fields
+        return p.finish()
 
     index: dict[str, dict[str, dict]] = {}
     for name, table in tables.items():
@@ -176,6 +178,53 @@ def validate_dataset(dataroot: Path, version: str, check_points: bool = True) ->
     _check_files(dataroot, tables, channel_of, channels, check_points, p)
     _check_splits(root, tables, p)
     return p.finish()
+
+
+#: {table: {field: kind}} of the fields the checks index by, hash or iterate: "str", "str-list"
+#: (a list of strings) or "str-dict" (strings to strings); every table's token is a string too
+STRUCTURE: dict[str, dict[str, str]] = {name: {"token": "str"} for name in TABLE_NAMES}
+for _table, _field, _target, _may_be_empty in REFERENCES:
+    STRUCTURE[_table][_field] = "str"
+STRUCTURE["scene"]["name"] = "str"
+STRUCTURE["sensor"]["channel"] = "str"
+STRUCTURE["sample_data"]["filename"] = "str"
+STRUCTURE["sample"].update(data="str-dict", anns="str-list")
+STRUCTURE["sample_annotation"]["attribute_tokens"] = "str-list"
+STRUCTURE["map"]["log_tokens"] = "str-list"
+_KIND_WORDS = {
+    "str": "a string",
+    "str-list": "a list of strings",
+    "str-dict": "an object of strings to strings",
+}
+
+
+def _is_kind(value: Any, kind: str) -> bool:
+    if kind == "str":
+        return isinstance(value, str)
+    if kind == "str-list":
+        return isinstance(value, list) and all(isinstance(v, str) for v in value)
+    return isinstance(value, dict) and all(isinstance(v, str) for v in value.values())
+
+
+def _check_structure(tables: dict, p: _Problems) -> bool:
+    """Whether every field of `STRUCTURE` is there and of its kind; a problem for each that is not
+    (a `null` list or a list for a token made the checks after this one crash, session 63)."""
+    fine = True
+    for table, fields in STRUCTURE.items():
+        for i, rec in enumerate(tables[table]):
+            token = rec["token"]
+            name = f"{table} {token}" if isinstance(token, str) else f"{table} record {i}"
+            for field, kind in fields.items():
+                if field not in rec:
+                    p.add("type", f"{name}: no {field} field")
+                elif not _is_kind(rec[field], kind):
+                    shown = repr(rec[field])
+                    shown = shown if len(shown) <= 40 else shown[:37] + "..."
+                    p.add("type", f"{name}: {field} {shown} is not {_KIND_WORDS[kind]}")
+                else:
+                    continue
+                fine = False
+    return fine
 
 
 def _check_references(tables: dict, index: dict, p: _Problems) -> None:
@@ -496,17 +545,17 @@ def _check_files(
                 "file",
                 f"sample_data {sd['token']}: {channel}'s file {name} is not in samples/{channel}/",
             )
-        if (name, sd.get("num_points")) in seen:
+        expected = sd.get("num_points")
+        if not isinstance(expected, int):
+            expected = None  # its type is a problem of its own (`_check_values`)
+        if (name, expected) in seen:
             continue  # the LIDAR_TOP alias shares its agent's file (and count)
-        seen.add((name, sd.get("num_points")))
+        seen.add((name, expected))
         path = dataroot / name
         if not path.is_file():
             p.add("file", f"sample_data {sd['token']}: missing file {name}")
             continue
         size = path.stat().st_size
-        expected = sd.get("num_points")
-        if not isinstance(expected, int):
-            expected = None  # its type is a problem of its own (`_check_values`)
         if size % POINT_BYTES or (expected is not None and size != expected * POINT_BYTES):
             want = (
                 f"{expected} points x {POINT_BYTES} = {expected * POINT_BYTES}"

@@ -442,3 +442,37 @@ def test_no_points_checks_the_sizes_and_not_the_values(dataset_copy, capsys):
     assert _run(dataset_copy, "--no-points") == 0
     assert _run(dataset_copy) == 1
     assert f"{victim.name}: non-finite values" in capsys.readouterr().out
+
+
+MISTYPED = [
+    ("sample", "anns", None, "anns None is not a list of strings"),
+    ("sample", "data", [], "data [] is not an object of strings to strings"),
+    ("sample", "token", ["t"], "sample record 0: token ['t'] is not a string"),
+    ("sample_annotation", "attribute_tokens", None, "attribute_tokens None is not a list"),
+    ("sample_data", "calibrated_sensor_token", ["x"], "calibrated_sensor_token ['x'] is not a"),
+    ("calibrated_sensor", "sensor_token", ["x"], "sensor_token ['x'] is not a string"),
+    ("map", "log_tokens", None, "log_tokens None is not a list of strings"),
+    ("scene", "name", ["x"], "name ['x'] is not a string"),
+    ("scene", "log_token", ["x"], "log_token ['x'] is not a string"),
+    ("sensor", "channel", None, "channel None is not a string"),
+    ("sample_data", "num_points", [1], "num_points [1] is not an integer >= 0"),
+    ("sample", "anns", "missing", "no anns field"),
+]
+
+
+@pytest.mark.parametrize(("table", "field", "value", "words"), MISTYPED)
+def test_a_mistyped_field_is_a_problem_not_a_crash(dataset_copy, capsys, table, field, value, words):
+    """Each of these made `validate` end in a TypeError or AttributeError traceback (session 63):
+    the checks index by, hash and iterate those fields."""
+
+    def edit(records):
+        if value == "missing":
+            del records[0][field]
+        else:
+            records[0][field] = value
+
+    _edit_table(dataset_copy, table, edit)
+    problems = validate_dataset(dataset_copy, VERSION, check_points=False)
+    assert any(words in line for line in problems), list(problems)
+    assert _run(dataset_copy) == 1
+    assert "Traceback" not in capsys.readouterr().err
