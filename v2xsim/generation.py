@@ -177,7 +177,11 @@ def prepare_output(source: SceneJobSource, options: GenerateOptions) -> set[int]
                 "choose another --out"
             )
         # the tables and their completion marker go first: a run killed while deleting the
-        # (multi-GiB) rest leaves a folder that no reader takes for a dataset
+        # (multi-GiB) rest leaves a folder that no reader takes for a dataset; and the marker
+        # before the tables (rmtree deletes in directory order), or a kill among them left a
+        # marker over half the tables, which `--resume` took for a complete dataset
+        if (out / options.version).is_dir():
+            (out / options.version / COMPLETE_MARKER).unlink(missing_ok=True)
         for e in sorted(entries, key=lambda name: name != options.version):
             path = out / e
             shutil.rmtree(path) if path.is_dir() else path.unlink()

@@ -11,6 +11,7 @@ from v2xsim_fixtures import SCENES, SOURCE, make_dataset, tree_digest
 
 from v2xsim import V2XSim
 from v2xsim.commands import generate as generate_cmd
+from v2xsim.constants import COMPLETE_MARKER
 from v2xsim.errors import UserError
 from v2xsim.generation import GenerateOptions, generate_dataset
 from v2xsim.sources import SyntheticSource
@@ -173,6 +174,28 @@ def test_a_kill_while_overwriting_leaves_no_dataset_that_looks_whole(tmp_path, m
     assert calls[0] == "v1.0-trainval"
     with pytest.raises(UserError):
         V2XSim(dataroot=out)
+
+
+def test_a_kill_while_deleting_the_tables_leaves_no_marker(tmp_path, monkeypatch):
+    """`rmtree` deletes in directory order, the marker among the tables (8th of 15 once): a kill
+    there left a marker over half the tables, and `--resume` said "wrote 2 scenes" (session 63)."""
+    import shutil
+
+    out = make_dataset(tmp_path / "ow", SyntheticSource(seed=9, frames=2), scenes=2)
+
+    def killed_after_half(path, *args, **kwargs):  # the marker is the last one it reaches
+        files = sorted(path.iterdir(), key=lambda f: f.name == COMPLETE_MARKER)
+        for f in files[: len(files) // 2]:
+            f.unlink()
+        raise Interrupted
+
+    monkeypatch.setattr(shutil, "rmtree", killed_after_half)
+    with pytest.raises(Interrupted):
+        make_dataset(out, overwrite=True)
+    monkeypatch.undo()
+    assert not (out / "v1.0-trainval" / COMPLETE_MARKER).exists()
+    with pytest.raises(UserError, match="--resume: .* holds no interrupted v2xsim generation"):
+        make_dataset(out, SyntheticSource(seed=9, frames=2), scenes=2, resume=True)
 
 
 @pytest.mark.parametrize("version", ["a/b", "", "..", ".", "samples", ".v2xsim-work"])

@@ -461,7 +461,9 @@ MISTYPED = [
 
 
 @pytest.mark.parametrize(("table", "field", "value", "words"), MISTYPED)
-def test_a_mistyped_field_is_a_problem_not_a_crash(dataset_copy, capsys, table, field, value, words):
+def test_a_mistyped_field_is_a_problem_not_a_crash(
+    dataset_copy, capsys, table, field, value, words
+):
     """Each of these made `validate` end in a TypeError or AttributeError traceback (session 63):
     the checks index by, hash and iterate those fields."""
 
