@@ -129,6 +129,14 @@ def read_detections(path: str | Path) -> RunDetections:
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         found = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
         raise ValueError(f"{path}: not a v2xsim detections file (format {found!r}, not {FORMAT})")
+    try:
+        return _parse_detections(doc, path)
+    except (KeyError, TypeError, AttributeError) as exc:  # a traceback before (session 63)
+        what = f"no {exc} field" if isinstance(exc, KeyError) else str(exc)
+        raise ValueError(f"{path}: malformed v2xsim detections file ({what})") from None
+
+
+def _parse_detections(doc: dict, path: Path) -> RunDetections:
     entries = []
     for k, e in enumerate(doc["entries"]):
         where = f"{path} entry {k}"

@@ -457,15 +457,26 @@ def read_results_document(path: Path) -> tuple[dict, list[MethodResult]]:
         raise ValueError(f"{p} is not valid JSON: {exc}") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise ValueError(f"{p} is not a {FORMAT} file")
+    results = doc.get("results")
+    if not isinstance(results, list) or not all(isinstance(row, dict) for row in results):
+        # a truncated or hand-made file: a KeyError or TypeError traceback before (session 63)
+        raise ValueError(f'{p}: its "results" is not a list of result rows')
     names = {f.name for f in fields(MethodResult)}
     rows = []
-    for row in doc["results"]:
+    for i, row in enumerate(results):
         missing = names - set(row) - {"extra"}
         if missing:
             raise ValueError(f"{p}: a result row lacks {sorted(missing)}")
         values = {k: row[k] for k in names if k in row}
-        for key in ("ap_50", "ap_70"):
-            values[key] = float("nan") if values[key] is None else float(values[key])
-        values["bytes_per_frame"] = int(values["bytes_per_frame"])
+        try:
+            for key in ("ap_50", "ap_70"):
+                values[key] = float("nan") if values[key] is None else float(values[key])
+            values["bytes_per_frame"] = int(values["bytes_per_frame"])
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"{p}: result row {i} ({row.get('label')!r}): ap_50, ap_70 and bytes_per_frame "
+                f"must be numbers, got {row.get('ap_50')!r}, {row.get('ap_70')!r}, "
+                f"{row.get('bytes_per_frame')!r}"
+            ) from None
         rows.append(MethodResult(**values))
     return doc, rows

@@ -120,3 +120,21 @@ def test_a_broken_entry_is_a_one_line_error_naming_it(tmp_path: Path) -> None:
         path.write_text(json.dumps({**doc, "entries": [{**entry, **change}]}))
         with pytest.raises(ValueError, match=message):
             read_detections(path)
+
+
+def test_a_file_with_missing_parts_is_a_one_line_error(tmp_path: Path) -> None:
+    """The right format but no entries, an entry without scores, entries that are not objects:
+    KeyError and TypeError tracebacks before (session 63)."""
+    entry = {"sample_token": "t", "agent": 1, "boxes": [], "scores": [], "ground_truth": []}
+    doc = {"format": FORMAT, "row": "x", "label": "X", "meta": {}, "entries": [entry]}
+    path = tmp_path / "detections_x.json"
+    for bad, words in (
+        ({k: v for k, v in doc.items() if k != "entries"}, "no 'entries' field"),
+        ({**doc, "entries": [{k: v for k, v in entry.items() if k != "scores"}]}, "'scores'"),
+        ({**doc, "entries": [1]}, "malformed v2xsim detections file"),
+        ({**doc, "entries": None}, "malformed v2xsim detections file"),
+        ({**doc, "meta": None}, "malformed v2xsim detections file"),
+    ):
+        path.write_text(json.dumps(bad))
+        with pytest.raises(ValueError, match=words):
+            read_detections(path)

@@ -296,3 +296,24 @@ def test_a_row_missing_a_field_is_a_one_line_error(tmp_path):
     json_path.write_text(json.dumps(doc))
     with pytest.raises(ValueError, match=r"a result row lacks \['ap_70'\]"):
         read_results(json_path)
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda doc: doc.pop("results"), r'its "results" is not a list of result rows'),
+        (lambda doc: doc.update(results=None), r'its "results" is not a list of result rows'),
+        (lambda doc: doc.update(results=[1]), r'its "results" is not a list of result rows'),
+        (lambda doc: doc["results"][0].update(ap_50="high"), r"result row 0 \('"),
+        (lambda doc: doc["results"][0].update(bytes_per_frame=[1]), r"must be numbers"),
+    ],
+)
+def test_a_truncated_or_hand_made_file_is_a_one_line_error(tmp_path, change, message):
+    """With the right format but no "results" list, `v2xsim seeds` ended in a KeyError
+    traceback (session 63, an audit)."""
+    json_path, _ = write_results(ROWS[:1], tmp_path, config_name="cpu", config={})
+    doc = json.loads(json_path.read_text())
+    change(doc)
+    json_path.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match=message):
+        read_results(json_path)
