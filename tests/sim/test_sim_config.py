@@ -52,6 +52,19 @@ from sim.config import LidarConfig, SceneConfig, SimConfig, TownConfig, TrafficC
         ),
         (lambda: LidarConfig(horizontal_fov_deg=0), r"horizontal_fov_deg must be in \(0, 360\]"),
         (lambda: LidarConfig(noise_stddev_m=-0.5), r"noise_stddev_m must be a finite number >= 0"),
+        # JSON's true is no number (a --config passed it as 1; session 63)
+        (lambda: TrafficConfig(warmup_s=True), r"warmup_s must be a finite number >= 0, got True"),
+        (lambda: LidarConfig(range_m=True), r"range_m must be a finite number > 0, got True"),
+        (
+            lambda: LidarConfig(upper_fov_deg=True),
+            r"upper_fov_deg must be in \[-90, 90\], got True",
+        ),
+        (lambda: LidarConfig(dropoff_general_rate=False), r"must be in \[0, 1\], got False"),
+        (lambda: TownConfig(building_lot_range_m=(True, 20.0)), r"must be a pair \(low, high\)"),
+        (
+            lambda: SimConfig.from_dict({"town": {"block_length_m": True}}),
+            r"block_length_m .* got True",
+        ),
     ],
 )
 def test_bad_values_give_one_line_errors(build, message):
