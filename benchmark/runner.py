@@ -282,17 +282,29 @@ def _announce_config(
     say(f"  (the train fields are what the config asks; here it trains in {precision}{layout})")
 
 
-def _plan(target: str, config: BenchConfig, fingerprint: str, out: Path, seed: int):
-    """(rows, training order) of a target; ValueError, before anything trains, on a finished
-    checkpoint of another config, dataset or network in `out`."""
+def _plan(
+    target: str, config: BenchConfig, fingerprint: str, out: Path, seed: int, resume: bool = True
+):
+    """(rows, training order) of a target; ValueError, before anything trains, on a checkpoint
+    of another config, dataset or network in `out`, and (without `resume`) on unfinished ones:
+    found in its turn, that refusal came after the networks before it had trained, or beside
+    those other workers had started (session 63)."""
     from benchmark.train import checkpoint_path, load_checkpoint
 
     rows = plan_rows(target, JobFactory(config, fingerprint))
     order = training_order(rows)
+    unfinished = []
     for job in order:
         path = checkpoint_path(out, job.run_name)
         if path.is_file():
-            load_checkpoint(path, config, job, seed)
+            epoch = load_checkpoint(path, config, job, seed)["epoch"]
+            if epoch < config.train.epochs:
+                unfinished.append(f"{job.run_name} ({epoch}/{config.train.epochs} epochs)")
+    if unfinished and not resume:
+        raise ValueError(
+            f"{out} holds unfinished trainings: {', '.join(unfinished)}; rerun with --resume "
+            "to continue them, or delete their checkpoints"
+        )
     return rows, order
 
 
@@ -441,7 +453,7 @@ def run_bench(
         config = config.for_float32_fallback()  # the same budget in float32: fewer steps
     _announce_config(say, target, asked, config, precision, plugins, added)
     make_output_dir(out)  # after the user's input is checked: a mistake leaves no empty folder
-    rows, order = _plan(target, config, data.fingerprint, out, seed)
+    rows, order = _plan(target, config, data.fingerprint, out, seed, resume)
 
     t0 = time.perf_counter()
     frames = frame_sets(data, config, cache_root, info, progress)

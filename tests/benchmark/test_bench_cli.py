@@ -324,6 +324,27 @@ def test_an_override_that_repeats_the_config_is_no_variant() -> None:
     )
 
 
+def test_unfinished_trainings_are_refused_before_anything_trains(
+    tiny_dataset: Path, tmp_path: Path, capsys
+) -> None:
+    """Without --resume, an unfinished checkpoint was refused only in its turn: after the
+    networks before it had trained, or beside those the other worker had started (session 63)."""
+    import torch
+
+    out = tmp_path / "b"
+    common = ["--config", "smoke", "--data", str(tiny_dataset), "--out", str(out)]
+    rc, _, err = _bench(capsys, "lower-bound", *common)
+    assert rc == 0, err
+    path = out / "checkpoints" / "lower-bound.pt"
+    ckpt = torch.load(path, weights_only=False)
+    ckpt["epoch"] -= 1  # as a run killed in its last epoch leaves it
+    torch.save(ckpt, path)
+    rc, _, err = _bench(capsys, "all", *common, "--jobs", "2")
+    assert rc == 2 and len(err.strip().splitlines()) == 1, err
+    assert "holds unfinished trainings: lower-bound (" in err and "rerun with --resume" in err
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["lower-bound.pt"]
+
+
 def test_a_missing_dataset_leaves_no_output_folder(tmp_path: Path, capsys) -> None:
     out = tmp_path / "runs" / "x"
     rc, _, err = _bench(
