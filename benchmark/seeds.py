@@ -114,6 +114,9 @@ class SeedSummary:
     rows: tuple[RowOverSeeds, ...]
     chain: tuple[ChainLink, ...]
     comparisons: tuple[ChainLink, ...] = ()  #: the pairs of `summarize_seeds(compare=...)`
+    #: the runs whose scored frames hold no car that only other agents see (their others-only
+    #: AP is n/a: the split was scored, but empty); seeds.md's wording only, not in seeds.json
+    empty_split: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -335,6 +338,11 @@ def summarize_seeds(
         rows=rows,
         chain=links,
         comparisons=tuple(_link(by_key, a, b) for a, b in compare),
+        empty_split=tuple(
+            str(run.path)
+            for run in docs
+            if any(r.extra.get("others_only_cars") == 0 for r in run.rows.values())
+        ),
     )
 
 
@@ -461,13 +469,22 @@ def summary_markdown(summary: SeedSummary) -> str:
         if summary.comparisons:
             lines += ["", *_chain_table(summary, OTHERS_ONLY, comparisons=True)]
     elif summary.rows:
-        missing = ", ".join(f"`{s}`" for s in _runs_without_split(summary))
-        lines += [
-            "",
-            "No section for the cars only other agents see: these runs were scored before that "
-            f"split existed: {missing}. Rescore them with the same `v2xsim bench` command "
-            "(finished networks are reused).",
-        ]
+        without = _runs_without_split(summary)
+        empty = ", ".join(f"`{s}`" for s in without if s in summary.empty_split)
+        missing = ", ".join(f"`{s}`" for s in without if s not in summary.empty_split)
+        if empty:  # not "scored before that split existed" (session 63)
+            lines += [
+                "",
+                "No section for the cars only other agents see: the frames these runs scored "
+                f"hold none: {empty}.",
+            ]
+        if missing:
+            lines += [
+                "",
+                "No section for the cars only other agents see: these runs were scored before "
+                f"that split existed: {missing}. Rescore them with the same `v2xsim bench` "
+                "command (finished networks are reused).",
+            ]
     lines += ["", "From: " + ", ".join(f"`{s}`" for s in summary.sources), ""]
     return "\n".join(lines)
 
@@ -513,7 +530,11 @@ def write_seed_summary(summary: SeedSummary, out_dir: str | Path) -> tuple[Path,
     make_output_dir(out)
     doc = {
         "format": SEEDS_FORMAT,
-        **{k: v for k, v in asdict(summary).items() if k not in ("rows", "chain", "comparisons")},
+        **{
+            k: v
+            for k, v in asdict(summary).items()
+            if k not in ("rows", "chain", "comparisons", "empty_split")
+        },
         "rows": [
             {
                 **asdict(r),

@@ -315,6 +315,32 @@ def test_others_only_split_is_summarised_when_every_run_has_it(tmp_path: Path) -
     assert f"`{older}`" in note and not any(f"`{r}`" in note for r in runs)
 
 
+def test_runs_whose_frames_hold_no_partner_only_car_are_not_called_old(tmp_path: Path) -> None:
+    """Scored frames without a car that only partners see give the split an n/a AP: seeds.md
+    said those runs "were scored before that split existed" (session 63, an audit)."""
+    ap50 = {"disconet": 0.9, "v2vnet": 0.9}
+    runs = []
+    for seed in range(2):
+        path = _run(tmp_path / f"s{seed}", seed, ap50)
+        doc = json.loads(path.read_text())
+        for row in doc["results"]:
+            row["extra"]["ap_others_only"] = {"0.5": None, "0.7": None}
+            row["extra"]["others_only_cars"] = 0
+        path.write_text(json.dumps(doc))
+        runs.append(path)
+    older = _run(tmp_path / "s2", 2, ap50)
+    summary = summarize_seeds([*runs, older])
+    assert summary.empty_split == tuple(map(str, runs))
+    md = summary_markdown(summary)
+    notes = [line for line in md.splitlines() if line.startswith("No section for the cars")]
+    assert len(notes) == 2
+    assert "hold none" in notes[0] and all(f"`{r}`" in notes[0] for r in runs)
+    assert "before that split existed" in notes[1] and f"`{older}`" in notes[1]
+    assert not any(f"`{r}`" in notes[1] for r in runs)
+    json_path, _, _ = write_seed_summary(summary, tmp_path / "summary")
+    assert "empty_split" not in json.loads(json_path.read_text())
+
+
 def test_a_bad_out_fails_before_the_table(tmp_path: Path, capsys) -> None:
     """`seeds ... --out FILE` printed the whole table and then failed on --out (session 57)."""
     paths = _three_seeds(tmp_path)
