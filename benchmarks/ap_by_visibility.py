@@ -55,16 +55,17 @@ def main() -> None:
         f"{args.samples} resamples",
         flush=True,
     )
-    names = []
+    networks = nets.networks()
+    # recall was keyed by the label: the same row of two runs showed the last one's (session 63)
+    names = trained_networks.network_names(networks)
     matches = {(s, t): [] for s in SUBSETS for t in ec.iou_thresholds}
     recall = {}
-    for row, run, trained_with in nets.networks():
+    for k, (row, run, trained_with) in enumerate(networks):
         model = trained_networks.load_network(row, run, trained_with)
         entry_frame, scored = trained_networks.score_by_subset(model, row, nets, test, masks)
         for (subset, t), (m, curve) in scored.items():
             matches[(subset, t)].append(m)
-            recall[(row.label, subset, t)] = float(curve.recall[-1]) if curve.recall.size else 0.0
-        names.append(row.label)
+            recall[(k, subset, t)] = float(curve.recall[-1]) if curve.recall.size else 0.0
     boot = {
         key: bootstrap_ap(ms, entry_frame, args.samples, args.seed) for key, ms in matches.items()
     }
@@ -78,7 +79,7 @@ def main() -> None:
                 lo, hi = b.interval()
                 cells.append(
                     f"AP@{t}: {100 * b.ap:.1f} [{100 * lo:.1f}, {100 * hi:.1f}] "
-                    f"recall {100 * recall[(name, subset, t)]:.1f}"
+                    f"recall {100 * recall[(k, subset, t)]:.1f}"
                 )
             print(f"  {name:{width}s} " + "   ".join(cells))
         per_threshold = {t: boot[(subset, t)] for t in ec.iou_thresholds}

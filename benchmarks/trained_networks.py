@@ -95,14 +95,21 @@ class Networks:
         return self._frames("val", "val-cache", splits=("val",), progress=True)
 
     def train_set(self, max_frames: int | None = None):
-        """`max_frames` evenly spread TRAIN frames of the first network's config (every
-        network of a call trained on them, or on a superset), from the first run's cache."""
+        """`max_frames` evenly spread of the TRAIN frames the first network trained on (its
+        config's `data.max_train_frames` of the cached ones; every network of a call trained on
+        them, or on a superset), from the first run's cache. They were spread over every cached
+        train frame, most of which a `max_train_frames` training never saw (session 63)."""
+        from benchmark.data import spread_subset
+
         if self.held_out is not None:
             raise SystemExit(
                 f"--eval-data {self.held_out}: its train frames are not the ones "
                 "the networks trained on; leave --eval-data out"
             )
-        return self._frames("train", "cache", max_frames, progress=True)
+        trained = self.configs[0].data.max_train_frames
+        frames = self._frames("train", "cache", trained, progress=True)
+        frames.frame_ids = frames.frame_ids[spread_subset(len(frames.frame_ids), max_frames)]
+        return frames
 
     def test_set(self):
         """The TEST frames `v2xsim bench` scores, from the first run's cache (built if missing);
@@ -235,7 +242,10 @@ def resolve(args: argparse.Namespace) -> Networks:
         stride = _val_frame_stride(args.val_frame_stride)
         data = dataclasses.replace(config.data, val_frame_stride=stride)
         config = dataclasses.replace(config, data=data)
-    fingerprint = dataset_fingerprint(args.data, args.version)  # of the training dataset
+    try:  # of the training dataset; a missing one was a traceback here (session 63)
+        fingerprint = dataset_fingerprint(args.data, args.version)
+    except ValueError as exc:
+        raise SystemExit(f"--data {args.data}: {exc}") from None
     parsed = [parse_network(spec, config, fingerprint) for spec in args.networks]
     rows = [(row, run) for row, run, _ in parsed]
     configs = [trained_with for _, _, trained_with in parsed]
@@ -250,6 +260,16 @@ def resolve(args: argparse.Namespace) -> Networks:
     except ValueError as exc:
         raise SystemExit(f"--eval-data {held_out}: {exc}" if held_out else str(exc)) from None
     return Networks(config, dataset, fingerprint, rows, configs, held_out)
+
+
+def network_names(networks: list[tuple[Row, Path, BenchConfig]]) -> list[str]:
+    """Each network's label, with its run folder where another network has the same label
+    (the same row of two runs: two seeds, say)."""
+    labels = [row.label for row, _, _ in networks]
+    return [
+        label if labels.count(label) == 1 else f"{label} @ {run}"
+        for label, (_, run, _) in zip(labels, networks, strict=True)
+    ]
 
 
 def describe_frames(frames, split: str, nets: Networks) -> str:

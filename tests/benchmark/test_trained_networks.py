@@ -257,3 +257,50 @@ def test_visibility_subsets_split_every_car_into_seen_by_self_and_others_only(sc
     assert [m.tolist() for m in subsets["all"]] == [[True, True, True], [True]]
     assert [m.tolist() for m in subsets["seen by self"]] == [[True, False, True], [False]]
     assert [m.tolist() for m in subsets["others only"]] == [[False, True, False], [True]]
+
+
+def test_train_frames_are_frames_the_network_trained_on(script, monkeypatch):
+    """They were spread over every cached train frame: a `max_train_frames` training had seen
+    few of them (smoke: 2 of 4; session 63, an audit)."""
+    import numpy as np
+
+    from benchmark.data import spread_subset
+
+    class Frames:
+        def __init__(self, max_frames):
+            self.frame_ids = spread_subset(220, max_frames)
+
+    monkeypatch.setattr(script.Networks, "_frames", lambda self, s, f, n=None, **kw: Frames(n))
+    trained_with = dataclasses.replace(
+        SMOKE, data=dataclasses.replace(SMOKE.data, max_train_frames=8)
+    )
+    nets = script.Networks(SMOKE, None, "fp", [], [trained_with])
+    trained = spread_subset(220, 8)
+    scored = nets.train_set(4).frame_ids
+    assert len(scored) == 4 and np.isin(scored, trained).all()
+    assert nets.train_set(None).frame_ids.tolist() == trained.tolist()
+
+
+def test_a_missing_training_dataset_is_one_line(script, tmp_path):
+    """A traceback from `dataset_fingerprint` before (session 63)."""
+    args = _args(script, f"lower-bound@{tmp_path}", "--config", "smoke", "--data", str(tmp_path))
+    with pytest.raises(SystemExit, match=f"^--data {tmp_path}: no dataset tables in "):
+        script.resolve(args)
+
+
+def test_networks_with_one_label_are_told_apart_by_their_run(script, parse_network):
+    specs = ["lower-bound@runs/s0", "lower-bound@runs/s1", "upper-bound@runs/s0"]
+    networks = [parse_network(spec, SMOKE, "fp") for spec in specs]
+    assert script.network_names(networks) == [
+        "Lower-bound @ runs/s0",
+        "Lower-bound @ runs/s1",
+        "Upper-bound",
+    ]
+
+
+@pytest.mark.parametrize("bad", ["foo", "1.5", "", "0", "nan", "none,x"])
+def test_select_on_val_refuses_a_bad_merge_before_anything_is_read(bad):
+    with benchmark_script("select_on_val") as select_on_val:
+        with pytest.raises(ValueError, match="is neither none nor an IoU in \\(0, 1\\]"):
+            select_on_val.parse_merges(bad)
+        assert select_on_val.parse_merges("none,0.5,1") == [None, 0.5, 1.0]
