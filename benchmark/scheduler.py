@@ -54,12 +54,19 @@ def check_jobs(jobs: int) -> int:
 
 
 def _init_worker(threads: int, plugins: Sequence[str] = ()) -> None:
+    import threading
+
     import torch
+    from tqdm import tqdm
 
     load_plugins(plugins)  # the methods of `bench --plugin`, which a spawned process lacks
     torch.set_num_threads(threads)
     torch.set_num_interop_threads(1)
     exit_with_parent()  # a killed `bench` leaves no training behind (sim.processes)
+    # tqdm's default lock holds a multiprocessing semaphore, which a spawned worker shares with
+    # no one; stopped on Ctrl-C, the worker never unregistered it and Python warned of "leaked
+    # semaphore objects" after the one-line "interrupted" (session 63)
+    tqdm.set_lock(threading.RLock())
 
 
 def train_all(

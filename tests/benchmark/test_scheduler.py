@@ -165,6 +165,58 @@ def test_a_killed_bench_leaves_no_worker_training(tmp_path: Path) -> None:
         parent.stdout.close()
 
 
+STOPPED = """
+import sys, time, multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor
+from benchmark.scheduler import _init_worker, _stop_workers
+
+
+def train_with_a_bar() -> None:
+    from tqdm import tqdm
+
+    tqdm(total=10, file=sys.stderr)  # as a training's progress bar
+    print("bar", flush=True)
+    time.sleep(120)
+
+
+if __name__ == "__main__":
+    pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                               initargs=(1,))
+    pool.submit(train_with_a_bar)
+    while not sys.stdin.readline():
+        pass
+    _stop_workers(pool)  # what a Ctrl-C of `bench --jobs 2` does
+"""
+
+
+def test_workers_stopped_on_ctrl_c_leak_no_semaphore(tmp_path: Path) -> None:
+    """Python warned "There appear to be 2 leaked semaphore objects" after `bench --jobs 2`'s
+    one-line "interrupted": tqdm's default lock in each stopped worker (session 63)."""
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "stopped.py"
+    script.write_text(STOPPED)
+    root = Path(__file__).resolve().parents[2]
+    parent = subprocess.Popen(
+        [sys.executable, str(script)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(root)},
+        cwd=root,
+    )
+    try:
+        assert parent.stdout.readline() == "bar\n"
+        _, err = parent.communicate("go\n", timeout=60)
+    finally:
+        parent.kill()
+    assert parent.returncode == 0, err
+    assert "leaked semaphore" not in err, err
+
+
 @pytest.mark.parametrize(
     ("cores", "world_size", "device", "expected"),
     [(2, 1, "cpu", 2), (1, 1, "cpu", 1), (16, 1, "cpu", 2), (2, 2, "cpu", 1), (16, 1, "cuda", 1)],
