@@ -52,7 +52,6 @@ def _bench(capsys, *args: str) -> tuple[int, str, str]:
     return rc, captured.out, captured.err
 
 
-@pytest.mark.slow
 def _axes_right_edge(image: np.ndarray) -> int:
     """The pixel column of a picture's axes' right spine: the last column as dark as the
     spines for most of their height (the legend beside the axes has a light frame)."""
@@ -60,6 +59,7 @@ def _axes_right_edge(image: np.ndarray) -> int:
     return int(np.flatnonzero(dark > 0.5 * dark.max())[-1])
 
 
+@pytest.mark.slow  # (it sat on the helper above, where it marked nothing)
 def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "bench"
     rc, stdout, err = _bench(

@@ -35,16 +35,26 @@ def _worker(rank: int, world: int, port: int, cache_dir: str, out_dir: str) -> N
     )
     torch.set_num_threads(1)
     info = setup_distributed()
+    wrapped = []  # this rank's own network: the checkpoint is rank 0's alone, so the ranks'
+    real_ddp = torch.nn.parallel.DistributedDataParallel  # weights were compared with itself
+
+    def keep(model, **kwargs):
+        wrapped.append(model)
+        return real_ddp(model, **kwargs)
+
+    torch.nn.parallel.DistributedDataParallel = keep
     try:
         assert info.world_size == world and info.rank == rank
         cache = BevCache(Path(cache_dir))
         data = FrameDataset(cache, "train", SMOKE.grid, anchors_khw5(SMOKE), max_frames=8)
         job = JobFactory(SMOKE, "fake").plain("lower-bound")
         result = train_job(job, SMOKE, data, Path(out_dir), seed=0, progress=False, dist_info=info)
-        model_sum = torch.load(result.checkpoint, weights_only=False)["model"]
-        total = sum(float(v.double().sum()) for v in model_sum.values() if v.is_floating_point())
+        (model,) = wrapped
+        # parameters, not buffers: batch norm's running statistics follow each rank's own batch
+        total = sum(float(v.detach().double().sum()) for v in model.parameters())
         Path(out_dir, f"rank{rank}.txt").write_text(f"{total!r} {result.epoch_losses[0]!r}")
     finally:
+        torch.nn.parallel.DistributedDataParallel = real_ddp
         dist.destroy_process_group()
 
 
@@ -55,6 +65,8 @@ def test_two_process_gloo_training(tmp_path: Path) -> None:
     files = sorted(p.name for p in (out / "checkpoints").iterdir())
     assert files == ["lower-bound.pt"]  # one checkpoint, no temp files left by a second writer
     r0, r1 = (Path(out, f"rank{r}.txt").read_text().split() for r in (0, 1))
-    assert r0 == r1  # same weights and the same all-reduced epoch loss on both ranks
+    # the same weights on both ranks (gradients all-reduced: without DDP's sync they differ,
+    # session 63) and the same all-reduced epoch loss
+    assert r0 == r1
     ckpt = torch.load(out / "checkpoints" / "lower-bound.pt", weights_only=False)
     assert ckpt["epoch"] == SMOKE.train.epochs

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import multiprocessing
+import signal
 from pathlib import Path
 
 import pytest
@@ -89,9 +90,20 @@ def test_the_first_error_stops_the_others_and_is_raised(tmp_path: Path, monkeypa
     # an unfinished checkpoint without --resume is an error in its worker
     train_job(lower, CONFIG, data, tmp_path, seed=0, progress=False, stop_after_epochs=1)
     order = [factory.teacher(), factory.plain("disconet"), lower]
+    stopped = []
+    real_stop = scheduler._stop_workers
+
+    def stop(pool) -> None:
+        stopped.extend((pool._processes or {}).values())
+        real_stop(pool)
+
+    monkeypatch.setattr(scheduler, "_stop_workers", stop)
     with pytest.raises(ValueError, match="--resume"):
         scheduler.train_all(order, CONFIG, data, tmp_path, seed=0, progress=False, jobs=2)
     assert not [p for p in multiprocessing.active_children() if p.is_alive()]  # all stopped
+    # killed, not left to finish: a pool's shutdown alone also leaves none alive once the
+    # teacher's few steps are done, so that check could not fail (session 63, an audit)
+    assert len(stopped) == 2 and all(p.exitcode == -signal.SIGTERM for p in stopped)
     # and with resume, the run finishes what the failed one left
     results = scheduler.train_all(
         order, CONFIG, data, tmp_path, seed=0, progress=False, jobs=2, resume=True
