@@ -216,13 +216,14 @@ def _check_structure(tables: dict, p: _Problems) -> bool:
             name = f"{table} {token}" if isinstance(token, str) else f"{table} record {i}"
             for field, kind in fields.items():
                 if field not in rec:
-                    p.add("type", f"{name}: no {field} field")
+                    problem = f"no {field} field"
                 elif not _is_kind(rec[field], kind):
                     shown = repr(rec[field])
                     shown = shown if len(shown) <= 40 else shown[:37] + "..."
-                    p.add("type", f"{name}: {field} {shown} is not {_KIND_WORDS[kind]}")
+                    problem = f"{field} {shown} is not {_KIND_WORDS[kind]}"
                 else:
                     continue
+                p.add("type", f"{name}: {problem}")
                 fine = False
     return fine
 

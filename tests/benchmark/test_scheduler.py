@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 import torch
 from bench_fixtures import FakeReader
+from process_fixtures import running
 
 from benchmark import scheduler
 from benchmark.cache import anchors_khw5, build_cache
@@ -140,14 +141,6 @@ if __name__ == "__main__":
 """
 
 
-def _alive(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (FileNotFoundError, IndexError):
-        return False
-    return state != "Z"  # a zombie has ended; only its parent has not reaped it yet
-
-
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc (Linux)")
 def test_a_killed_bench_leaves_no_worker_training(tmp_path: Path) -> None:
     """SIGKILL (or SIGTERM) of `bench` runs no cleanup; its workers went on training unseen."""
@@ -165,13 +158,13 @@ def test_a_killed_bench_leaves_no_worker_training(tmp_path: Path) -> None:
     )
     try:
         worker = int(parent.stdout.readline())
-        assert _alive(worker)
+        assert running(worker)
         parent.kill()
         parent.wait(timeout=10)
         deadline = time.monotonic() + 15
-        while _alive(worker) and time.monotonic() < deadline:
+        while running(worker) and time.monotonic() < deadline:
             time.sleep(0.2)
-        assert not _alive(worker), f"worker {worker} still runs after its parent was killed"
+        assert not running(worker), f"worker {worker} still runs after its parent was killed"
     finally:
         parent.kill()
         parent.stdout.close()

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+from process_fixtures import running
 
 from sim.processes import exit_with_parent, run_tied
 
@@ -31,20 +32,11 @@ exec(sys.argv[1])
 """
 
 
-def alive(pid: int) -> bool:
-    """Whether `pid` runs (a zombie has ended; only its parent has not reaped it yet)."""
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (FileNotFoundError, IndexError):
-        return False
-    return state != "Z"
-
-
 def gone_within(pid: int, seconds: float) -> bool:
     deadline = time.monotonic() + seconds
-    while alive(pid) and time.monotonic() < deadline:
+    while running(pid) and time.monotonic() < deadline:
         time.sleep(0.05)
-    return not alive(pid)
+    return not running(pid)
 
 
 def kill_parent_of_sleeper(parent_code: str, *args: str) -> int:
@@ -55,7 +47,7 @@ def kill_parent_of_sleeper(parent_code: str, *args: str) -> int:
     )
     try:
         child = int(parent.stdout.readline())
-        assert alive(child)
+        assert running(child)
     finally:
         parent.kill()
         parent.wait(timeout=10)

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from nuscenes.nuscenes import NuScenes
 from nuscenes.utils.data_classes import LidarPointCloud
+from process_fixtures import running
 from v2xsim_fixtures import tree_digest
 
 from sim.config import SceneConfig, SimConfig, TownConfig, TrafficConfig
@@ -209,14 +210,6 @@ def _descendants(pid: int) -> dict[int, str]:
     return found
 
 
-def _running(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (FileNotFoundError, IndexError):
-        return False
-    return state != "Z"
-
-
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc (Linux)")
 def test_a_killed_parallel_run_leaves_nothing_running(tmp_path):
     """`kill -9` of `generate --workers 2` left its two workers simulating beside the `--resume`
@@ -247,9 +240,9 @@ def test_a_killed_parallel_run_leaves_nothing_running(tmp_path):
     workers = [pid for pid, cmdline in seen.items() if "spawn_main" in cmdline]
     assert len(workers) == 2
     deadline = time.monotonic() + 15
-    while time.monotonic() < deadline and any(_running(pid) for pid in seen):
+    while time.monotonic() < deadline and any(running(pid) for pid in seen):
         time.sleep(0.1)
-    left = {pid: cmdline[:80] for pid, cmdline in seen.items() if _running(pid)}
+    left = {pid: cmdline[:80] for pid, cmdline in seen.items() if running(pid)}
     for pid in left:
         os.kill(pid, signal.SIGKILL)
     assert not left, f"still running after the run was killed: {left}"
