@@ -16,7 +16,7 @@ neighbouring pair's paired difference per subset (`benchmark.significance`).
 from __future__ import annotations
 
 import trained_networks
-from script_args import at_least, script_parser
+from script_args import at_least, non_negative_metres, script_parser
 
 from benchmark.significance import bootstrap_ap
 from benchmark.visibility import GROUND_CLEARANCE_M
@@ -34,7 +34,7 @@ def main() -> None:
     )
     parser.add_argument(
         "--clearance",
-        type=float,
+        type=non_negative_metres,
         default=GROUND_CLEARANCE_M,
         help="count only points this many metres above a box's bottom (default: "
         "benchmark.visibility.GROUND_CLEARANCE_M, as bench)",

@@ -32,3 +32,17 @@ def at_least(minimum: int) -> Callable[[str], int]:
 
     parse.__name__ = f"whole number >= {minimum}"
     return parse
+
+
+def non_negative_metres(text: str) -> float:
+    """An argparse `type`: a finite distance >= 0 (nan made every car 'others only')."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value >= 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"{text}; allowed: a finite number of metres >= 0")
+    return value
+
+
+non_negative_metres.__name__ = "metres >= 0"

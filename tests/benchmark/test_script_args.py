@@ -25,6 +25,18 @@ def test_at_least_takes_whole_numbers_from_the_minimum_up():
                 parse(bad)
 
 
+def test_non_negative_metres_refuse_nan_inf_and_negatives():
+    """`ap_by_visibility.py --clearance nan` made every car "others only" (session 63)."""
+    with benchmark_script("script_args") as script_args:
+        parse = script_args.non_negative_metres
+        assert parse("0") == 0.0 and parse("0.3") == 0.3
+        for bad, says in (("nan", "nan; allowed"), ("inf", "inf; allowed"), ("-1", "-1; allowed")):
+            with pytest.raises(argparse.ArgumentTypeError, match=says):
+                parse(bad)
+        with pytest.raises(argparse.ArgumentTypeError, match="'x' is not a number"):
+            parse("x")
+
+
 def test_script_parser_describes_the_script_by_its_first_paragraph():
     with benchmark_script("script_args") as script_args:
         parser = script_args.script_parser("Time the thing.\n\nLonger story, not in --help.")
@@ -40,6 +52,7 @@ def test_script_parser_describes_the_script_by_its_first_paragraph():
         (["bench_sim.py", "--route-source", "bogus"], "invalid choice: 'bogus'"),
         (["bench_models.py", "--methods", "nope"], "unknown methods ['nope']; allowed: "),
         (["bench_generate.py", "--town", "town05"], "unknown town 'town05'; allowed: grid"),
+        (["ap_by_visibility.py", "x@y", "--clearance", "nan"], "argument --clearance: nan;"),
     ],
 )
 def test_a_bad_value_is_one_line_and_exit_2(argv, says, tmp_path):
