@@ -226,9 +226,21 @@ def _ray_jobs(
     ray.init(ignore_reinit_error=True, log_to_driver=False)
     remote = ray.remote(_run_job)
     pending = [remote.remote(out_dir.resolve(), source, i, annotation_range_m) for i in todo]
-    while pending:
-        done, pending = ray.wait(pending, num_returns=1)
-        yield ray.get(done[0])
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            try:
+                summary = ray.get(done[0])
+            except ray.exceptions.RayTaskError as exc:
+                # Ray's error is a UserError too, worded as the task's whole traceback (73
+                # coloured lines for a one-line mistake; session 63): say what a local job says
+                if isinstance(exc.cause, UserError):
+                    raise UserError(str(exc.cause)) from None
+                raise
+            yield summary
+    finally:  # a failed or interrupted run stops the scene jobs it has not finished
+        for ref in pending:
+            ray.cancel(ref)
 
 
 def generate_dataset(

@@ -60,11 +60,12 @@ def test_render(dataset_dir, tmp_path):
         _run(render_cmd, str(dataset_dir), "--sample", str(n), "--out", str(out))
 
 
-@pytest.mark.parametrize("range_m", ["0", "-5"])
+@pytest.mark.parametrize("range_m", ["0", "-5", "nan", "inf"])
 def test_render_refuses_a_picture_of_no_width(dataset_dir, tmp_path, range_m):
-    """--range-m 0 or below drew an empty (or mirrored) picture and exited 0."""
+    """--range-m 0 or below drew an empty (or mirrored) picture and exited 0; inf reached
+    matplotlib ("Axis limits cannot be NaN or Inf", session 63)."""
     out = tmp_path / "bev.png"
-    with pytest.raises(UserError, match=f"--range-m {float(range_m)}: must be > 0"):
+    with pytest.raises(UserError, match=f"--range-m {float(range_m)}: must be a finite number > 0"):
         _run(render_cmd, str(dataset_dir), "--range-m", range_m, "--out", str(out))
     assert not out.exists()
 

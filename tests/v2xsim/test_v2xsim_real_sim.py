@@ -259,6 +259,29 @@ def test_too_little_traffic_is_a_one_line_error(tmp_path):
     assert not (tmp_path / "x" / "v1.0-trainval").exists()
 
 
+def test_too_little_traffic_on_ray_is_the_same_one_line_error(tmp_path):
+    """On `--backend ray` it was Ray's whole task traceback (73 coloured lines, session 63)."""
+    from v2xsim.errors import UserError
+
+    ray = pytest.importorskip("ray")
+    cfg = dataclasses.replace(CONFIG, traffic=TrafficConfig(vehicles=1, warmup_s=2.0))
+    messages = []
+    for backend in ("local", "ray"):
+        options = GenerateOptions(
+            out_dir=tmp_path / backend, scenes=2, progress=False, backend=backend
+        )
+        try:
+            with pytest.raises(UserError) as info:
+                generate_dataset(SimSource(cfg), options)
+        finally:
+            if backend == "ray":
+                ray.shutdown()
+        messages.append(str(info.value))
+    local, on_ray = messages
+    assert local.startswith("scene ") and "\n" not in local
+    assert on_ray.startswith("scene ") and "\n" not in on_ray and "ray::" not in on_ray
+
+
 def test_a_relative_output_folder_gives_the_same_dataset(real_dir, tmp_path, monkeypatch):
     """`make demo` runs `generate --out data/demo/v2xsim`: with a relative output the SUMO
     scratch folder was relative too, and randomTrips (run inside it) failed on scene 0."""

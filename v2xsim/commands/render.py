@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from v2xsim.commands import damage_as_user_error
@@ -29,8 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.range_m > 0:
-        raise UserError(f"--range-m {args.range_m}: must be > 0 (metres from the agent to an edge)")
+    if not (math.isfinite(args.range_m) and args.range_m > 0):  # inf reached matplotlib
+        raise UserError(
+            f"--range-m {args.range_m}: must be a finite number > 0 (metres from the agent to an "
+            "edge)"
+        )
     if args.out.is_dir():
         raise UserError(f"--out {args.out} is a folder; give the PNG file to write, e.g. bev.png")
     if args.out.suffix.lower() != ".png":
