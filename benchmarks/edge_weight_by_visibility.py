@@ -63,12 +63,26 @@ def main() -> None:
                     ego[flag].append(wts[i, vis == flag])
                     partner[flag].append(others[vis == flag])
         print(f"{row.label} ({run}): entries with >= 1 partner; weight at the car's centre cell")
-        for flag, name in ((True, "seen by self"), (False, "others only")):
-            e, o = np.concatenate(ego[flag]), np.concatenate(partner[flag])
-            print(
-                f"  {name:13s} {len(e):6,d} cars: ego W_ii {e.mean():.3f} (median {np.median(e):.3f}),"
-                f" largest partner W_ji {o.mean():.3f}; partner > ego on {100 * (o > e).mean():.1f} %"
-            )
+        for line in subset_lines(ego, partner):
+            print(line)
+
+
+def subset_lines(ego: dict[bool, list], partner: dict[bool, list]) -> list[str]:
+    """A line per subset ("seen by self": True, "others only": False) of the ego weights and
+    the largest partner weights gathered for it; "0 cars" for a subset with none (no entry with
+    a partner, or no such car: `np.concatenate` of nothing failed; session 63)."""
+    lines = []
+    for flag, name in ((True, "seen by self"), (False, "others only")):
+        e = np.concatenate([np.zeros(0), *ego[flag]])
+        o = np.concatenate([np.zeros(0), *partner[flag]])
+        if len(e) == 0:
+            lines.append(f"  {name:13s} {0:6,d} cars")
+            continue
+        lines.append(
+            f"  {name:13s} {len(e):6,d} cars: ego W_ii {e.mean():.3f} (median {np.median(e):.3f}),"
+            f" largest partner W_ji {o.mean():.3f}; partner > ego on {100 * (o > e).mean():.1f} %"
+        )
+    return lines
 
 
 if __name__ == "__main__":

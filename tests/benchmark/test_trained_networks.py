@@ -304,3 +304,20 @@ def test_select_on_val_refuses_a_bad_merge_before_anything_is_read(bad):
         with pytest.raises(ValueError, match="is neither none nor an IoU in \\(0, 1\\]"):
             select_on_val.parse_merges(bad)
         assert select_on_val.parse_merges("none,0.5,1") == [None, 0.5, 1.0]
+
+
+def test_edge_weight_lines_say_0_cars_for_an_empty_subset():
+    """With no entry that has a partner, `np.concatenate([])` ended the script (session 63)."""
+    import numpy as np
+
+    with benchmark_script("edge_weight_by_visibility") as script:
+        empty = script.subset_lines({True: [], False: []}, {True: [], False: []})
+        assert empty == ["  seen by self       0 cars", "  others only        0 cars"]
+        ego = {True: [np.array([0.6, 0.4])], False: []}
+        partner = {True: [np.array([0.2, 0.5])], False: []}
+        seen, hidden = script.subset_lines(ego, partner)
+        assert seen == (
+            "  seen by self       2 cars: ego W_ii 0.500 (median 0.500), largest partner W_ji "
+            "0.350; partner > ego on 50.0 %"
+        )
+        assert hidden == "  others only        0 cars"
