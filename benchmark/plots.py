@@ -22,7 +22,15 @@ from matplotlib.ticker import FuncFormatter, LogLocator
 
 from benchmark.evaluate import PrecisionRecall
 from benchmark.label_layout import place_labels
-from benchmark.report import MethodResult, kd_pairs, row_key, signed
+from benchmark.report import (
+    MethodResult,
+    ap_at,
+    iou_names,
+    kd_pairs,
+    row_key,
+    scored_thresholds,
+    signed,
+)
 from benchmark.rotated_iou import as_boxes
 from sim.geometry import bev_box_corners
 from v2xsim.files import atomic_output
@@ -122,16 +130,17 @@ def _place_labels(
 def plot_ap_vs_bandwidth(
     results: Sequence[MethodResult],
     out_path: Path,
-    spread: Sequence[tuple[float, float]] | None = None,
+    spread: Sequence[tuple[float, ...]] | None = None,
     note: str = "",
 ) -> Path:
-    """AP@0.5 and AP@0.7 (two panels) against bytes per frame on a log x-axis, as paper Fig. 5.
+    """AP against bytes per frame on a log x-axis, as paper Fig. 5: a panel for each IoU
+    threshold the rows were scored at (`report.scored_thresholds`: AP@0.5 and AP@0.7 by default).
 
     Methods that send nothing (the lower-bound) are dashed horizontal lines; every other method
     is a dot with its label, each label where it covers no dot, error bar or other label
     (`benchmark.label_layout`), dots of rows that send the same bytes a little apart around
-    them (`DODGE_DECADES`). Rows with a NaN AP are left out of that panel. `spread` (one
-    (AP@0.5, AP@0.7) pair a row, fractions, e.g. the standard deviation over seeds) draws each
+    them (`DODGE_DECADES`). Rows with a NaN AP are left out of that panel. `spread` (a value a
+    panel for each row, fractions, e.g. the standard deviation over seeds) draws each
     dot's error bar and each line's band (NaN: none); `note` is added to the panels' titles,
     e.g. "mean ± sd over 8 seeds".
     """
@@ -170,14 +179,20 @@ def row_styles(keys: Sequence[str]) -> list[tuple[str, str]]:
 
 def ap_vs_bandwidth_figure(
     results: Sequence[MethodResult],
-    spread: Sequence[tuple[float, float]] | None = None,
+    spread: Sequence[tuple[float, ...]] | None = None,
     note: str = "",
 ) -> Figure:
     """The figure `plot_ap_vs_bandwidth` writes."""
+    thresholds = scored_thresholds(results)
     if spread is not None and len(spread) != len(results):
         raise ValueError(f"spread has {len(spread)} pairs for {len(results)} rows; give one a row")
-    errors = list(spread) if spread is not None else [(math.nan, math.nan)] * len(results)
-    fig = Figure(figsize=(11, 4.6), dpi=DPI)
+    if spread is not None and any(len(e) != len(thresholds) for e in spread):
+        raise ValueError(
+            f"spread needs {len(thresholds)} values a row, one for each IoU threshold "
+            f"{iou_names(thresholds)}"
+        )
+    errors = list(spread) if spread is not None else [(math.nan,) * len(thresholds)] * len(results)
+    fig = Figure(figsize=(5.5 * len(thresholds), 4.6), dpi=DPI)
     FigureCanvasAgg(fig)
     sending = [(r, e) for r, e in zip(results, errors, strict=True) if r.bytes_per_frame > 0]
     silent = [(r, e) for r, e in zip(results, errors, strict=True) if r.bytes_per_frame <= 0]
@@ -193,12 +208,13 @@ def ap_vs_bandwidth_figure(
     styles = row_styles([row_key(r) for r, _ in sending])
     x_at = _dodged_bytes([r for r, _ in sending])
     panels = []
-    for panel, (key, name) in enumerate((("ap_50", "AP@IoU 0.5"), ("ap_70", "AP@IoU 0.7"))):
-        ax = fig.add_subplot(1, 2, panel + 1)
+    for panel, threshold in enumerate(thresholds):
+        name = f"AP@IoU {threshold:g}"
+        ax = fig.add_subplot(1, len(thresholds), panel + 1)
         ax.set_xscale("log")
         ax.set_xlim(*x_range)
         for r, row_errors in silent:
-            ap, err = getattr(r, key), row_errors[panel]
+            ap, err = ap_at(r, threshold), row_errors[panel]
             if math.isnan(ap):
                 continue
             ax.axhline(100 * ap, ls="--", color="0.35", lw=1.2)
@@ -210,7 +226,7 @@ def ap_vs_bandwidth_figure(
             )  # fmt: skip
         labels, marks = [], []
         for k, (r, row_errors) in enumerate(sending):
-            ap = getattr(r, key)
+            ap = ap_at(r, threshold)
             if math.isnan(ap):
                 continue
             colour, marker = styles[k]
@@ -228,14 +244,14 @@ def ap_vs_bandwidth_figure(
             ))  # fmt: skip
             marks.append((x, 100 * ap, 100 * err))
         panels.append((ax, labels, marks))
-        aps = [100 * getattr(r, key) for r in results if not math.isnan(getattr(r, key))]
+        aps = [100 * ap_at(r, threshold) for r in results if not math.isnan(ap_at(r, threshold))]
         if aps:
             ax.set_ylim(max(0.0, min(aps) - 8), min(100.0, max(aps) + 8))
         ax.xaxis.set_major_locator(LogLocator(base=10))
         ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: _decimal_bytes(v)))
         ax.set_xlabel("communication volume: bytes one agent sends per frame (log scale)")
         ax.set_ylabel(f"{name} (%)")
-        ax.set_title(f"({'ab'[panel]}) {name}" + (f", {note}" if note else ""))
+        ax.set_title(f"({chr(ord('a') + panel)}) {name}" + (f", {note}" if note else ""))
         ax.grid(True, which="major", alpha=0.3)
     fig.tight_layout()
     for ax, labels, marks in panels:  # after the layout: it fixes where the dots are drawn

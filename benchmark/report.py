@@ -124,19 +124,57 @@ def write_text_atomic(path: Path, text: str) -> None:
 
 def others_only_ap(result: MethodResult, threshold: float) -> float:
     """The row's AP on the cars only other agents see (`extra["ap_others_only"]`), NaN if absent."""
-    value = (result.extra.get("ap_others_only") or {}).get(str(threshold))
+    value = (result.extra.get("ap_others_only") or {}).get(str(float(threshold)))
     return float("nan") if value is None else float(value)
 
 
+#: the IoU thresholds of the paper's tables: Table 1 and the AP-against-bandwidth picture show
+#: the ones a run was scored at (`eval.iou_thresholds`); the ablation tables and `v2xsim seeds`
+#: keep these two (n/a where one was not scored)
+PAPER_IOU_THRESHOLDS: tuple[float, ...] = (0.5, 0.7)
+
+
+def ap_at(result: MethodResult, threshold: float) -> float:
+    """The row's AP at IoU `threshold`: `ap_50` / `ap_70` at 0.5 / 0.7, else `extra["ap"]`
+    (every threshold the row was scored at); NaN where it was not scored there."""
+    t = float(threshold)
+    if t == 0.5:
+        return result.ap_50
+    if t == 0.7:
+        return result.ap_70
+    value = (result.extra.get("ap") or {}).get(str(t))
+    return float("nan") if value is None else float(value)
+
+
+def scored_thresholds(results: Sequence[MethodResult]) -> tuple[float, ...]:
+    """The IoU thresholds `results` were scored at (the keys of their `extra["ap"]`, ascending),
+    or the paper's two for rows that do not say (hand-made rows, `v2xsim seeds`' means)."""
+    found = set()
+    for r in results:
+        for key in r.extra.get("ap") or {}:
+            try:
+                found.add(float(key))
+            except ValueError:
+                continue
+    return tuple(sorted(found)) or PAPER_IOU_THRESHOLDS
+
+
+def iou_names(thresholds: Sequence[float]) -> str:
+    """'0.5 / 0.7' for (0.5, 0.7): how the tables' headings name the thresholds."""
+    return " / ".join(f"{t:g}" for t in thresholds)
+
+
 def results_table(results: Sequence[MethodResult]) -> str:
-    """Table 1 as Markdown: method, early/intermediate/late, AP@0.5, AP@0.7 (%), bytes per frame;
-    plus AP@0.5 / AP@0.7 on the cars only other agents see, when the results have it."""
+    """Table 1 as Markdown: method, early/intermediate/late, AP (%) at each IoU threshold the rows
+    were scored at (`scored_thresholds`: AP@0.5, AP@0.7 by default), bytes per frame; plus the
+    same APs on the cars only other agents see, when the results have them."""
+    thresholds = scored_thresholds(results)
     hidden = any("ap_others_only" in r.extra for r in results)
-    head = "| Method | Early | Intermediate | Late | AP@0.5 | AP@0.7 |"
-    rule = "|---|:-:|:-:|:-:|--:|--:|"
+    head = "| Method | Early | Intermediate | Late |" + "".join(f" AP@{t:g} |" for t in thresholds)
+    rule = "|---|:-:|:-:|:-:|" + "--:|" * len(thresholds)
     if hidden:
-        head += " Others only AP@0.5 | Others only AP@0.7 |"
-        rule += "--:|--:|"
+        head += "".join(f" Others only AP@{t:g} |" for t in thresholds)
+        rule += "--:|" * len(thresholds)
     lines = [head + " Bytes per frame |", rule + "--:|"]
     for r in results:
         size = (
@@ -144,9 +182,9 @@ def results_table(results: Sequence[MethodResult]) -> str:
             if r.bytes_per_frame == 0
             else (f"{r.bytes_per_frame:,} ({human_bytes(r.bytes_per_frame)})")
         )
-        cells = [_percent(r.ap_50), _percent(r.ap_70)]
+        cells = [_percent(ap_at(r, t)) for t in thresholds]
         if hidden:
-            cells += [_percent(others_only_ap(r, 0.5)), _percent(others_only_ap(r, 0.7))]
+            cells += [_percent(others_only_ap(r, t)) for t in thresholds]
         lines.append(
             f"| {r.label} | {_mark(r.early)} | {_mark(r.intermediate)} | {_mark(r.late)} | "
             + " | ".join(cells)
@@ -194,29 +232,29 @@ def ordering_section(results: Sequence[MethodResult], chain: Sequence[str] = PAP
     present = [by_key[k] for k in chain if k in by_key]
     if len(present) < 2:
         return ""
+    thresholds = scored_thresholds(results)
     lines = [
         "## The paper's ordering on this run",
         "",
-        "| Link | AP@0.5 | holds | AP@0.7 | holds |",
-        "|---|--:|:-:|--:|:-:|",
+        "| Link |" + "".join(f" AP@{t:g} | holds |" for t in thresholds),
+        "|---|" + "--:|:-:|" * len(thresholds),
     ]
     for upper, lower in zip(present, present[1:], strict=False):
         cells = []
-        for a, b in ((upper.ap_50, lower.ap_50), (upper.ap_70, lower.ap_70)):
+        for t in thresholds:
+            a, b = ap_at(upper, t), ap_at(lower, t)
             cells += [signed_points(_gain(a, b)), _mark(a >= b) if not math.isnan(a - b) else "n/a"]
         lines.append(f"| {upper.label} ≥ {lower.label} | " + " | ".join(cells) + " |")
     ends = [by_key.get(k) for k in ("disconet", "lower-bound", "upper-bound")]
     if all(ends):
         disco, low, up = ends
-        closed = [
-            gap_closed(getattr(disco, t), getattr(low, t), getattr(up, t))
-            for t in ("ap_50", "ap_70")
-        ]
-        lines += [
-            "",
-            f"DiscoNet closes {_share(closed[0])} of the lower-bound → upper-bound gap at AP@0.5 "
-            f"(the paper: {_share(PAPER_GAP_CLOSED_AP50)}) and {_share(closed[1])} at AP@0.7.",
-        ]
+        phrases = []
+        for k, t in enumerate(thresholds):
+            share = _share(gap_closed(ap_at(disco, t), ap_at(low, t), ap_at(up, t)))
+            gap = " of the lower-bound → upper-bound gap" if k == 0 else ""
+            paper = f" (the paper: {_share(PAPER_GAP_CLOSED_AP50)})" if t == 0.5 else ""
+            phrases.append(f"{share}{gap} at AP@{t:g}{paper}")
+        lines += ["", f"DiscoNet closes {_and_list(phrases)}."]
     lines += [
         "",
         "One run is one draw of every network: `v2xsim seeds` gives the order over several "
@@ -279,6 +317,11 @@ def signed_points(diff: float, scale: float = 1.0) -> str:
     sign ("+0.0" beside a link that does not hold, or for an interval end just below zero)."""
     x = diff * scale
     return signed(x, 2) if abs(x) < 0.05 and x != 0 else signed(x)
+
+
+def _and_list(items: Sequence[str]) -> str:
+    """'a', 'a and b', 'a, b and c'."""
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
 
 
 def _share(x: float) -> str:
@@ -428,8 +471,9 @@ def write_results(
         f"# {title}",
         "",
         f"Config `{config_name}` (all settings in `{RESULTS_JSON}`). AP in %, BEV rotated-box IoU "
-        "0.5 / 0.7, all-point interpolation, pooled over every agent of every test frame; bytes "
-        "per frame = what one agent sends per frame (see docs/evaluation.md).",
+        f"{iou_names(scored_thresholds(results))}, all-point interpolation, pooled over every "
+        "agent of every test frame; bytes per frame = what one agent sends per frame (see "
+        "docs/evaluation.md).",
         "",
         results_table(results),
         *(f"{section}\n" for section in sections if section),

@@ -177,18 +177,15 @@ def _method_result(
 
 def _result_line(result: MethodResult) -> str:
     """The log line of a scored row."""
-    from benchmark.report import others_only_ap
+    from benchmark.report import ap_at, others_only_ap, scored_thresholds
 
+    thresholds = scored_thresholds([result])
     hidden = ""
     if "ap_others_only" in result.extra:
-        hidden = (
-            f"others only {100 * others_only_ap(result, 0.5):.1f} / "
-            f"{100 * others_only_ap(result, 0.7):.1f}, "
-        )
-    return (
-        f"  {result.label}: AP@0.5 {100 * result.ap_50:.1f}, AP@0.7 {100 * result.ap_70:.1f}, "
-        f"{hidden}{result.bytes_per_frame} B/frame"
-    )
+        shares = " / ".join(f"{100 * others_only_ap(result, t):.1f}" for t in thresholds)
+        hidden = f"others only {shares}, "
+    aps = ", ".join(f"AP@{t:g} {100 * ap_at(result, t):.1f}" for t in thresholds)
+    return f"  {result.label}: {aps}, {hidden}{result.bytes_per_frame} B/frame"
 
 
 def score_rows(

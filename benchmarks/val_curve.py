@@ -11,7 +11,7 @@ Each argument is ROW@RUN_DIR[@SECTION.FIELD=VALUE...] as in select_on_val.py. `-
 scores only those epochs (default: every kept one); `--average 10,11,12` also scores the mean of
 those epochs' weights (`benchmark.train.average_state_dicts`, BatchNorm statistics averaged
 too, not re-estimated), as the row "avg 10-12". Prints one line per epoch and network
-(AP@0.5 / AP@0.7, %) with a progress bar; with `--out` it also writes curve.json, curve.md and
+(AP at each `eval.iou_thresholds`, %: AP@0.5 / AP@0.7 by default) with a progress bar; with `--out` it also writes curve.json, curve.md and
 curve.png there (atomically).
 """
 
@@ -54,7 +54,8 @@ def average_label(epochs: tuple[int, ...]) -> str:
     return "avg " + ",".join(map(str, epochs))
 
 
-Curves = dict[str, dict[int | str, tuple[float, float]]]  #: network -> epoch or "avg .." -> AP
+#: network -> epoch or "avg .." -> AP (%) at each IoU threshold
+Curves = dict[str, dict[int | str, tuple[float, ...]]]
 
 
 def _row_order(key: int | str) -> tuple[bool, int | str]:
@@ -62,32 +63,34 @@ def _row_order(key: int | str) -> tuple[bool, int | str]:
 
 
 def curve_markdown(curves: Curves, title: str) -> str:
-    """A table: one row per epoch (then per weight average), AP@0.5 / AP@0.7 (%) of each
-    network in its column."""
+    """A table: one row per epoch (then per weight average), the APs (%) of each network in its
+    column ("58.1 / 31.0" at IoU 0.5 / 0.7)."""
     names = list(curves)
     epochs = sorted({e for c in curves.values() for e in c}, key=_row_order)
     lines = [f"# {title}", "", "| epoch | " + " | ".join(names) + " |"]
     lines.append("|--:|" + "--:|" * len(names))
     for e in epochs:
         cells = [
-            f"{curves[n][e][0]:.1f} / {curves[n][e][1]:.1f}" if e in curves[n] else "-"
-            for n in names
+            " / ".join(f"{ap:.1f}" for ap in curves[n][e]) if e in curves[n] else "-" for n in names
         ]
         lines.append(f"| {e} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def curve_figure(curves: Curves, title: str) -> Figure:
-    """The matplotlib Figure of `plot_curves`: val AP against epoch, one line per network, a
-    weight average as a dashed level."""
+def curve_figure(curves: Curves, title: str, thresholds: tuple[float, ...] = (0.5, 0.7)) -> Figure:
+    """The matplotlib Figure of `plot_curves`: val AP against epoch, a panel for each IoU
+    threshold (the curves' APs, in order), one line per network, a weight average as a dashed
+    level."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharex=True)
-    for k, (ax, iou) in enumerate(zip(axes, ("0.5", "0.7"), strict=True)):
+    width = 5 * len(thresholds)
+    fig, axes = plt.subplots(1, len(thresholds), figsize=(width, 4), sharex=True, squeeze=False)
+    axes = axes[0]
+    for k, (ax, iou) in enumerate(zip(axes, thresholds, strict=True)):
         for name, curve in curves.items():
             epochs = sorted(e for e in curve if isinstance(e, int))
             (line,) = ax.plot(epochs, [curve[e][k] for e in epochs], marker="o", label=name)
@@ -95,25 +98,27 @@ def curve_figure(curves: Curves, title: str) -> Figure:
                 ax.axhline(curve[e][k], color=line.get_color(), ls="--", lw=1, label=f"{e}")
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # epochs, never 10.25
         ax.set_xlabel("epoch")
-        ax.set_ylabel(f"val AP@{iou} (%)")
+        ax.set_ylabel(f"val AP@{iou:g} (%)")
         ax.grid(alpha=0.3)
     # one legend for both plots, below them: inside a plot ("best") it hid the early epochs
     # of the lowest curve (session 37's seed-8 picture)
     handles, labels = axes[0].get_legend_handles_labels()
     rows = len(labels)
     bottom = min(0.5, 0.03 + 0.035 * rows)
-    fig.set_size_inches(10, 4 / (1 - bottom))
+    fig.set_size_inches(width, 4 / (1 - bottom))
     fig.legend(handles, labels, loc="lower center", fontsize=8, ncol=1, frameon=False)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, bottom, 1, 1))
     return fig
 
 
-def plot_curves(curves: Curves, path: Path, title: str) -> None:
+def plot_curves(
+    curves: Curves, path: Path, title: str, thresholds: tuple[float, ...] = (0.5, 0.7)
+) -> None:
     """`curve_figure` written to `path` (PNG) through a temporary file."""
     import matplotlib.pyplot as plt
 
-    fig = curve_figure(curves, title)
+    fig = curve_figure(curves, title, thresholds)
     tmp = path.with_name(f".{path.name}.tmp.png")
     fig.savefig(tmp, dpi=120)
     plt.close(fig)
@@ -170,8 +175,10 @@ def main() -> None:
         bar.set_postfix_str(f"{row.key} epoch {epoch}")
         ap = trained_networks.ap_percent(model, row, val, config)
         curves.setdefault(name, {})[epoch] = ap
-        tqdm.write(f"{name} epoch {epoch}: {ap[0]:.1f} / {ap[1]:.1f}")
-    title = f"val AP@0.5 / AP@0.7 (%) by epoch, config {config.name}, {len(val)} val frames"
+        tqdm.write(f"{name} epoch {epoch}: " + " / ".join(f"{x:.1f}" for x in ap))
+    thresholds = tuple(config.eval.iou_thresholds)
+    names = " / ".join(f"AP@{t:g}" for t in thresholds)
+    title = f"val {names} (%) by epoch, config {config.name}, {len(val)} val frames"
     print(curve_markdown(curves, title))
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -180,12 +187,13 @@ def main() -> None:
             "config": config.name,
             "val_frames": len(val),
             "val_frame_stride": config.data.stride("val"),
+            "iou_thresholds": list(thresholds),
             "networks": {n: {str(e): list(ap) for e, ap in c.items()} for n, c in curves.items()},
         }
         text = json.dumps(record, indent=2) + "\n"
         write_bytes_atomic(args.out / "curve.json", text.encode())
         write_bytes_atomic(args.out / "curve.md", curve_markdown(curves, title).encode())
-        plot_curves(curves, args.out / "curve.png", title)
+        plot_curves(curves, args.out / "curve.png", title, thresholds)
         print(f"wrote {args.out}/curve.json, curve.md and curve.png")
 
 

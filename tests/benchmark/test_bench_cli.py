@@ -365,12 +365,18 @@ def test_a_missing_dataset_leaves_no_output_folder(tmp_path: Path, capsys) -> No
 def test_set_runs_a_variant_of_the_config(tiny_dataset: Path, tmp_path: Path, capsys) -> None:
     out = tmp_path / "variant"
     args = ["lower-bound", "--config", "smoke", "--data", str(tiny_dataset), "--out", str(out)]
-    rc, stdout, err = _bench(capsys, *args, "--set", "train.epochs=2", "--set", "eval.nms_iou=0.1")
+    sets = ["train.epochs=2", "eval.nms_iou=0.1", "eval.iou_thresholds=(0.3,0.5)"]
+    rc, stdout, err = _bench(capsys, *args, *(x for s in sets for x in ("--set", s)))
     assert rc == 0, err
-    assert "overrides: train.epochs=2, eval.nms_iou=0.1" in stdout
+    assert "overrides: train.epochs=2, eval.nms_iou=0.1, eval.iou_thresholds=(0.3, 0.5)" in stdout
     (results,) = out.glob("lower-bound-*/results.json")  # never over the plain config's
     doc = json.loads(results.read_text())
     assert doc["config"]["train"]["epochs"] == 2 and doc["config"]["eval"]["nms_iou"] == 0.1
+    # the table, the log line and the picture show the thresholds scored, not 0.5 / 0.7
+    assert re.search(r"Lower-bound: AP@0\.3 [\d.]+, AP@0\.5 [\d.]+, ", stdout), stdout
+    table = (results.parent / "results.md").read_text()
+    assert "| Late | AP@0.3 | AP@0.5 | Others only AP@0.3 |" in table and "AP@0.7" not in table
+    assert (results.parent / "ap_vs_bandwidth.png").is_file()
     # the plain smoke config does not take the variant's checkpoints
     rc, _, err = _bench(capsys, *args)
     assert (

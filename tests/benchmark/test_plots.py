@@ -478,3 +478,23 @@ def test_rows_without_a_style_of_their_own_take_pairs_no_row_has():
     assert styles[1] == ("C1", "o") and styles[3] == ("C2", "o")  # C0 and C3 circles are taken
     assert len(set(styles[:50])) == 50  # 50 colour-marker pairs before any comes round again
     assert plots.ROW_STYLES["disconet"] not in styles[1:2] + styles[3:]
+
+
+def test_ap_vs_bandwidth_has_a_panel_for_each_scored_threshold() -> None:
+    """Rows scored at (0.3, 0.5, 0.7) get three panels, rows scored at 0.5 alone one; before,
+    the figure always drew AP@0.5 and AP@0.7 (an empty panel for a run without 0.7)."""
+
+    def at(row: MethodResult, aps: dict[str, float]) -> MethodResult:
+        return MethodResult(**{**row.__dict__, "extra": {"ap": aps}})
+
+    three = [at(r, {"0.3": 0.9, "0.5": r.ap_50, "0.7": r.ap_70}) for r in RESULTS]
+    fig = ap_vs_bandwidth_figure(three)
+    assert [ax.get_title() for ax in fig.axes] == [
+        "(a) AP@IoU 0.3", "(b) AP@IoU 0.5", "(c) AP@IoU 0.7"
+    ]  # fmt: skip
+    one = [at(r, {"0.5": r.ap_50}) for r in RESULTS]
+    assert [ax.get_title() for ax in ap_vs_bandwidth_figure(one, [(0.01,)] * len(one)).axes] == [
+        "(a) AP@IoU 0.5"
+    ]
+    with pytest.raises(ValueError, match="spread needs 1 values a row"):
+        ap_vs_bandwidth_figure(one, [(0.01, 0.02)] * len(one))

@@ -317,3 +317,54 @@ def test_a_truncated_or_hand_made_file_is_a_one_line_error(tmp_path, change, mes
     json_path.write_text(json.dumps(doc))
     with pytest.raises(ValueError, match=message):
         read_results(json_path)
+
+
+def _scored_at(method: str, aps: dict[float, float]) -> MethodResult:
+    """A row as `bench` writes it when `eval.iou_thresholds` is not the paper's (0.5, 0.7)."""
+    extra = {"row": method, "ap": {str(t): ap for t, ap in aps.items()}}
+    nan = float("nan")
+    return MethodResult(
+        method, method.title(), False, True, False, aps.get(0.5, nan), aps.get(0.7, nan), 64, extra
+    )
+
+
+def test_table_one_has_a_column_for_each_threshold_the_rows_were_scored_at(tmp_path) -> None:
+    """`--set eval.iou_thresholds=(0.3,0.5)` scored AP@0.3, and Table 1 still showed AP@0.5 and
+    an n/a AP@0.7 column, never AP@0.3 (session 64)."""
+    rows = [
+        _scored_at("upper-bound", {0.3: 0.9, 0.5: 0.8}),
+        _scored_at("disconet", {0.3: 0.7, 0.5: 0.6}),
+        _scored_at("lower-bound", {0.3: 0.5, 0.5: 0.4}),
+    ]
+    lines = results_table(rows).splitlines()
+    assert (
+        lines[0] == "| Method | Early | Intermediate | Late | AP@0.3 | AP@0.5 | Bytes per frame |"
+    )
+    assert lines[3] == "| Disconet | ✗ | ✓ | ✗ | 70.0 | 60.0 | 64 (64 B) |"
+    ordering = ordering_section(rows)
+    assert "| Link | AP@0.3 | holds | AP@0.5 | holds |" in ordering and "AP@0.7" not in ordering
+    assert (
+        "DiscoNet closes 50 % of the lower-bound → upper-bound gap at AP@0.3 and 50 % at AP@0.5 "
+        "(the paper: 83 %)." in ordering
+    )
+    _, md_path = write_results(rows, tmp_path, config_name="smoke", config={})
+    text = md_path.read_text()
+    assert "BEV rotated-box IoU 0.3 / 0.5," in text and "AP@0.7" not in text
+    one = ordering_section(
+        [_scored_at(k, {0.5: ap}) for k, ap in (("disconet", 0.6), ("v2vnet", 0.5))]
+    )
+    assert "| Link | AP@0.5 | holds |\n" in one
+
+
+def test_rows_without_their_thresholds_are_read_at_the_papers_two() -> None:
+    """Hand-made rows and `v2xsim seeds`' means carry no `extra["ap"]`: AP@0.5 and AP@0.7."""
+    from benchmark.report import ap_at, scored_thresholds
+
+    assert scored_thresholds(ROWS) == (0.5, 0.7) and scored_thresholds([]) == (0.5, 0.7)
+    row = _scored_at("disconet", {0.3: 0.7, 0.5: 0.6, 0.7: 0.4})
+    assert scored_thresholds([row]) == (0.3, 0.5, 0.7)
+    assert (ap_at(row, 0.3), ap_at(row, 0.5), ap_at(row, 0.7)) == (0.7, 0.6, 0.4)
+    assert math.isnan(ap_at(row, 0.9))
+    closes = ordering_section([_scored_at(k, {0.3: a, 0.5: a, 0.7: a}) for k, a in (
+        ("upper-bound", 0.9), ("disconet", 0.7), ("lower-bound", 0.5))])  # fmt: skip
+    assert "at AP@0.3, 50 % at AP@0.5 (the paper: 83 %) and 50 % at AP@0.7." in closes

@@ -283,3 +283,9 @@ def test_a_rows_log_line_gives_its_ap_its_others_only_ap_and_its_bytes() -> None
     assert _result_line(r) == (
         "  DiscoNet: AP@0.5 50.0, AP@0.7 25.0, others only 12.5 / 7.0, 1024 B/frame"
     )
+    # scored at other thresholds (`--set eval.iou_thresholds=(0.3,0.5)`): those, not 0.7
+    r = MethodResult("disconet", "DiscoNet", False, True, False, 0.5, float("nan"), 1024, {})
+    r.extra.update(ap={"0.3": 0.75, "0.5": 0.5}, ap_others_only={"0.3": 0.25, "0.5": 0.125})
+    assert _result_line(r) == (
+        "  DiscoNet: AP@0.3 75.0, AP@0.5 50.0, others only 25.0 / 12.5, 1024 B/frame"
+    )

@@ -54,3 +54,15 @@ def test_epoch_ticks_are_whole_numbers(val_curve) -> None:
     for ax in fig.axes:
         ticks = [t for t in ax.get_xticks() if 10 <= t <= 12]
         assert ticks and all(float(t).is_integer() for t in ticks), ticks
+
+
+def test_a_curve_has_a_panel_and_a_cell_value_for_each_threshold(val_curve) -> None:
+    """`--set eval.iou_thresholds=(0.5,)` ended in an IndexError: the curves assumed two APs."""
+    one = {"a": {1: (50.0,), 2: (55.0,)}}
+    fig = val_curve.curve_figure(one, "title", (0.5,))
+    assert [ax.get_ylabel() for ax in fig.axes] == ["val AP@0.5 (%)"]
+    assert "| 2 | 55.0 |" in val_curve.curve_markdown(one, "title")
+    three = {"a": {1: (70.0, 50.0, 20.0)}}
+    assert "| 1 | 70.0 / 50.0 / 20.0 |" in val_curve.curve_markdown(three, "title")
+    labels = [ax.get_ylabel() for ax in val_curve.curve_figure(three, "t", (0.3, 0.5, 0.7)).axes]
+    assert labels == ["val AP@0.3 (%)", "val AP@0.5 (%)", "val AP@0.7 (%)"]
