@@ -379,7 +379,10 @@ def _row_table(summary: SeedSummary, thresholds: tuple[str, str]) -> list[str]:
             sd = r.std(t)
             spread = "" if math.isnan(sd) else f" ± {100 * sd:.1f}"
             values = getattr(r, t)
-            cells += [f"{_pct(r.mean(t))}{spread}", f"{_pct(min(values))}–{_pct(max(values))}"]
+            # a NaN run (no ground truth at that IoU) makes the mean n/a, and the range with it:
+            # Python's min/max kept or dropped the NaN by where it stood (session 63's audit)
+            span = "n/a" if np.isnan(values).any() else f"{_pct(min(values))}–{_pct(max(values))}"
+            cells += [f"{_pct(r.mean(t))}{spread}", span]
         lines.append(f"| {r.label} | " + " | ".join(cells) + f" | {r.bytes_per_frame:,} |")
     return lines
 

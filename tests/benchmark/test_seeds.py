@@ -90,6 +90,19 @@ def test_means_spread_and_chain_per_seed(tmp_path: Path) -> None:
     assert "| DiscoNet ≥ V2VNet | +1.0, -1.0, -1.0 | -0.3 [-3.2, +2.5] | 1/3 |" in md
 
 
+def test_a_nan_run_makes_the_range_n_a_wherever_it_stands(tmp_path: Path) -> None:
+    """Python's min/max gave "n/a–n/a" with the NaN first and "50.0–60.0" with it last, beside
+    a mean that is n/a either way (session 63's audit)."""
+    nan = float("nan")
+    for order in ((0.5, nan, 0.6), (nan, 0.5, 0.6)):
+        runs = [
+            _run(tmp_path / f"{order[0]}-s{s}", s, {"upper-bound": 0.9, "disconet": ap})
+            for s, ap in enumerate(order)
+        ]
+        md = summary_markdown(summarize_seeds(runs))
+        assert "| DiscoNet | n/a | n/a | n/a | n/a | 200 |" in md, md
+
+
 def test_a_difference_too_small_for_its_decimal_keeps_its_sign(tmp_path: Path) -> None:
     """-0.0113 and -0.0485 points printed "+0.0, +0.0" beside "holds 0/2"."""
     runs = [
