@@ -350,13 +350,14 @@ def render_bev_detections(
     partner_occupancy: np.ndarray | None = None,
     partner_positions: Mapping[str, Sequence[float]] | None = None,
     gt_others_only: np.ndarray | None = None,
-    extent_m: float = 32.0,
+    extent_m: float | Sequence[float] = 32.0,
     title: str | None = None,
 ) -> Path:
     """One agent's BEV: its input (occupancy grid or points), ground truth green, predictions red.
 
-    occupancy: (C, H, W) or (H, W) grid over [-extent_m, extent_m]^2, indexed [row = y, col = x]
-    (collapsed over C); points: (N, >=2) x, y in the same frame as the boxes; gt_boxes (M, 5) and
+    occupancy: (C, H, W) or (H, W) grid over the crop `extent_m` (a half-width: [-e, e]^2, or
+    (x_min, x_max, y_min, y_max) for a crop off the agent, `BevGridSpec`'s ranges), indexed
+    [row = y, col = x] (collapsed over C); points: (N, >=2) x, y in the same frame as the boxes; gt_boxes (M, 5) and
     pred_boxes (K, 5) as (x, y, w, l, yaw); pred_scores (K,) are written beside the boxes.
     A short line marks each box's heading; the ego (origin) is a black triangle.
 
@@ -375,8 +376,7 @@ def render_bev_detections(
         hidden = np.asarray(gt_others_only, dtype=bool).reshape(-1)
         if hidden.shape[0] != gt.shape[0]:
             raise ValueError(f"gt_others_only has {hidden.shape[0]} values for {gt.shape[0]} boxes")
-    if extent_m <= 0:
-        raise ValueError(f"extent_m must be > 0, got {extent_m}")
+    x0, x1, y0, y1 = crop = _crop(extent_m)
     fig = Figure(figsize=(8.4, 6.4))  # the legend beside the axes, not over the points
     ax = fig.add_subplot(1, 1, 1)
     own = None if occupancy is None else _bev_cells(occupancy, "occupancy")
@@ -395,8 +395,7 @@ def render_bev_detections(
         rgba = np.zeros((*cells.shape, 4))
         rgba[cells] = to_rgba(colour)
         ax.imshow(
-            rgba, origin="lower", extent=(-extent_m, extent_m, -extent_m, extent_m),
-            interpolation="nearest",
+            rgba, origin="lower", extent=crop, interpolation="nearest",
         )  # fmt: skip
     if points is not None:
         pts = np.asarray(points)
@@ -416,8 +415,8 @@ def render_bev_detections(
             str(name), (x, y), xytext=(3, -9), textcoords="offset points",
             color=PARTNER_COLOUR, fontsize=7, annotation_clip=True,
         )  # fmt: skip
-    ax.set_xlim(-extent_m, extent_m)
-    ax.set_ylim(-extent_m, extent_m)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m, forward)")
     ax.set_ylabel("y (m, left)")
@@ -429,6 +428,23 @@ def render_bev_detections(
     if len(handles) > 1:  # more than "this agent"
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     return _save(fig, out_path)
+
+
+def _crop(extent_m: float | Sequence[float]) -> tuple[float, float, float, float]:
+    """(x_min, x_max, y_min, y_max) of a BEV picture from a half-width or those four numbers:
+    a crop off the agent (`--set grid.x_range_m=(-16,48)`) was drawn over [-32, 32]^2 before."""
+    if np.ndim(extent_m) == 0:
+        e = float(extent_m)
+        if not e > 0:
+            raise ValueError(f"extent_m must be > 0, got {extent_m}")
+        return -e, e, -e, e
+    values = tuple(float(v) for v in extent_m)
+    if len(values) != 4 or not (values[0] < values[1] and values[2] < values[3]):
+        raise ValueError(
+            f"extent_m must be a half-width > 0 or (x_min, x_max, y_min, y_max) with each min "
+            f"below its max, got {tuple(extent_m)}"
+        )
+    return values
 
 
 def _bev_cells(grid: np.ndarray, name: str) -> np.ndarray:
@@ -448,10 +464,11 @@ def plot_edge_weights(
     *,
     ego_label: str = "1",
     agent_positions: np.ndarray | None = None,
-    extent_m: float = 32.0,
+    extent_m: float | Sequence[float] = 32.0,
     title: str | None = None,
 ) -> Path:
-    """Heat maps of ego agent i's edge weights W_{j->i}, one panel per agent j, as paper Fig. 4.
+    """Heat maps of ego agent i's edge weights W_{j->i}, one panel per agent j, as paper Fig. 4,
+    over the crop `extent_m` (as `render_bev_detections`').
 
     weights: (A, h, w) per-cell weights in agent i's frame, indexed [row = y, col = x] (DiscoNet:
     a softmax over agents, so they sum to 1 per cell); agent_labels: A names of the agents j
@@ -474,22 +491,23 @@ def plot_edge_weights(
             raise ValueError(
                 f"agent_positions must have shape ({w.shape[0]}, 2), got {positions.shape}"
             )
+    x0, x1, y0, y1 = crop = _crop(extent_m)
     n = w.shape[0]
     fig = Figure(figsize=(3.3 * n + 0.8, 3.6))
     axes = [fig.add_subplot(1, n, k + 1) for k in range(n)]
     image = None
     for k, (ax, weight_map, label) in enumerate(zip(axes, w, labels, strict=True)):
         image = ax.imshow(
-            weight_map, origin="lower", extent=(-extent_m, extent_m, -extent_m, extent_m),
-            cmap="viridis", vmin=0.0, vmax=1.0, interpolation="nearest",
+            weight_map, origin="lower", extent=crop, cmap="viridis", vmin=0.0, vmax=1.0,
+            interpolation="nearest",
         )  # fmt: skip
         if positions is not None:
             ax.plot([0], [0], marker="^", color="k", ms=8, mec="w", mew=0.8)
             if np.abs(positions[k]).max() > 1e-6:  # j is not i itself
                 x, y = positions[k]
                 ax.plot([x], [y], marker="^", color="w", ms=8, mec="k", mew=0.8)
-            ax.set_xlim(-extent_m, extent_m)
-            ax.set_ylim(-extent_m, extent_m)
+            ax.set_xlim(x0, x1)
+            ax.set_ylim(y0, y1)
         ax.set_title(rf"$\mathbf{{W}}_{{{label} \to {ego_label}}}$")
         ax.set_xticks([])
         ax.set_yticks([])

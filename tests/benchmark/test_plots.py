@@ -498,3 +498,24 @@ def test_ap_vs_bandwidth_has_a_panel_for_each_scored_threshold() -> None:
     ]
     with pytest.raises(ValueError, match="spread needs 1 values a row"):
         ap_vs_bandwidth_figure(one, [(0.01, 0.02)] * len(one))
+
+
+def test_a_crop_off_the_agent_is_drawn_where_it_is(tmp_path, saved_figures):
+    """`--set grid.x_range_m=(-16,48)`: the grid, the axes and the heat maps cover [-16, 48],
+    not [-32, 32] (16 m off before, and cars beyond x = 32 m cut off)."""
+    crop = (-16.0, 48.0, -16.0, 48.0)
+    gt = np.array([[40.0, 30.0, 2.0, 4.5, 0.0]])  # outside [-32, 32]^2, inside the crop
+    render_bev_detections(
+        tmp_path / "bev.png", gt_boxes=gt, pred_boxes=np.zeros((0, 5)),
+        occupancy=np.ones((16, 16)), extent_m=crop,
+    )  # fmt: skip
+    plot_edge_weights(tmp_path / "w.png", np.full((2, 4, 4), 0.5), extent_m=crop,
+                      agent_positions=np.array([[0.0, 0.0], [40.0, 30.0]]))  # fmt: skip
+    bev, weights = saved_figures
+    for ax in (bev.axes[0], *weights.axes[:2]):
+        assert ax.get_xlim() == (-16.0, 48.0) and ax.get_ylim() == (-16.0, 48.0)
+        assert tuple(ax.get_images()[0].get_extent()) == crop
+    with pytest.raises(ValueError, match=r"extent_m must be a half-width > 0 or \(x_min"):
+        render_bev_detections(tmp_path / "x.png", gt_boxes=gt, pred_boxes=gt, extent_m=(1, 0, 0, 1))
+    with pytest.raises(ValueError, match="extent_m must be > 0, got 0"):
+        plot_edge_weights(tmp_path / "x.png", np.full((2, 4, 4), 0.5), extent_m=0)

@@ -156,8 +156,12 @@ def test_a_rows_pictures_show_its_own_cells_its_partners_and_its_detections(
         assert bev["pred_boxes"] is fused.boxes and bev["pred_scores"] is fused.scores
         assert bev["gt_others_only"] is hidden
         np.testing.assert_array_equal(bev["gt_boxes"], test_set.gt)
+        # the grid's own crop, not a half-width: an off-centre crop was drawn over [-32, 32]^2
+        crop = (*config.grid.x_range_m, *config.grid.y_range_m)
+        assert bev["extent_m"] == crop
         if key == "disconet":
             ((kind, name, kw),) = edge
+            assert kw["extent_m"] == crop
             assert (kind, name) == ("edge", "edge_weights_disconet.png")
             assert kw["agent_labels"] == ["2", "4", "5"] and kw["ego_label"] == "2"
             np.testing.assert_allclose(kw["agent_positions"], [[0, 0], [10, -5], [-20, 8]])
