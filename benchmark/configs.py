@@ -28,6 +28,11 @@ def _is_count(value: object) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value >= 1
 
 
+def _is_real(value: object) -> bool:
+    """An int or a float, not a bool: `--set eval.merge_iou=True` was taken as IoU 1."""
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
 @dataclass(frozen=True)
 class DataConfig:
     """Which key frames are used (a subset keeps the CPU budget)."""
@@ -154,9 +159,10 @@ class TrainConfig:
             if not getattr(self, name) > 0:
                 raise ValueError(f"train.{name}={getattr(self, name)}: must be > 0")
         for name in ("steps_per_epoch", "float32_steps_per_epoch"):
+            # a None default takes any literal: 2.5 steps printed "2.5 steps" and trained 3
             value = getattr(self, name)
-            if value is not None and not value >= 1:
-                raise ValueError(f"train.{name}={value}: must be >= 1 or None")
+            if value is not None and not _is_count(value):
+                raise ValueError(f"train.{name}={value!r}: must be a whole number >= 1 or None")
         if not self.lambda_kd >= 0:
             raise ValueError(f"train.lambda_kd={self.lambda_kd}: must be >= 0")
         if not self.kd_car_weight >= 0:
@@ -172,10 +178,9 @@ class TrainConfig:
             raise ValueError(
                 f"train.milestones={steps}: must be epochs >= 1 in increasing order, e.g. (8, 11)"
             )
-        if self.float32_lambda_kd is not None and not self.float32_lambda_kd >= 0:
-            raise ValueError(
-                f"train.float32_lambda_kd={self.float32_lambda_kd}: must be >= 0 or None"
-            )
+        value = self.float32_lambda_kd
+        if value is not None and not (_is_real(value) and value >= 0):
+            raise ValueError(f"train.float32_lambda_kd={value!r}: must be a number >= 0 or None")
 
 
 @dataclass(frozen=True)
@@ -204,8 +209,9 @@ class EvalConfig:
             raise ValueError(
                 f"eval.iou_thresholds={t}: need one or more distinct IoUs in (0, 1], e.g. (0.5, 0.7)"
             )
-        if self.merge_iou is not None and not 0.0 < self.merge_iou <= 1.0:
-            raise ValueError(f"eval.merge_iou={self.merge_iou}: allowed (0, 1] or None")
+        merge = self.merge_iou
+        if merge is not None and not (_is_real(merge) and 0.0 < merge <= 1.0):
+            raise ValueError(f"eval.merge_iou={merge!r}: allowed a number in (0, 1] or None")
         if self.max_candidates is not None and not _is_count(self.max_candidates):
             raise ValueError(
                 f"eval.max_candidates={self.max_candidates}: allowed a whole number >= 1 or None"

@@ -50,6 +50,12 @@ def _non_negative_float(name: str, value: object) -> None:
     )
 
 
+def _flag(name: str, value: object) -> None:
+    """A JSON true/false: the string "false" is truthy, and built the buildings it was meant
+    to leave out (session 64)."""
+    _require(isinstance(value, bool), f"{name} must be true or false, got {value!r}")
+
+
 def _range_pair(name: str, value: tuple[float, float], low_bound: float = 0.0) -> None:
     ok = (
         isinstance(value, (tuple, list))
@@ -108,9 +114,12 @@ class TownConfig:
         _range_pair("town building_lot_range_m", self.building_lot_range_m, 1.0)
         _range_pair("town building_gap_range_m", self.building_gap_range_m, 0.0)
         _positive_float("town building_depth_m", self.building_depth_m)
+        _flag("town buildings", self.buildings)
+        _flag("town street_poles", self.street_poles)
         _require(
-            0.0 <= self.building_fill_probability <= 1.0,
-            f"town building_fill_probability must be in [0, 1], got {self.building_fill_probability!r}",
+            _is_number(self.building_fill_probability)
+            and 0.0 <= self.building_fill_probability <= 1.0,
+            f"town building_fill_probability must be a number in [0, 1], got {self.building_fill_probability!r}",
         )
         _positive_float("town pole_spacing_m", self.pole_spacing_m)
         _positive_float("town pole_height_m", self.pole_height_m)

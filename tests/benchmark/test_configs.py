@@ -146,7 +146,7 @@ def test_a_bool_setting_takes_true_and_false_in_any_case() -> None:
         ("eval.iou_thresholds=()", "eval.iou_thresholds=(): need one or more distinct IoUs"),
         ("eval.iou_thresholds=(0.5,1.5)", "eval.iou_thresholds=(0.5, 1.5): need one or more"),
         ("eval.iou_thresholds=(0.5,0.5)", "eval.iou_thresholds=(0.5, 0.5): need one or more"),
-        ("eval.merge_iou=0", "eval.merge_iou=0.0: allowed (0, 1] or None"),
+        ("eval.merge_iou=0", "eval.merge_iou=0.0: allowed a number in (0, 1] or None"),
         ("eval.max_candidates=0", "eval.max_candidates=0: allowed a whole number >= 1 or None"),
         # accepted until session 57: they failed later, with no name or blaming the dataset
         ("anchors.shapes_wlyaw=1,2", "each anchor is three numbers (w, l, yaw), like"),
@@ -173,6 +173,28 @@ def test_bad_overrides_name_the_bad_part(assignment: str, message: str) -> None:
     with pytest.raises(ValueError, match="--set") as info:
         with_overrides(CPU, [assignment])
     assert message in str(info.value) and assignment in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "assignment, message",
+    [
+        # a field whose default is None takes any literal; these were accepted until session 64
+        ("train.steps_per_epoch=2.5", "train.steps_per_epoch=2.5: must be a whole number >= 1"),
+        ("train.steps_per_epoch=True", "train.steps_per_epoch=True: must be a whole number"),
+        ("train.float32_steps_per_epoch=2.5", "float32_steps_per_epoch=2.5: must be a whole"),
+        ("train.float32_lambda_kd=True", "train.float32_lambda_kd=True: must be a number >= 0"),
+        ("train.float32_lambda_kd='x'", "train.float32_lambda_kd='x': must be a number >= 0"),
+        ("eval.merge_iou=True", "eval.merge_iou=True: allowed a number in (0, 1] or None"),
+    ],
+)
+def test_fields_that_default_to_none_still_check_their_type(assignment: str, message: str) -> None:
+    """`paper` leaves these None, so `--set` has no default's type to check them against:
+    2.5 steps printed "2.5 steps" and trained 3; `merge_iou=True` was IoU 1."""
+    with pytest.raises(ValueError, match="--set") as info:
+        get_config("paper", [assignment])
+    assert message in str(info.value)
+    for good in ("train.steps_per_epoch=3", "train.float32_lambda_kd=2", "eval.merge_iou=0.5"):
+        get_config("paper", [good])
     assert "\n" not in str(info.value)
 
 
@@ -215,9 +237,13 @@ def test_the_float32_fallback_trains_its_own_steps_under_that_schedule_s_fingerp
 
 
 def test_a_step_count_below_one_is_refused_by_name() -> None:
-    with pytest.raises(ValueError, match=r"train.float32_steps_per_epoch=0: must be >= 1 or None"):
+    with pytest.raises(
+        ValueError, match=r"train.float32_steps_per_epoch=0: must be a whole number >= 1 or None"
+    ):
         get_config("cpu", ["train.float32_steps_per_epoch=0"])
-    with pytest.raises(ValueError, match=r"train.float32_lambda_kd=-1.0: must be >= 0 or None"):
+    with pytest.raises(
+        ValueError, match=r"train.float32_lambda_kd=-1.0: must be a number >= 0 or None"
+    ):
         get_config("cpu", ["train.float32_lambda_kd=-1"])
     with pytest.raises(ValueError, match=r"train.lambda_kd=-3.0: must be >= 0"):
         get_config("cpu", ["train.lambda_kd=-3"])

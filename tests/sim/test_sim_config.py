@@ -65,6 +65,16 @@ from sim.config import LidarConfig, SceneConfig, SimConfig, TownConfig, TrafficC
             lambda: SimConfig.from_dict({"town": {"block_length_m": True}}),
             r"block_length_m .* got True",
         ),
+        # a string is no flag: "false" is truthy and built the buildings (session 64)
+        (
+            lambda: SimConfig.from_dict({"town": {"buildings": "false"}}),
+            r"town buildings must be true or false, got 'false'",
+        ),
+        (lambda: TownConfig(street_poles="no"), r"town street_poles must be true or false"),
+        (
+            lambda: TownConfig(building_fill_probability=True),
+            r"building_fill_probability must be a number in \[0, 1\], got True",
+        ),
     ],
 )
 def test_bad_values_give_one_line_errors(build, message):
