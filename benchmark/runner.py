@@ -452,8 +452,8 @@ def run_bench(
     if precision == FLOAT32_CHANNELS_LAST:
         config = config.for_float32_fallback()  # the same budget in float32: fewer steps
     _announce_config(say, target, asked, config, precision, plugins, added)
-    make_output_dir(out)  # after the user's input is checked: a mistake leaves no empty folder
     rows, order = _plan(target, config, data.fingerprint, out, seed, resume)
+    make_output_dir(out)  # after the user's input is checked: a mistake leaves no empty folder
 
     t0 = time.perf_counter()
     frames = frame_sets(data, config, cache_root, info, progress)

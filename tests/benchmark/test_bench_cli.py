@@ -255,11 +255,19 @@ def test_bench_all_smoke_end_to_end(tiny_dataset: Path, tmp_path: Path, capsys) 
             "train has no field 'nope'; allowed: epochs",
         ),
         (["disconet", "--config", "smoke", "--jobs", "0"], "--jobs 0: expected a whole number"),
+        (
+            ["ablation-fusion", "--config", "smoke", "--set", "train.kd_layers=()"],
+            "train.kd_layers=() distils nothing",
+        ),
     ],
 )
-def test_bad_method_or_config(args: list[str], message: str, tiny_dataset: Path, capsys) -> None:
-    rc, _, err = _bench(capsys, *args, "--data", str(tiny_dataset))
+def test_bad_method_or_config(
+    args: list[str], message: str, tiny_dataset: Path, tmp_path: Path, capsys
+) -> None:
+    out = tmp_path / "bench"
+    rc, _, err = _bench(capsys, *args, "--data", str(tiny_dataset), "--out", str(out))
     assert rc == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()  # a refused plan left an empty --out folder (session 64)
 
 
 def test_the_help_names_every_config() -> None:

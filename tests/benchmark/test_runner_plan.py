@@ -52,6 +52,15 @@ def test_table_three_is_every_strategy_without_and_with_kd(jobs):
     assert all(names.index("upper-bound") < names.index(j.run_name) for j in order if j.teacher)
 
 
+def test_table_three_without_kd_layers_is_refused():
+    """`train.kd_layers=()` made every "w/ KD" row a network trained without KD (a gain of
+    ±0 read as the distillation's, and two networks trained twice; a config audit)."""
+    no_layers = JobFactory(get_config("cpu", ["train.kd_layers=()"]), "data-fingerprint")
+    with pytest.raises(ValueError, match=r"train.kd_layers=\(\) distils nothing; give the"):
+        plan_rows("ablation-fusion", no_layers)
+    assert plan_rows("all", no_layers)  # a DiscoNet without KD is a variant one may ask for
+
+
 def test_compression_is_disconet_at_every_ratio_the_message_allows(jobs):
     """Paper Fig. 5: DiscoNet(r) for every r that divides the message's channels (32 on cpu),
     beside V2VNet and the bounds; DiscoNet(16) is Table 1's network (the same checkpoint)."""
