@@ -75,10 +75,13 @@ def float32_schedule_line(asked: BenchConfig, trains: BenchConfig) -> str:
 def default_out_dir(config_name: str, overrides: Sequence[str] = ()) -> Path:
     """`data/bench/<config>`; a variant that trains differently: `data/bench/<config>-<fp>`."""
     config, plain = get_config(config_name, overrides), get_config(config_name)
-    if config.fingerprint() != plain.fingerprint() or (
-        config.for_float32_fallback().fingerprint() != plain.for_float32_fallback().fingerprint()
-    ):
+    if config.fingerprint() != plain.fingerprint():
         return DEFAULT_OUT_ROOT / f"{config.name}-{config.fingerprint()[:8]}"
+    fallback = config.for_float32_fallback().fingerprint()
+    if fallback != plain.for_float32_fallback().fingerprint():
+        # a variant of the float32 schedule alone: named by what it trains there (by the
+        # bfloat16 fingerprint, every such variant shared the plain config's hash; an audit)
+        return DEFAULT_OUT_ROOT / f"{config.name}-{fallback[:8]}"
     return DEFAULT_OUT_ROOT / config.name
 
 

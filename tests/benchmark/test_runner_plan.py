@@ -243,3 +243,10 @@ def test_a_variant_of_the_float32_schedule_alone_gets_its_own_default_folder() -
     assert default_out_dir("cpu", ["train.float32_steps_per_epoch=60"]) == plain
     variant = default_out_dir("cpu", ["train.float32_steps_per_epoch=50"])
     assert variant.parent == plain.parent and variant.name.startswith("cpu-")
+    # two such variants train differently there: each its own folder, and neither is named
+    # by the plain config's fingerprint (both were `cpu-<plain fingerprint>`)
+    other = default_out_dir("cpu", ["train.float32_steps_per_epoch=40"])
+    assert other != variant and plain.parent / f"cpu-{get_config('cpu').fingerprint()[:8]}" not in (
+        variant,
+        other,
+    )
