@@ -262,6 +262,10 @@ def without_old_values(section: str, values: dict, names: Sequence[str] | None =
 #: settings that change which frames are scored, never what a network learns: left out of
 #: `BenchConfig.fingerprint` whatever their value
 SCORING_ONLY_DATA = ("val_frame_stride",)
+#: the same, but hashed until session 64 (`--set data.max_test_frames=None` retrained every
+#: network): `BenchConfig.fingerprint` holds them at the named config's own value, so every
+#: earlier hash stays what it was
+PINNED_SCORING_DATA = ("max_test_frames",)
 
 #: settings of how batches are loaded, never what a network learns: `settings_as_trained` (and
 #: so `BenchConfig.fingerprint`) holds them at one value, whatever theirs
@@ -330,6 +334,9 @@ class BenchConfig:
         # without the FIELDS_ADDED_LATER at their old values: old checkpoints stay valid
         payload = {k: v for k, v in settings_as_trained(self.to_dict()).items() if k != "eval"}
         payload["data"] = {k: v for k, v in payload["data"].items() if k not in SCORING_ONLY_DATA}
+        named = CONFIGS.get(self.name)
+        if named is not None:
+            payload["data"].update({k: getattr(named.data, k) for k in PINNED_SCORING_DATA})
         if not kd:
             payload["train"] = {k: v for k, v in payload["train"].items() if k not in KD_SETTINGS}
         else:

@@ -54,6 +54,22 @@ def test_an_override_changes_the_fingerprint_only_where_it_matters() -> None:
     assert get_config("cpu", []) is CPU
 
 
+def test_scoring_more_or_fewer_test_frames_keeps_every_network() -> None:
+    """`--set data.max_test_frames=None` (score all 1,100 test frames) retrained every network
+    of `cpu`: it was hashed as if it changed what they learn (a config audit, session 64). The
+    fingerprint holds it at the named config's value, so no earlier hash moves."""
+    from benchmark.runner import default_out_dir
+
+    for name, value in (("cpu", "None"), ("cpu", "1100"), ("smoke", "2")):
+        plain, variant = get_config(name), get_config(name, [f"data.max_test_frames={value}"])
+        assert variant.fingerprint() == plain.fingerprint()
+        assert variant.fingerprint(kd=False) == plain.fingerprint(kd=False)
+        assert default_out_dir(name, [f"data.max_test_frames={value}"]) == default_out_dir(name)
+        assert variant.settings_fingerprint() != plain.settings_fingerprint()  # its own results
+    assert CPU.fingerprint() == "65f23503d9022577"  # as before session 64
+    assert get_config("cpu", ["data.max_train_frames=800"]).fingerprint() != CPU.fingerprint()
+
+
 def test_settings_added_later_keep_old_fingerprints_at_their_old_value() -> None:
     """train.box_weight and the model's upsample / head maps came after networks were trained:
     at the value those networks had implicitly the fingerprint is the one they were saved with."""
