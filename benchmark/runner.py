@@ -202,6 +202,13 @@ class FrameSets:
     cache: BevCache  #: the training dataset's cache
     train: FrameDataset  #: the train split
     scored: FrameDataset  #: the split scored (test, val, or `--eval-data`'s)
+    #: the cache the scored frames come from: `cache`, or that split's own (`--eval-split val`,
+    #: `--eval-data`), which the log and results.json named as `cache` before (a config audit)
+    scored_cache: BevCache | None = None
+
+    def __post_init__(self) -> None:
+        if self.scored_cache is None:
+            object.__setattr__(self, "scored_cache", self.cache)
 
 
 def _cache_on_main(
@@ -258,6 +265,7 @@ def frame_sets(
             info,
         )
         test_set = FrameDataset(scored_cache, data.eval_split, grid, anchors, agents)
+        return FrameSets(cache, train_set, test_set, scored_cache)
     return FrameSets(cache, train_set, test_set)
 
 
@@ -460,7 +468,9 @@ def run_bench(
 
     t0 = time.perf_counter()
     frames = frame_sets(data, config, cache_root, info, progress)
-    say(f"cache {frames.cache.folder} ({time.perf_counter() - t0:.1f} s)")
+    scored_elsewhere = frames.scored_cache.folder != frames.cache.folder
+    elsewhere = f"; the scored frames' {frames.scored_cache.folder}" if scored_elsewhere else ""
+    say(f"cache {frames.cache.folder}{elsewhere} ({time.perf_counter() - t0:.1f} s)")
     say(_describe_budget(config, len(frames.train), len(frames.scored), data.scored_on()))
     at_once = effective_jobs(order, config, out, at_once)
     threads = threads_per_job(at_once) if at_once > 1 else torch.get_num_threads()
@@ -523,6 +533,7 @@ def run_bench(
         "eval_dataset_fingerprint": data.eval_fingerprint,
         "eval_split": eval_split,
         "cache": str(frames.cache.folder),
+        "scored_cache": str(frames.scored_cache.folder),
         "seed": seed,
         "train_frames": len(frames.train),
         "test_frames": len(test_set),

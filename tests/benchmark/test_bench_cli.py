@@ -718,6 +718,10 @@ def test_eval_data_scores_new_scenes_of_the_same_town(
     val_scenes = len(V2XSim(version="v1.0-trainval", dataroot=tiny_dataset).split_scenes("val"))
     assert val["eval_split"] == "val" and val["test_frames"] == 3 * val_scenes > 0
     assert f"scoring on {3 * val_scenes} val frames" in stdout
+    # the scored frames' own cache is named beside the training one (only that one, before)
+    assert val["scored_cache"] != val["cache"] and Path(val["scored_cache"]).is_dir()
+    assert f"; the scored frames' {val['scored_cache']} (" in stdout
+    assert doc["meta"]["scored_cache"] not in (val["cache"], val["scored_cache"])
     assert checkpoint.stat().st_mtime_ns == before[0]
     rc, _, err = _bench(
         capsys, "lower-bound", *data, "--out", str(out), "--eval-data", str(held),
