@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from benchmark.nms import MAX_DETECTIONS
 from v2xsim.files import write_bytes_atomic
 
 RESULTS_JSON = "results.json"
@@ -58,8 +59,8 @@ def scoring_rules(config: dict) -> dict[str, Any]:
     return {
         **SCORING,
         "iou_thresholds": list(ev["iou_thresholds"]),
-        "post_processing": f"{kept}, {nms}; late fusion: one more "
-        "global NMS in the ego frame over all agents' boxes",
+        "post_processing": f"{kept}, {nms}, at most {MAX_DETECTIONS} boxes an agent; late "
+        "fusion: one more global NMS in the ego frame over all agents' boxes",
     }
 
 

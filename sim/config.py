@@ -183,6 +183,11 @@ class TrafficConfig:
 
             probs = self.model_probabilities
             _require(
+                isinstance(probs, list | tuple),  # 5 said "object of type 'int' has no len()"
+                f"traffic model_probabilities must be a list of {len(CAR_MODELS)} numbers or "
+                f"null, got {probs!r}",
+            )
+            _require(
                 len(probs) == len(CAR_MODELS),
                 f"traffic model_probabilities must have {len(CAR_MODELS)} entries, got {len(probs)}",
             )

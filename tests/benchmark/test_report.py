@@ -114,7 +114,7 @@ def test_bad_files(tmp_path):
             "box becomes the "
             "score-weighted mean of the candidates overlapping it at IoU >= 0.5",
         ),
-        ("paper", "score > 0.7, rotated NMS at IoU 0.01; late fusion"),
+        ("paper", "score > 0.7, rotated NMS at IoU 0.01, at most 100 boxes an agent; late fusion"),
     ],
 )
 def test_results_file_states_the_post_processing_its_config_ran(tmp_path, name, expected):

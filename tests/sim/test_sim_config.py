@@ -72,6 +72,14 @@ from sim.config import LidarConfig, SceneConfig, SimConfig, TownConfig, TrafficC
         ),
         (lambda: TownConfig(street_poles="no"), r"town street_poles must be true or false"),
         (
+            lambda: SimConfig.from_dict({"traffic": {"model_probabilities": 5}}),
+            r"model_probabilities must be a list of 21 numbers or null, got 5",
+        ),
+        (
+            lambda: SimConfig.from_dict({"traffic": {"model_probabilities": "abc"}}),
+            r"model_probabilities must be a list of 21 numbers or null, got 'abc'",
+        ),
+        (
             lambda: TownConfig(building_fill_probability=True),
             r"building_fill_probability must be a number in \[0, 1\], got True",
         ),
