@@ -357,8 +357,9 @@ def render_bev_detections(
 
     occupancy: (C, H, W) or (H, W) grid over the crop `extent_m` (a half-width: [-e, e]^2, or
     (x_min, x_max, y_min, y_max) for a crop off the agent, `BevGridSpec`'s ranges), indexed
-    [row = y, col = x] (collapsed over C); points: (N, >=2) x, y in the same frame as the boxes; gt_boxes (M, 5) and
-    pred_boxes (K, 5) as (x, y, w, l, yaw); pred_scores (K,) are written beside the boxes.
+    [row = y, col = x] (collapsed over C); points: (N, >=2) x, y in the same frame as the boxes;
+    gt_boxes (M, 5) and pred_boxes (K, 5) as (x, y, w, l, yaw); pred_scores (K,) are written
+    beside the boxes.
     A short line marks each box's heading; the ego (origin) is a black triangle.
 
     What collaboration adds, so that one can see it: partner_occupancy, a grid like `occupancy`

@@ -10,9 +10,9 @@ read from its last checkpoint, and must not be read from test.
 Each argument is ROW@RUN_DIR[@SECTION.FIELD=VALUE...] as in select_on_val.py. `--epochs 10,11,12`
 scores only those epochs (default: every kept one); `--average 10,11,12` also scores the mean of
 those epochs' weights (`benchmark.train.average_state_dicts`, BatchNorm statistics averaged
-too, not re-estimated), as the row "avg 10-12". Prints one line per epoch and network
-(AP at each `eval.iou_thresholds`, %: AP@0.5 / AP@0.7 by default) with a progress bar; with `--out` it also writes curve.json, curve.md and
-curve.png there (atomically).
+too, not re-estimated), as the row "avg 10-12". Prints one line per epoch and network (AP at
+each `eval.iou_thresholds`, %: AP@0.5 / AP@0.7 by default) with a progress bar; with `--out` it
+also writes curve.json, curve.md and curve.png there (atomically).
 """
 
 from __future__ import annotations
