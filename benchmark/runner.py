@@ -302,6 +302,13 @@ def _plan(
     those other workers had started (session 63)."""
     from benchmark.train import checkpoint_path, load_checkpoint
 
+    if target == "ablation-fusion" and not config.train.kd_layers:
+        # its "w/ KD" rows were the no-KD networks: a gain of ±0, two networks trained twice
+        raise ValueError(
+            "ablation-fusion trains each strategy without and with KD, and "
+            "train.kd_layers=() distils nothing; give the layers, e.g. --set "
+            "train.kd_layers=M1,M2,M3"
+        )
     rows = plan_rows(target, JobFactory(config, fingerprint))
     order = training_order(rows)
     unfinished = []

@@ -55,10 +55,16 @@ def test_table_three_is_every_strategy_without_and_with_kd(jobs):
 def test_table_three_without_kd_layers_is_refused():
     """`train.kd_layers=()` made every "w/ KD" row a network trained without KD (a gain of
     ±0 read as the distillation's, and two networks trained twice; a config audit)."""
-    no_layers = JobFactory(get_config("cpu", ["train.kd_layers=()"]), "data-fingerprint")
+    from benchmark.runner import _plan
+
+    no_layers = get_config("cpu", ["train.kd_layers=()"])
     with pytest.raises(ValueError, match=r"train.kd_layers=\(\) distils nothing; give the"):
-        plan_rows("ablation-fusion", no_layers)
-    assert plan_rows("all", no_layers)  # a DiscoNet without KD is a variant one may ask for
+        _plan("ablation-fusion", no_layers, "data-fingerprint", Path("nowhere"), 0)
+    assert _plan(
+        "all", no_layers, "data-fingerprint", Path("nowhere"), 0
+    )  # a variant one may ask for
+    # the scripts still find each row of such a network (`sum-nokd@run@train.kd_layers=()`)
+    assert plan_rows("ablation-fusion", JobFactory(no_layers, "data-fingerprint"))
 
 
 def test_compression_is_disconet_at_every_ratio_the_message_allows(jobs):
