@@ -11,7 +11,9 @@ from __future__ import annotations
 import json
 import math
 import multiprocessing
+import os
 import shutil
+import socket
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -213,6 +215,42 @@ def _run_job(
     return write_scene(out_dir, source, scene_index, annotation_range_m)
 
 
+#: how long `--backend ray` waits for the cluster RAY_ADDRESS names to take a connection
+RAY_CONNECT_TIMEOUT_S = 5.0
+
+
+def _ray_host_port(address: str) -> tuple[str, int]:
+    """("10.0.0.5", 6379) from "10.0.0.5:6379" or "ray://10.0.0.5:10001"; UserError otherwise."""
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    host = host.strip("[]")  # an IPv6 address in brackets
+    if not sep or not host or not port.isdigit():
+        raise UserError(
+            f"RAY_ADDRESS={address}: expected HOST:PORT, ray://HOST:PORT, auto or local"
+        )
+    return host, int(port)
+
+
+def _join_ray(ray) -> None:
+    """`ray.init()`, joining the cluster RAY_ADDRESS names, with a one-line error where none
+    answers: Ray retried an address nothing listens on for minutes, printing its own warnings,
+    and RAY_ADDRESS=auto without a cluster ended in a ConnectionError traceback (session 64)."""
+    address = os.environ.get("RAY_ADDRESS", "").strip()
+    if address and address not in ("auto", "local"):
+        host, port = _ray_host_port(address)
+        try:
+            socket.create_connection((host, port), timeout=RAY_CONNECT_TIMEOUT_S).close()
+        except OSError as exc:
+            reason = exc.strerror or type(exc).__name__
+            raise UserError(
+                f"RAY_ADDRESS={address}: no Ray cluster answers at {host}:{port} ({reason}); "
+                "start one (`ray start --head`) or unset RAY_ADDRESS to run Ray on this machine"
+            ) from None
+    try:
+        ray.init(ignore_reinit_error=True, log_to_driver=False)
+    except ConnectionError as exc:
+        raise UserError(f"--backend ray (RAY_ADDRESS={address or 'unset'}): {exc}") from None
+
+
 def _ray_jobs(
     out_dir: Path, source: SceneJobSource, todo: list[int], annotation_range_m: float
 ) -> Iterator[SceneSummary]:
@@ -223,7 +261,7 @@ def _ray_jobs(
         raise UserError(
             "--backend ray needs Ray, an optional extra: pip install 'v2xsim[ray]'"
         ) from None
-    ray.init(ignore_reinit_error=True, log_to_driver=False)
+    _join_ray(ray)
     remote = ray.remote(_run_job)
     pending = [remote.remote(out_dir.resolve(), source, i, annotation_range_m) for i in todo]
     try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import time
 
 import pytest
 from v2xsim_fixtures import SCENES, SOURCE, make_dataset, tree_digest
@@ -212,6 +213,36 @@ def test_ray_backend_without_ray(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # as if not installed
     with pytest.raises(UserError, match="pip install 'v2xsim\\[ray\\]'"):
         make_dataset(tmp_path / "ray", backend="ray")
+
+
+def _closed_port() -> int:
+    """A local TCP port nothing listens on (bound, then let go)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize(
+    "address, message",
+    [
+        ("127.0.0.1:{port}", "RAY_ADDRESS=127.0.0.1:{port}: no Ray cluster answers at 127.0.0.1"),
+        ("ray://127.0.0.1:{port}", "no Ray cluster answers at 127.0.0.1:{port} ("),
+        ("nonsense", "RAY_ADDRESS=nonsense: expected HOST:PORT, ray://HOST:PORT, auto or local"),
+    ],
+)
+def test_a_ray_address_nothing_answers_at_is_one_line(address, message, tmp_path, monkeypatch):
+    """Ray retried such an address for minutes (2 min and still waiting, session 64), printing
+    its own warnings; now `generate` says so at once, before any scene job."""
+    pytest.importorskip("ray")
+    port = _closed_port()
+    monkeypatch.setenv("RAY_ADDRESS", address.format(port=port))
+    start = time.perf_counter()
+    with pytest.raises(UserError) as info:
+        make_dataset(tmp_path / "ray", backend="ray")
+    assert message.format(port=port) in str(info.value) and "\n" not in str(info.value)
+    assert time.perf_counter() - start < 30
 
 
 def _parse(*argv: str) -> argparse.Namespace:
