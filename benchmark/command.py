@@ -112,6 +112,7 @@ def _seed_list(text: str) -> tuple[int, ...]:
 
 def run(args: argparse.Namespace) -> int:
     from benchmark.runner import run_bench, run_bench_seeds
+    from benchmark.train import teardown_distributed
 
     options = dict(
         target=args.target,
@@ -128,8 +129,11 @@ def run(args: argparse.Namespace) -> int:
         eval_split=args.eval_split,
         plugins=args.plugins,
     )
-    if args.seeds is not None:
-        if args.seed is not None:
-            raise ValueError("--seed and --seeds: give one of them")
-        return run_bench_seeds(seeds=args.seeds, **options)
-    return run_bench(seed=0 if args.seed is None else args.seed, **options)
+    if args.seeds is not None and args.seed is not None:
+        raise ValueError("--seed and --seeds: give one of them")
+    try:
+        if args.seeds is not None:
+            return run_bench_seeds(seeds=args.seeds, **options)
+        return run_bench(seed=0 if args.seed is None else args.seed, **options)
+    finally:  # under torchrun: leave the process group (NCCL warns or hangs at exit without)
+        teardown_distributed()

@@ -48,13 +48,21 @@ def cpu_has_amx(cpuinfo: str | None = None) -> bool:
     return AMX_BF16_FLAG in set((_cpuinfo() if cpuinfo is None else cpuinfo).split())
 
 
+def gpu_has_bf16() -> bool:
+    """Whether the current GPU computes bfloat16 natively (compute capability 8.0, Ampere, and
+    newer). Older ones (V100, T4) emulate it, slower than float32 and without cuDNN's bfloat16
+    convolutions, as a CPU without avx512_bf16 does."""
+    return torch.cuda.is_bf16_supported(including_emulation=False)
+
+
 def training_precision(autocast_bf16: bool, device: torch.device) -> str:
     """`BFLOAT16` where the config asks for it and the device runs it natively
     (`BFLOAT16_CHANNELS_LAST` on a CPU without AMX, where NHWC is the faster layout);
-    `FLOAT32_CHANNELS_LAST` where it asks on a CPU without it (the faster float32); else `FLOAT32`.
+    `FLOAT32_CHANNELS_LAST` where it asks on a CPU without it (the faster float32); else `FLOAT32`
+    (a GPU without native bfloat16 among them: every GPU got bfloat16 before; an audit).
     """
     if autocast_bf16 and device.type == "cuda":
-        return BFLOAT16
+        return BFLOAT16 if gpu_has_bf16() else FLOAT32
     if autocast_bf16 and device.type == "cpu" and cpu_has_bf16():
         return BFLOAT16 if cpu_has_amx() else BFLOAT16_CHANNELS_LAST
     if autocast_bf16 and device.type == "cpu":
@@ -66,6 +74,12 @@ def uses_channels_last(precision: str, channels_last_asked: bool) -> bool:
     """Whether a network trains in channels_last: where the config asks, or as the machine's
     faster layout (`FLOAT32_CHANNELS_LAST`, `BFLOAT16_CHANNELS_LAST`)."""
     return channels_last_asked or precision in (FLOAT32_CHANNELS_LAST, BFLOAT16_CHANNELS_LAST)
+
+
+def scoring_device() -> torch.device:
+    """Where a trained network is scored: the GPU when there, as `bench` trains. One choice for
+    `bench` and the benchmarks/ scripts, which scored on the CPU on a GPU machine (an audit)."""
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
 
 
 def scoring_memory_format(device: torch.device) -> torch.memory_format:
@@ -101,7 +115,12 @@ def describe_precision(autocast_bf16: bool, device: torch.device) -> str:
     """One line for the log: the precision training uses here, and why when it is not the asked one."""
     precision = training_precision(autocast_bf16, device)
     line = f"precision: {precision} on {machine_name(device)}"
-    if precision == FLOAT32_CHANNELS_LAST:
+    if device.type == "cuda" and precision == FLOAT32:
+        if autocast_bf16:
+            line += " (train.autocast_bf16 is on, but this GPU has no native bfloat16)"
+        if torch.backends.cudnn.allow_tf32:  # PyTorch's default, as the reference code ran
+            line += "; cuDNN's float32 convolutions run in TF32 on Ampere and newer GPUs"
+    elif precision == FLOAT32_CHANNELS_LAST:
         line += (
             " (train.autocast_bf16 is on, but this CPU has no "
             + " / ".join(BF16_CPU_FLAGS)

@@ -448,7 +448,7 @@ def run_bench(
         threads_per_job,
         train_all,
     )
-    from benchmark.train import setup_distributed
+    from benchmark.train import barrier, setup_distributed
     from benchmark.visibility import seen_by_self
     from v2xsim.constants import DEFAULT_DATAROOT, DEFAULT_VERSION
     from v2xsim.provenance import package_version, source_revision
@@ -509,6 +509,7 @@ def run_bench(
     if len(set(network_threads.values())) == 1 and None not in network_threads.values():
         threads = next(iter(network_threads.values()))
     if not info.is_main:
+        barrier(info)  # rank 0 scores alone: leave (or start the next seed) together with it
         return 0
 
     test_set = frames.scored
@@ -559,6 +560,7 @@ def run_bench(
         "total_seconds": time.perf_counter() - t0,
     }
     _write_report(target, results, results_dir, config, meta, data, len(test_set), say)
+    barrier(info)
     return 0
 
 

@@ -32,10 +32,13 @@ def predict_row(
 ) -> list:
     """`inference.predict` of a row's network as a bench run scores it: the row's input grid,
     the config's post-processing (`eval_config`, default `config.eval`) and batch size.
-    `options` go to `predict` (device, progress, ...)."""
+    `options` go to `predict` (progress, ...); the device is `hardware.scoring_device()`'s
+    unless given."""
+    from benchmark.hardware import scoring_device
     from benchmark.inference import predict
 
     ec = eval_config or config.eval
+    options.setdefault("device", scoring_device())
     return predict(
         model,
         dataset,
@@ -205,16 +208,16 @@ def score_rows(
     With `others_only` (per entry, the ground truth only other agents see) each row also gets
     the AP on those cars alone (`extra["ap_others_only"]`), where collaboration has to pay.
     """
-    import torch
 
     from benchmark.detections_file import detections_path, write_detections
+    from benchmark.hardware import scoring_device
     from benchmark.inference import entry_keys, score
     from benchmark.plots import plot_ap_vs_bandwidth, plot_kd_gain
     from benchmark.report import kd_pairs
 
     log = log or (lambda s: None)
     ec = config.eval
-    device = torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    device = scoring_device()
     points = [test_set.frame_labels(i).num_points for i in range(len(test_set))]
     mean_points = float(np.mean(np.concatenate(points))) if points else 0.0
     preds_by_net: dict[tuple[str, str], list] = {}

@@ -15,6 +15,7 @@ import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from datetime import timedelta
 from pathlib import Path
 
 import torch
@@ -111,12 +112,17 @@ class DistInfo:
         return self.rank == 0
 
 
+#: how long a rank waits at a collective: the others wait while rank 0 alone builds the cache
+#: (minutes at `paper`'s 10,000 frames) and scores every row, past NCCL's default 10 minutes
+DDP_TIMEOUT = timedelta(hours=4)
+
+
 def setup_distributed() -> DistInfo:
     """Join the torchrun process group when WORLD_SIZE > 1; pick the device (GPU when there)."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     use_cuda = torch.cuda.is_available()
     if world > 1 and not dist.is_initialized():
-        dist.init_process_group(backend="nccl" if use_cuda else "gloo")
+        dist.init_process_group(backend="nccl" if use_cuda else "gloo", timeout=DDP_TIMEOUT)
     if world > 1:
         rank = dist.get_rank()
         local = int(os.environ.get("LOCAL_RANK", rank))
@@ -127,9 +133,28 @@ def setup_distributed() -> DistInfo:
     return DistInfo(device=torch.device("cuda" if use_cuda else "cpu"))
 
 
-def _barrier(info: DistInfo) -> None:
+def barrier(info: DistInfo) -> None:
+    """Wait for every rank (nothing to wait for in one process)."""
     if info.world_size > 1:
         dist.barrier()
+
+
+def teardown_distributed() -> None:
+    """Leave the process group `setup_distributed` joined (NCCL warns, or hangs, at an exit
+    without it)."""
+    if dist.is_available() and dist.is_initialized():
+        dist.destroy_process_group()
+
+
+def data_parallel(model: torch.nn.Module, info: DistInfo, model_config: ModelConfig):
+    """`model` wrapped for DDP across `info`'s ranks. A compressed message's codec runs only on
+    frames with a pair of agents, so a rank whose batch holds one agent leaves its parameters
+    without a gradient, which DDP refuses unless told to look for them (a gloo test)."""
+    return torch.nn.parallel.DistributedDataParallel(
+        model,
+        device_ids=[info.device.index] if info.device.type == "cuda" else None,
+        find_unused_parameters=model_config.compression_ratio > 1,
+    )
 
 
 # --------------------------------------------------------------------------- checkpoints
@@ -579,9 +604,7 @@ def _start_training(
 
     net = model
     if info.world_size > 1:
-        net = torch.nn.parallel.DistributedDataParallel(
-            model, device_ids=[info.device.index] if info.device.type == "cuda" else None
-        )
+        net = data_parallel(model, info, job.model_config)
     sampler, loader, steps = _train_loader(train_set, tc, info, seed)
     anchors_hwk5 = head_anchors(train_set).to(info.device)  # the corner loss decodes boxes
     need_teacher_grid = job.input_grid == INPUT_TEACHER or teacher is not None
@@ -738,7 +761,7 @@ def train_job(
                 state,
                 keep_epochs,
             )
-        _barrier(info)
+        barrier(info)
         if on_epoch_end is not None:
             on_epoch_end(epoch + 1, mean_loss)
     seconds = time.perf_counter() - t0

@@ -70,3 +70,73 @@ def test_two_process_gloo_training(tmp_path: Path) -> None:
     assert r0 == r1
     ckpt = torch.load(out / "checkpoints" / "lower-bound.pt", weights_only=False)
     assert ckpt["epoch"] == SMOKE.train.epochs
+
+
+def _compressed_worker(rank: int, port: int, out_dir: str) -> None:
+    """A compressed DiscoNet's step on two ranks, rank 1's batch holding a single agent."""
+    import dataclasses
+
+    from benchmark.configs import model_config_for
+    from benchmark.train import data_parallel
+    from models.registry import build_model
+
+    os.environ.update(
+        MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), WORLD_SIZE="2", RANK=str(rank)
+    )
+    torch.set_num_threads(1)
+    info = setup_distributed()
+    try:
+        torch.manual_seed(0)
+        config = dataclasses.replace(model_config_for(SMOKE), compression_ratio=4)
+        net = data_parallel(build_model("disconet", config=config), info, config)
+        c, h, w = SMOKE.grid.shape
+        mask = torch.zeros(1, 5, dtype=torch.bool)
+        mask[0, : 3 if rank == 0 else 1] = True  # rank 1: no pair, so no message to encode
+        poses = torch.eye(4).repeat(1, 5, 5, 1, 1)
+        for _ in range(2):
+            out = net(torch.rand(1, 5, c, h, w), mask, poses)
+            (out.cls_logits.sum() + out.box_deltas.sum()).backward()
+        Path(out_dir, f"rank{rank}.ok").write_text("ok")
+        del net
+        dist.barrier()  # no rank tears down while the other's last reduction may be in flight
+    finally:
+        dist.destroy_process_group()
+
+
+def test_a_compressed_message_trains_on_a_rank_without_a_pair(tmp_path: Path) -> None:
+    """The codec runs only where two agents meet: DDP stopped the second step with "Expected to
+    have finished reduction in the prior iteration" on the rank whose frame has one agent, and
+    its peer waited for it until killed (a CUDA-readiness audit, confirmed on gloo)."""
+    mp.spawn(_compressed_worker, args=(_free_port(), str(tmp_path)), nprocs=2, join=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rank0.ok", "rank1.ok"]
+
+
+def test_bench_under_torchrun_end_to_end(tmp_path: Path) -> None:
+    """`torchrun --nproc_per_node 2 -m v2xsim bench` (the README's DDP command, on gloo):
+    both ranks train, rank 0 scores and summarises the seeds, every rank leaves together."""
+    import subprocess
+    import sys
+
+    from v2xsim.generation import GenerateOptions, generate_dataset
+    from v2xsim.sources import SyntheticSource
+
+    data = tmp_path / "v2xsim"
+    generate_dataset(
+        SyntheticSource(seed=0, frames=3, range_m=20.0),
+        GenerateOptions(out_dir=data, scenes=4, progress=False),
+    )
+    out = tmp_path / "bench"
+    run = subprocess.run(
+        [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "-m", "v2xsim"]
+        + ["bench", "disconet", "--config", "smoke", "--data", str(data), "--out", str(out)]
+        + ["--seeds", "0,1"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert (out / "disconet" / "seeds.json").is_file()
+    for seed in (0, 1):
+        assert (out / f"seed-{seed}" / "disconet" / "results.json").is_file()
+    assert "Traceback" not in run.stderr

@@ -123,10 +123,19 @@ def test_scoring_layout_is_channels_last_on_a_cpu_only():
     assert scoring_memory_format(torch.device("cuda")) == torch.contiguous_format
 
 
-def test_a_gpu_trains_bfloat16_only_where_asked() -> None:
+def test_a_gpu_trains_bfloat16_only_where_asked_and_native(monkeypatch) -> None:
+    """A V100 or T4 emulates bfloat16 (slower than float32, no cuDNN bfloat16 convolutions):
+    it trains float32, as a CPU without avx512_bf16 does; every GPU got bfloat16 before."""
     cuda = torch.device("cuda")  # only compared, never used: no GPU needed
+    monkeypatch.setattr(hardware, "gpu_has_bf16", lambda: True)
     assert training_precision(False, cuda) == FLOAT32
     assert training_precision(True, cuda) == BFLOAT16
+    monkeypatch.setattr(hardware, "gpu_has_bf16", lambda: False)
+    assert training_precision(True, cuda) == FLOAT32
+    monkeypatch.setattr(hardware.torch.cuda, "get_device_name", lambda device: "Tesla T4")
+    line = describe_precision(True, cuda)
+    assert line.startswith("precision: float32 on Tesla T4 (train.autocast_bf16 is on, but")
+    assert "TF32" in line and "TF32" not in describe_precision(True, torch.device("cpu"))
 
 
 def test_machine_name_reads_the_first_core_and_skips_empty_fields(monkeypatch) -> None:

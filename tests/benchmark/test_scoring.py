@@ -293,3 +293,20 @@ def test_a_rows_log_line_gives_its_ap_its_others_only_ap_and_its_bytes() -> None
     assert _result_line(r) == (
         "  DiscoNet: AP@0.3 75.0, AP@0.5 50.0, others only 25.0 / 12.5, 1024 B/frame"
     )
+
+
+def test_the_scripts_score_on_the_device_bench_scores_on(monkeypatch) -> None:
+    """`predict_row` without a device (every benchmarks/ script) scored on the CPU, in
+    channels_last, where `bench` scores on the GPU: one checkpoint, two readings (an audit)."""
+    import torch
+
+    from benchmark import hardware, inference
+    from benchmark.scoring import predict_row
+
+    asked = []
+    monkeypatch.setattr(inference, "predict", lambda *a, **kw: asked.append(kw["device"]) or [])
+    monkeypatch.setattr(hardware, "scoring_device", lambda: torch.device("cuda"))
+    row = plan_rows("all", JobFactory(get_config("smoke"), "d"))[0]
+    predict_row(None, row, None, get_config("smoke"))
+    predict_row(None, row, None, get_config("smoke"), device=torch.device("cpu"))
+    assert asked == [torch.device("cuda"), torch.device("cpu")]
