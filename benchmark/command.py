@@ -131,9 +131,9 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.seeds is not None and args.seed is not None:
         raise ValueError("--seed and --seeds: give one of them")
-    try:
-        if args.seeds is not None:
-            return run_bench_seeds(seeds=args.seeds, **options)
-        return run_bench(seed=0 if args.seed is None else args.seed, **options)
-    finally:  # under torchrun: leave the process group (NCCL warns or hangs at exit without)
-        teardown_distributed()
+    if args.seeds is not None:
+        rc = run_bench_seeds(seeds=args.seeds, **options)
+    else:
+        rc = run_bench(seed=0 if args.seed is None else args.seed, **options)
+    teardown_distributed()  # under torchrun, after a run that ended well (not on an error)
+    return rc

@@ -118,8 +118,9 @@ def describe_precision(autocast_bf16: bool, device: torch.device) -> str:
     if device.type == "cuda" and precision == FLOAT32:
         if autocast_bf16:
             line += " (train.autocast_bf16 is on, but this GPU has no native bfloat16)"
-        if torch.backends.cudnn.allow_tf32:  # PyTorch's default, as the reference code ran
-            line += "; cuDNN's float32 convolutions run in TF32 on Ampere and newer GPUs"
+        tf32 = torch.cuda.get_device_capability(device)[0] >= 8  # Ampere and newer
+        if tf32 and torch.backends.cudnn.allow_tf32:  # PyTorch's default, as the reference ran
+            line += "; cuDNN runs its float32 convolutions in TF32 on this GPU"
     elif precision == FLOAT32_CHANNELS_LAST:
         line += (
             " (train.autocast_bf16 is on, but this CPU has no "

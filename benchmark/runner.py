@@ -222,13 +222,11 @@ def _cache_on_main(
 ) -> BevCache:
     """The cache, written by the main process alone while the others wait (torchrun)."""
     from benchmark.cache import build_cache
+    from benchmark.train import barrier
 
     if info.is_main:
         built = build_cache(reader, data_fingerprint, config, cache_root, splits, progress)
-    if info.world_size > 1:
-        import torch.distributed as dist
-
-        dist.barrier()
+    barrier(info)
     if not info.is_main:
         built = build_cache(reader, data_fingerprint, config, cache_root, splits, False)
     return built
@@ -302,12 +300,13 @@ def _plan(
     those other workers had started (session 63)."""
     from benchmark.train import checkpoint_path, load_checkpoint
 
-    if target == "ablation-fusion" and not config.train.kd_layers:
-        # its "w/ KD" rows were the no-KD networks: a gain of ±0, two networks trained twice
+    tc = config.train
+    if target == "ablation-fusion" and (not tc.kd_layers or tc.lambda_kd == 0):
+        # its "w/ KD" rows were the no-KD networks (or trained as them): a gain of ±0
+        what = "train.kd_layers=()" if not tc.kd_layers else "train.lambda_kd=0"
         raise ValueError(
-            "ablation-fusion trains each strategy without and with KD, and "
-            "train.kd_layers=() distils nothing; give the layers, e.g. --set "
-            "train.kd_layers=M1,M2,M3"
+            f"ablation-fusion trains each strategy without and with KD, and {what} distils "
+            "nothing; give the layers and a weight, e.g. --set train.kd_layers=M1,M2,M3"
         )
     rows = plan_rows(target, JobFactory(config, fingerprint))
     order = training_order(rows)
@@ -448,7 +447,7 @@ def run_bench(
         threads_per_job,
         train_all,
     )
-    from benchmark.train import barrier, setup_distributed
+    from benchmark.train import barrier, setup_distributed, wait_for_main
     from benchmark.visibility import seen_by_self
     from v2xsim.constants import DEFAULT_DATAROOT, DEFAULT_VERSION
     from v2xsim.provenance import package_version, source_revision
@@ -465,6 +464,11 @@ def run_bench(
     data = open_bench_data(dataroot, version, eval_data, eval_split)
     if Path(out).exists() and not Path(out).is_dir():
         raise ValueError(f"--out {out} is a file; give a folder for the results")
+    results_dir = results_folder(
+        out, target, config_name, overrides, data.eval_fingerprint, eval_split
+    )
+    if results_dir.exists() and not results_dir.is_dir():  # found after training, before
+        raise ValueError(f"{results_dir} is a file, where the results folder goes; move it")
     asked = config
     precision = training_precision(config.train.autocast_bf16, info.device)
     if precision == FLOAT32_CHANNELS_LAST:
@@ -509,13 +513,10 @@ def run_bench(
     if len(set(network_threads.values())) == 1 and None not in network_threads.values():
         threads = next(iter(network_threads.values()))
     if not info.is_main:
-        barrier(info)  # rank 0 scores alone: leave (or start the next seed) together with it
+        wait_for_main(info)  # rank 0 scores alone: leave (or start the next seed) with it
         return 0
 
     test_set = frames.scored
-    results_dir = results_folder(
-        out, target, config_name, overrides, data.eval_fingerprint, eval_split
-    )
     labels = [test_set.frame_labels(i) for i in range(len(test_set))]
     others_only = [~seen for seen in seen_by_self(data.scored_reader, labels, config)]
     results = score_rows(

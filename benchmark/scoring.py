@@ -124,7 +124,7 @@ def _render_row(
         partner_occupancy=everyone if fuses_inputs else None,
         partner_positions=partners if fuses_inputs or row.late else None,
         gt_others_only=others_only,
-        extent_m=(*config.grid.x_range_m, *config.grid.y_range_m),
+        extent_m=config.grid.extent_m,
         title=f"{row.label}: test frame {p.dataset_index}, agent {ego}",
     )
     if p.edge_weights is not None and not row.late:
@@ -134,7 +134,7 @@ def _render_row(
             agent_labels=[str(int(k)) for k in frame.agent_indices],
             ego_label=str(ego),
             agent_positions=xy,
-            extent_m=(*config.grid.x_range_m, *config.grid.y_range_m),
+            extent_m=config.grid.extent_m,
             title=f"{row.label}: W_(j->i) of agent {ego}, test frame {p.dataset_index}",
         )
 

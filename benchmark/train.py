@@ -117,12 +117,17 @@ class DistInfo:
 DDP_TIMEOUT = timedelta(hours=4)
 
 
+#: whether `setup_distributed` made the process group (then `teardown_distributed` ends it)
+_JOINED: list[bool] = []
+
+
 def setup_distributed() -> DistInfo:
     """Join the torchrun process group when WORLD_SIZE > 1; pick the device (GPU when there)."""
     world = int(os.environ.get("WORLD_SIZE", "1"))
     use_cuda = torch.cuda.is_available()
     if world > 1 and not dist.is_initialized():
         dist.init_process_group(backend="nccl" if use_cuda else "gloo", timeout=DDP_TIMEOUT)
+        _JOINED.append(True)
     if world > 1:
         rank = dist.get_rank()
         local = int(os.environ.get("LOCAL_RANK", rank))
@@ -139,11 +144,25 @@ def barrier(info: DistInfo) -> None:
         dist.barrier()
 
 
+def wait_for_main(info: DistInfo) -> None:
+    """A non-main rank waits for rank 0 (scoring alone) to finish; if rank 0 stops with an
+    error instead, one line says so here too, not the barrier's traceback."""
+    try:
+        barrier(info)
+    except RuntimeError:
+        raise ValueError(
+            f"rank {info.rank}: rank 0 stopped before the end (its error says why)"
+        ) from None
+
+
 def teardown_distributed() -> None:
-    """Leave the process group `setup_distributed` joined (NCCL warns, or hangs, at an exit
-    without it)."""
-    if dist.is_available() and dist.is_initialized():
+    """After a run that ended well: leave the process group `setup_distributed` made (NCCL
+    warns, or hangs, at an exit without it). Not after an error, where a peer may sit in a
+    collective and the destroy can block until the timeout (torchtitan#1342); nor a group the
+    caller made itself."""
+    if _JOINED and dist.is_initialized():
         dist.destroy_process_group()
+    _JOINED.clear()
 
 
 def data_parallel(model: torch.nn.Module, info: DistInfo, model_config: ModelConfig):

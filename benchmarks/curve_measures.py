@@ -62,13 +62,23 @@ def seed_label(folder: Path) -> str:
 
 
 def read_curves(folder: Path) -> dict[str, dict[str, tuple[float, float]]]:
-    """network -> epoch (or "avg ..") -> (AP@0.5, AP@0.7) from `folder`/curve.json."""
+    """network -> epoch (or "avg ..") -> (AP@0.5, AP@0.7) from `folder`/curve.json, picked by
+    the file's `iou_thresholds` (files from before it was written: [0.5, 0.7]). A curve scored
+    without 0.5 or 0.7 is refused in one line: its first two APs read as AP@0.5 / AP@0.7."""
     path = folder / "curve.json"
     if not path.is_file():
         raise SystemExit(f"{folder}: no curve.json (write it with benchmarks/val_curve.py --out)")
+    record = json.loads(path.read_text())
+    thresholds = [float(t) for t in record.get("iou_thresholds", (0.5, 0.7))]
+    if 0.5 not in thresholds or 0.7 not in thresholds:
+        shown = ", ".join(f"{t:g}" for t in thresholds)
+        raise SystemExit(
+            f"{path}: scored at IoU {shown}; these measures read AP@0.5 and AP@0.7 (score it "
+            "with val_curve.py at the default eval.iou_thresholds)"
+        )
+    at = (thresholds.index(0.5), thresholds.index(0.7))
     return {
-        n: {e: tuple(ap) for e, ap in c.items()}
-        for n, c in json.loads(path.read_text())["networks"].items()
+        n: {e: (ap[at[0]], ap[at[1]]) for e, ap in c.items()} for n, c in record["networks"].items()
     }
 
 

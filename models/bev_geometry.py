@@ -107,6 +107,11 @@ class BevGridSpec:
         return (self.y_range_m[1] - self.y_range_m[0]) / 2.0
 
     @property
+    def extent_m(self) -> tuple[float, float, float, float]:
+        """(x_min, x_max, y_min, y_max) of the crop: a picture's axes (matplotlib's extent)."""
+        return (*self.x_range_m, *self.y_range_m)
+
+    @property
     def centre_xy_m(self) -> tuple[float, float]:
         return (
             (self.x_range_m[0] + self.x_range_m[1]) / 2.0,

@@ -251,10 +251,9 @@ def _join_ray(ray) -> None:
         raise UserError(f"--backend ray (RAY_ADDRESS={address or 'unset'}): {exc}") from None
 
 
-def _ray_jobs(
-    out_dir: Path, source: SceneJobSource, todo: list[int], annotation_range_m: float
-) -> Iterator[SceneSummary]:
-    """The scene jobs as Ray tasks, yielded as they finish (each writes its own files)."""
+def _ray_cluster():
+    """The `ray` module, joined to its cluster; a one-line UserError without Ray or a cluster.
+    Called before the output folder is made: a refused run left one a rerun had to --resume."""
     try:
         import ray
     except ImportError:
@@ -262,6 +261,13 @@ def _ray_jobs(
             "--backend ray needs Ray, an optional extra: pip install 'v2xsim[ray]'"
         ) from None
     _join_ray(ray)
+    return ray
+
+
+def _ray_jobs(
+    ray, out_dir: Path, source: SceneJobSource, todo: list[int], annotation_range_m: float
+) -> Iterator[SceneSummary]:
+    """The scene jobs as Ray tasks, yielded as they finish (each writes its own files)."""
     remote = ray.remote(_run_job)
     pending = [remote.remote(out_dir.resolve(), source, i, annotation_range_m) for i in todo]
     try:
@@ -293,6 +299,7 @@ def generate_dataset(
     """
     start = time.perf_counter()
     out = options.out_dir
+    ray = _ray_cluster() if options.backend == "ray" else None
     done = prepare_output(source, options)
     marker_path = out / options.version / COMPLETE_MARKER
     if marker_path.exists():  # resumed a complete dataset: at most the staging is left to remove
@@ -327,7 +334,7 @@ def generate_dataset(
 
     try:
         if options.backend == "ray":
-            for summary in _ray_jobs(out, source, todo, options.annotation_range_m):
+            for summary in _ray_jobs(ray, out, source, todo, options.annotation_range_m):
                 finished(summary)
         elif options.workers == 1:
             for i in todo:

@@ -318,6 +318,17 @@ def test_out_at_a_file_is_refused_before_the_config_is_printed(
     )
     assert rc == 2 and f"--out {out} is a file" in err and len(err.strip().splitlines()) == 1
     assert "config smoke:" not in stdout
+    # a file where the results folder goes: a FileExistsError traceback after the training
+    (tmp_path / "bench").mkdir()
+    (tmp_path / "bench" / "lower-bound").write_text("x")
+    rc, stdout, err = _bench(
+        capsys, "lower-bound", "--config", "smoke", "--data", str(tiny_dataset),
+        "--out", str(tmp_path / "bench"),
+    )  # fmt: skip
+    assert rc == 2 and err.strip().endswith(
+        "lower-bound is a file, where the results folder goes; move it"
+    )
+    assert "trained in" not in stdout and len(err.strip().splitlines()) == 1
 
 
 def test_an_override_that_repeats_the_config_is_no_variant() -> None:

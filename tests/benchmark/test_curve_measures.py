@@ -92,6 +92,24 @@ def test_missing_network_or_epoch_is_one_line(measures, tmp_path) -> None:
         measures.read_curves(tmp_path)
 
 
+def test_curves_are_read_at_0_5_and_0_7_whatever_else_they_were_scored_at(measures, tmp_path):
+    """val_curve.py now scores at `eval.iou_thresholds`: a curve at (0.3, 0.5, 0.7) read its
+    AP@0.3 as AP@0.5 (a review); one without 0.7 is refused, not an IndexError."""
+    import json
+
+    record = {"iou_thresholds": [0.3, 0.5, 0.7], "networks": {"d": {"1": [90.0, 80.0, 60.0]}}}
+    (tmp_path / "curve.json").write_text(json.dumps(record))
+    assert measures.read_curves(tmp_path) == {"d": {"1": (80.0, 60.0)}}
+    record["iou_thresholds"] = [0.3, 0.5]
+    (tmp_path / "curve.json").write_text(json.dumps(record))
+    with pytest.raises(SystemExit, match=r"scored at IoU 0.3, 0.5; these measures read AP@0.5"):
+        measures.read_curves(tmp_path)
+    del record["iou_thresholds"]  # a file from before: AP@0.5, AP@0.7
+    record["networks"] = {"d": {"1": [80.0, 60.0]}}
+    (tmp_path / "curve.json").write_text(json.dumps(record))
+    assert measures.read_curves(tmp_path) == {"d": {"1": (80.0, 60.0)}}
+
+
 def test_command_line_writes_the_markdown_and_refuses_bad_epochs(tmp_path: Path) -> None:
     import subprocess
     import sys

@@ -6,6 +6,7 @@ import os
 import socket
 from pathlib import Path
 
+import pytest
 import torch
 import torch.distributed as dist
 import torch.multiprocessing as mp
@@ -140,3 +141,33 @@ def test_bench_under_torchrun_end_to_end(tmp_path: Path) -> None:
     for seed in (0, 1):
         assert (out / f"seed-{seed}" / "disconet" / "results.json").is_file()
     assert "Traceback" not in run.stderr
+
+
+def test_teardown_ends_only_the_group_bench_made(monkeypatch) -> None:
+    """`bench` called in a process whose own code made a process group destroyed it on the way
+    out (a review); now only the group `setup_distributed` made is ended, and only after a run
+    that ended well (`benchmark.command.run`)."""
+    from benchmark import train
+
+    dist.init_process_group(
+        "gloo", init_method=f"tcp://127.0.0.1:{_free_port()}", rank=0, world_size=1
+    )
+    try:
+        assert setup_distributed().world_size == 1  # WORLD_SIZE unset: one process, no join
+        train.teardown_distributed()
+        assert dist.is_initialized()
+    finally:
+        dist.destroy_process_group()
+
+
+def test_a_rank_waiting_for_a_failed_rank_0_says_so_in_one_line(monkeypatch) -> None:
+    """Rank 0 scores alone; when it stops with an error, the ranks waiting for it ended in
+    gloo's "Connection closed by peer" traceback (a review, with torchrun)."""
+    from benchmark import train
+
+    def closed(info) -> None:
+        raise RuntimeError("[../gloo/transport/tcp/pair.cc:534] Connection closed by peer")
+
+    monkeypatch.setattr(train, "barrier", closed)
+    with pytest.raises(ValueError, match=r"^rank 1: rank 0 stopped before the end"):
+        train.wait_for_main(train.DistInfo(rank=1, world_size=2))

@@ -133,9 +133,18 @@ def test_a_gpu_trains_bfloat16_only_where_asked_and_native(monkeypatch) -> None:
     monkeypatch.setattr(hardware, "gpu_has_bf16", lambda: False)
     assert training_precision(True, cuda) == FLOAT32
     monkeypatch.setattr(hardware.torch.cuda, "get_device_name", lambda device: "Tesla T4")
+    monkeypatch.setattr(hardware.torch.cuda, "get_device_capability", lambda device: (7, 5))
     line = describe_precision(True, cuda)
-    assert line.startswith("precision: float32 on Tesla T4 (train.autocast_bf16 is on, but")
-    assert "TF32" in line and "TF32" not in describe_precision(True, torch.device("cpu"))
+    assert line == (
+        "precision: float32 on Tesla T4 (train.autocast_bf16 is on, but this GPU has no "
+        "native bfloat16)"
+    )  # and no TF32 below Ampere
+    monkeypatch.setattr(hardware.torch.cuda, "get_device_name", lambda device: "NVIDIA A100")
+    monkeypatch.setattr(hardware.torch.cuda, "get_device_capability", lambda device: (8, 0))
+    assert describe_precision(False, cuda) == (
+        "precision: float32 on NVIDIA A100; cuDNN runs its float32 convolutions in TF32 on this GPU"
+    )
+    assert "TF32" not in describe_precision(True, torch.device("cpu"))
 
 
 def test_machine_name_reads_the_first_core_and_skips_empty_fields(monkeypatch) -> None:

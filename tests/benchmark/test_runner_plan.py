@@ -60,9 +60,10 @@ def test_table_three_without_kd_layers_is_refused():
     no_layers = get_config("cpu", ["train.kd_layers=()"])
     with pytest.raises(ValueError, match=r"train.kd_layers=\(\) distils nothing; give the"):
         _plan("ablation-fusion", no_layers, "data-fingerprint", Path("nowhere"), 0)
-    assert _plan(
-        "all", no_layers, "data-fingerprint", Path("nowhere"), 0
-    )  # a variant one may ask for
+    rows, _ = _plan("all", no_layers, "data-fingerprint", Path("nowhere"), 0)  # one may ask
+    assert next(r for r in rows if r.key == "disconet").job.teacher is None  # DiscoNet w/o KD
+    with pytest.raises(ValueError, match=r"train.lambda_kd=0 distils nothing"):
+        _plan("ablation-fusion", get_config("cpu", ["train.lambda_kd=0"]), "d", Path("x"), 0)
     # the scripts still find each row of such a network (`sum-nokd@run@train.kd_layers=()`)
     assert plan_rows("ablation-fusion", JobFactory(no_layers, "data-fingerprint"))
 

@@ -158,7 +158,7 @@ def test_a_rows_pictures_show_its_own_cells_its_partners_and_its_detections(
         np.testing.assert_array_equal(bev["gt_boxes"], test_set.gt)
         # the grid's own crop, not a half-width: an off-centre crop was drawn over [-32, 32]^2
         crop = (*config.grid.x_range_m, *config.grid.y_range_m)
-        assert bev["extent_m"] == crop
+        assert bev["extent_m"] == crop == config.grid.extent_m
         if key == "disconet":
             ((kind, name, kw),) = edge
             assert kw["extent_m"] == crop

@@ -213,6 +213,7 @@ def test_ray_backend_without_ray(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # as if not installed
     with pytest.raises(UserError, match="pip install 'v2xsim\\[ray\\]'"):
         make_dataset(tmp_path / "ray", backend="ray")
+    assert not (tmp_path / "ray").exists()  # no folder a rerun would have to --resume
 
 
 def _closed_port() -> int:
@@ -243,6 +244,7 @@ def test_a_ray_address_nothing_answers_at_is_one_line(address, message, tmp_path
         make_dataset(tmp_path / "ray", backend="ray")
     assert message.format(port=port) in str(info.value) and "\n" not in str(info.value)
     assert time.perf_counter() - start < 30
+    assert not (tmp_path / "ray").exists()  # it left .v2xsim-work/ there, which a rerun refused
 
 
 def _parse(*argv: str) -> argparse.Namespace:
