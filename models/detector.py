@@ -12,6 +12,7 @@ from torch import nn
 
 from models.backbone import Decoder, Encoder, decoded_map_stages, head_channels, head_input
 from models.channel import MessageChannel
+from models.collaboration.base import CollabResult
 from models.config import ModelConfig
 from models.head import DetectionHead
 from models.outputs import DetectorOutput
@@ -83,7 +84,7 @@ class CollaborativeDetector(nn.Module):
                 raise RuntimeError("this method has no message channel")
             return self.channel.exchange(maps, agent_mask, lidar_i_SE3_lidar_j)
 
-        result = self.collaboration(own, agent_mask, exchange)
+        result = _checked(self.collaboration(own, agent_mask, exchange), own, self.collaboration)
         levels[level] = slots.gather(result.fused)
         decoded = self.decoder(levels)
         bb = self.config.backbone
@@ -102,3 +103,30 @@ class CollaborativeDetector(nn.Module):
             attention=result.attention,
             message_bytes=self.message_bytes,
         )
+
+
+def _checked(result: object, own: torch.Tensor, module: nn.Module) -> CollabResult:
+    """A collaboration module's result, as the decoder and the pictures read it; a ValueError
+    naming the module otherwise: a plugin's bare tensor, unreduced [B, A, A, ...] maps or wrong
+    channel count was a traceback from deep in the decoder that never named it (an audit)."""
+    name = f"{type(module).__name__}.forward"
+    if not isinstance(result, CollabResult):
+        raise ValueError(
+            f"{name} returned a {type(result).__name__}; return "
+            "models.collaboration.base.CollabResult(fused=...)"
+        )
+    fused = result.fused
+    shape = tuple(own.shape)
+    if not isinstance(fused, torch.Tensor) or tuple(fused.shape) != shape:
+        got = tuple(fused.shape) if isinstance(fused, torch.Tensor) else type(fused).__name__
+        raise ValueError(f"{name}: CollabResult.fused must be [B, A, C, h, w] = {shape}; got {got}")
+    if fused.dtype != own.dtype and not torch.is_autocast_enabled(own.device.type):
+        raise ValueError(f"{name}: CollabResult.fused is {fused.dtype}, the maps are {own.dtype}")
+    b, a = shape[:2]
+    weights = result.edge_weights
+    if weights is not None and (weights.ndim != 5 or tuple(weights.shape[:3]) != (b, a, a)):
+        raise ValueError(
+            f"{name}: CollabResult.edge_weights must be [B, A(i), A(j), h, w] with B, A = "
+            f"{b}, {a}; got {tuple(weights.shape)}"
+        )
+    return result

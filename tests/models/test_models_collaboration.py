@@ -6,7 +6,7 @@ import torch
 from models_fixtures import poses_to_transforms, random_poses, tiny_config, two_frames
 
 from models.channel import MessageChannel
-from models.collaboration.base import pair_mask
+from models.collaboration.base import CollabResult, pair_mask
 from models.collaboration.cat import CatFusion
 from models.collaboration.disconet import DiscoGraph
 from models.collaboration.max import MaxFusion
@@ -335,3 +335,44 @@ def test_who2com_each_receiver_takes_the_one_sender_it_attends_to_most():
     tie = torch.tensor([[[0.4996, 0.5004, 0.0, 0.0], [0.5, 0.5, 0.0, 0.0], [0.0] * 4, [0.0] * 4]])
     picked = fusion.select(tie, torch.tensor([[True, True, False, False]])).argmax(2)[0, :2]
     assert picked.tolist() == [0, 1]  # within 0.001 of a partner the ego keeps its own map
+
+
+class _Wrong(torch.nn.Module):
+    """A plugin's collaboration module that returns `make(own, exchange)`."""
+
+    def __init__(self, make) -> None:
+        super().__init__()
+        self.make = make
+
+    def forward(self, own, agent_mask, exchange):
+        return self.make(own, exchange)
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda own, ex: own, r"_Wrong.forward returned a Tensor; return models.collaboration"),
+        (lambda own, ex: (own, None), r"_Wrong.forward returned a tuple"),
+        (
+            lambda own, ex: CollabResult(fused=ex(own)),  # [B, A, A, ...] never reduced
+            r"CollabResult.fused must be \[B, A, C, h, w\] = \(2, 5, 32, 4, 4\); got \(2, 5, 5,",
+        ),
+        (lambda own, ex: CollabResult(fused=own[:, :, :16]), r"got \(2, 5, 16, 4, 4\)"),
+        (lambda own, ex: CollabResult(fused=own.double()), r"fused is torch.float64, the maps"),
+        (
+            lambda own, ex: CollabResult(fused=own, edge_weights=torch.ones(3)),
+            r"edge_weights must be \[B, A\(i\), A\(j\), h, w\] with B, A = 2, 5; got \(3,\)",
+        ),
+    ],
+)
+def test_a_collaboration_result_of_the_wrong_kind_names_its_module(make, message) -> None:
+    """A plugin's mistake in what its module returns was a traceback from deep in the decoder
+    ("'Tensor' object has no attribute 'fused'", "got 80 channels") or, for its edge weights,
+    an error of the pictures after all the training (a plugin audit)."""
+    model = build_model("disconet", config=tiny_config())
+    model.collaboration = _Wrong(make)
+    bev, mask, transforms = two_frames()
+    with pytest.raises(ValueError, match=message):
+        model(bev, mask, transforms)
+    model.collaboration = _Wrong(lambda own, ex: CollabResult(fused=own))  # the right kind
+    model(bev, mask, transforms)
