@@ -209,7 +209,10 @@ def plan_rows(target: str, jobs: JobFactory) -> list[Row]:
         return rows
     if target not in METHODS:
         allowed = ", ".join([*METHODS, *SUITES])
-        raise ValueError(f"unknown method {target!r}; allowed: {allowed}")
+        raise ValueError(
+            f"unknown method {target!r}; allowed: {allowed} (a method of your own: --plugin "
+            "MODULE, docs/models.md)"
+        )
     job = jobs.plain(target)
     rows = [Row(target, _label(target), target, job)]
     if job.teacher is not None:  # trained for it anyway: scored beside it, as in Table 1

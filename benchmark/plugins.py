@@ -58,6 +58,10 @@ def _import(ref: str):
         if ref.endswith(".py"):
             if not path.is_file():
                 raise ValueError(f"--plugin {ref}: no such file")
+            # as `python plugin.py` would: its folder on the path, so it imports its siblings
+            folder = str(path.resolve().parent)
+            if folder not in sys.path:
+                sys.path.insert(0, folder)
             name = f"v2xsim_plugin_{path.stem}_{len(_LOADED)}"
             spec = importlib.util.spec_from_file_location(name, path)
             module = importlib.util.module_from_spec(spec)

@@ -280,6 +280,11 @@ def _announce_config(
     say(f"bench {target}: config {config.name!r} ({config.description})")
     if plugins:
         say(f"plugins {', '.join(plugins)}: methods {', '.join(added) or 'none new'}")
+        if added and target in SUITES:  # a suite trained the paper's rows alone, silently
+            say(
+                f"  ({target} trains the paper's rows only: bench {added[0]} alone with the same "
+                "--out, and `v2xsim seeds` puts both in one table)"
+            )
     if line := float32_schedule_line(asked, config):
         say(line)
     say(f"config {config.name}:")
@@ -435,7 +440,12 @@ def run_bench(
     config = get_config(config_name, overrides)
     added = load_plugins(plugins)
     if target not in METHODS and target not in SUITES:
-        raise ValueError(f"unknown method {target!r}; allowed: {', '.join([*METHODS, *SUITES])}")
+        hint = "a method of your own: --plugin MODULE, docs/models.md"
+        if plugins and not added:  # else it read as if --plugin had been forgotten
+            hint = f"--plugin {', '.join(plugins)} registered no method; {hint}"
+        raise ValueError(
+            f"unknown method {target!r}; allowed: {', '.join([*METHODS, *SUITES])} ({hint})"
+        )
 
     import torch
 

@@ -301,10 +301,11 @@ def load_weights(model: torch.nn.Module, state: dict, path: Path) -> None:
         detail = next(
             (line.strip() for line in str(exc).splitlines()[1:] if line.strip()), str(exc)
         )
+        if len(detail) > 160:  # cut at a space: "torch.Size([16, 32); use" read as a typo
+            detail = detail[: detail.rfind(" ", 0, 160)] + " ..."
         raise ValueError(
             f"checkpoint {path} holds weights of another architecture than "
-            f"{type(model).__name__} builds now ({detail[:160]}); use another --out or "
-            "delete it"
+            f"{type(model).__name__} builds now ({detail}); use another --out or delete it"
         ) from None
 
 

@@ -33,6 +33,13 @@ class MessageChannel(nn.Module):
         self, maps: torch.Tensor, agent_mask: torch.Tensor, lidar_i_SE3_lidar_j: torch.Tensor
     ) -> torch.Tensor:
         """FloatTensor[B, A, C, h, w] -> FloatTensor[B, A(i), A(j), C, h, w] (see module doc)."""
+        if maps.ndim != 5 or maps.shape[2] != self.codec.channels:
+            # the bytes a frame count C channels: a plugin's 1x1-projected C/4 map was counted
+            # at C (its own compression needs `compression_ratio`, an audit)
+            raise ValueError(
+                f"exchange() sends [B, A, C, h, w] maps with C = {self.codec.channels}, the "
+                f"message the bandwidth counts; got {tuple(maps.shape)}"
+            )
         b, a = agent_mask.shape
         eye = torch.eye(a, dtype=torch.bool, device=maps.device)
         pair = agent_mask[:, :, None] & agent_mask[:, None, :] & ~eye

@@ -16,6 +16,7 @@ class MessageCodec(nn.Module):
 
     def __init__(self, channels: int, compression_ratio: int, message_dtype: str) -> None:
         super().__init__()
+        self.channels = channels  #: Cc, what the bandwidth counts (`models.bandwidth`)
         self.compression_ratio = compression_ratio
         self.half = message_dtype == "float16"
         if compression_ratio > 1:

@@ -171,7 +171,11 @@ def test_bench_trains_and_scores_a_plugin_method(tmp_path: Path, capsys) -> None
     )
     args = ["bench", "gated-mean", "--config", "smoke", "--data", str(data), "--out", str(out)]
     assert main(args) == 2  # not known without its plugin
-    assert "unknown method 'gated-mean'" in capsys.readouterr().err
+    assert "(a method of your own: --plugin MODULE, docs/models.md)" in capsys.readouterr().err
+    empty = tmp_path / "empty.py"
+    empty.write_text("X = 1\n")  # registers nothing: it read as if --plugin were forgotten
+    assert main([*args, "--plugin", str(empty)]) == 2
+    assert f"(--plugin {empty} registered no method; a method" in capsys.readouterr().err
     assert main([*args, "--plugin", str(EXAMPLE)]) == 0, capsys.readouterr().err
     stdout = capsys.readouterr().out
     assert f"plugins {EXAMPLE}: methods gated-mean" in stdout
@@ -193,6 +197,37 @@ def test_bench_trains_and_scores_a_plugin_method(tmp_path: Path, capsys) -> None
     assert unknown.returncode != 0 and "bad network 'gated-mean@" in unknown.stderr
     assert main([*args, "--plugin", str(tmp_path / "none.py")]) == 2
     assert capsys.readouterr().err.strip().endswith("no such file")
+    # `bench all --plugin` trained the paper's rows only, silently: now it says so, and how
+    from benchmark.runner import _announce_config
+
+    said: list[str] = []
+    for target in ("all", "gated-mean"):
+        _announce_config(
+            said.append, target, SMOKE, SMOKE, "float32", [str(EXAMPLE)], ["gated-mean"]
+        )
+    notes = [line for line in said if "trains the paper's rows only" in line]
+    assert notes == [
+        "  (all trains the paper's rows only: bench gated-mean alone with the same --out, and "
+        "`v2xsim seeds` puts both in one table)"
+    ]
+
+
+def test_a_plugin_file_imports_its_siblings(tmp_path: Path) -> None:
+    """`--plugin kd_plugin.py` importing its neighbour `fusion_parts` said "No module named
+    'fusion_parts'" unless PYTHONPATH held its folder (a plugin audit); `python kd_plugin.py`
+    finds it."""
+    (tmp_path / "fusion_parts.py").write_text("from models.collaboration.mean import MeanFusion\n")
+    plugin = tmp_path / "kd_plugin.py"
+    plugin.write_text(
+        "from fusion_parts import MeanFusion\n"
+        "from models.registry import MethodSpec, register_method\n"
+        "register_method(MethodSpec('sibling-mean', 'Sibling', 'intermediate', 'single', "
+        "lambda c: MeanFusion()))\n"
+    )
+    try:
+        assert plugins.load_plugins([str(plugin)]) == ["sibling-mean"]
+    finally:
+        METHODS.pop("sibling-mean", None)
 
 
 @pytest.mark.slow

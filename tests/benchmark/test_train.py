@@ -143,6 +143,25 @@ def test_weights_of_another_architecture_are_named_not_a_traceback(tmp_path: Pat
     assert "\n" not in message
 
 
+def test_a_long_mismatch_is_cut_at_a_space() -> None:
+    """The detail was cut at 160 characters mid-token ("torch.Size([16, 32); use another
+    --out"), which read as a typo in the shapes (a plugin audit)."""
+    from benchmark.train import load_weights
+
+    line = "size mismatch for gate.weight: copying a param with shape torch.Size([16, 32, 3, 3]) "
+
+    class Mismatched(torch.nn.Module):
+        def load_state_dict(self, state, strict=True):
+            raise RuntimeError("Error(s) in loading state_dict:\n\t" + line * 3)
+
+    with pytest.raises(ValueError) as info:
+        load_weights(Mismatched(), {}, Path("x.pt"))
+    detail = str(info.value).split(" builds now (", 1)[1].rsplit("); use another", 1)[0]
+    assert detail.endswith(" ...") and len(detail) <= 164
+    kept = detail.removesuffix(" ...")
+    assert (line * 3).startswith(kept + " ")  # whole words only
+
+
 def test_loader_workers_train_the_same_weights(tmp_path: Path) -> None:
     """`train.num_workers` (4 in `paper`) moves batch assembly into other processes; the
     sampler still orders the frames, so the weights are those of loading in the trainer."""

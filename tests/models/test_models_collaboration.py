@@ -359,6 +359,10 @@ class _Wrong(torch.nn.Module):
         ),
         (lambda own, ex: CollabResult(fused=own[:, :, :16]), r"got \(2, 5, 16, 4, 4\)"),
         (lambda own, ex: CollabResult(fused=own.double()), r"fused is torch.float64, the maps"),
+        (  # a C/2 message through the channel: the bytes a frame counted C (a plugin audit)
+            lambda own, ex: CollabResult(fused=ex(own[:, :, :16])[:, :, 0]),
+            r"exchange\(\) sends \[B, A, C, h, w\] maps with C = 32, the message the bandwidth",
+        ),
         (
             lambda own, ex: CollabResult(fused=own, edge_weights=torch.ones(3)),
             r"edge_weights must be \[B, A\(i\), A\(j\), h, w\] with B, A = 2, 5; got \(3,\)",
