@@ -8,6 +8,7 @@ the same plugins first: `loaded_plugins()` is what it is handed.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import importlib
 import importlib.util
 import os
@@ -17,6 +18,8 @@ from pathlib import Path
 
 #: plugin reference as given -> the methods it registered (each is imported once per process)
 _LOADED: dict[str, list[str]] = {}
+#: plugin reference -> the SHA-256 of its source file (what results.json records of it)
+_SOURCES: dict[str, str] = {}
 
 
 def add_plugin_argument(parser: argparse.ArgumentParser, what: str) -> None:
@@ -41,8 +44,11 @@ def load_plugins(refs: Sequence[str]) -> list[str]:
     for ref in dict.fromkeys(refs):  # a plugin given twice is loaded (and named) once
         if ref not in _LOADED:
             before = set(METHODS)
-            _import(ref)
+            module = _import(ref)
             _LOADED[ref] = [name for name in METHODS if name not in before]
+            source = getattr(module, "__file__", None)
+            if source and Path(source).is_file():
+                _SOURCES[ref] = hashlib.sha256(Path(source).read_bytes()).hexdigest()
         names += _LOADED[ref]
     return names
 
@@ -50,6 +56,12 @@ def load_plugins(refs: Sequence[str]) -> list[str]:
 def loaded_plugins() -> tuple[str, ...]:
     """The plugins this process has loaded, in order."""
     return tuple(_LOADED)
+
+
+def plugin_sources(refs: Sequence[str]) -> dict[str, str]:
+    """{plugin: SHA-256 of its source file} of the loaded `refs`: a results file says which code
+    of a plugin it scored (git's `source_revision` does not see a file outside the checkout)."""
+    return {ref: _SOURCES[ref] for ref in dict.fromkeys(refs) if ref in _SOURCES}
 
 
 def _import(ref: str):

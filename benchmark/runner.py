@@ -21,7 +21,7 @@ import numpy as np
 
 from benchmark.configs import BenchConfig, get_config
 from benchmark.plan import SUITES, JobFactory, plan_rows, training_order
-from benchmark.plugins import load_plugins
+from benchmark.plugins import load_plugins, plugin_sources
 from benchmark.scoring import score_rows
 from v2xsim.files import make_output_dir
 
@@ -568,6 +568,7 @@ def run_bench(
         # the code that trained (where it trained here) and scored, `v2xsim.provenance`
         "v2xsim": package_version(),
         "source_revision": source_revision(),
+        "plugins": plugin_sources(plugins),
         "total_seconds": time.perf_counter() - t0,
     }
     _write_report(target, results, results_dir, config, meta, data, len(test_set), say)

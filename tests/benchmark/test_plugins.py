@@ -4,6 +4,7 @@ trains and scores like ours, in spawned workers too; its mistakes are one line e
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import subprocess
 import sys
@@ -179,7 +180,12 @@ def test_bench_trains_and_scores_a_plugin_method(tmp_path: Path, capsys) -> None
     assert main([*args, "--plugin", str(EXAMPLE)]) == 0, capsys.readouterr().err
     stdout = capsys.readouterr().out
     assert f"plugins {EXAMPLE}: methods gated-mean" in stdout
-    rows = json.loads((out / "gated-mean" / "results.json").read_text())["results"]
+    doc = json.loads((out / "gated-mean" / "results.json").read_text())
+    rows = doc["results"]
+    # which code of the plugin scored: git's source_revision does not see a file outside
+    assert doc["meta"]["plugins"] == {
+        str(EXAMPLE): hashlib.sha256(EXAMPLE.read_bytes()).hexdigest()
+    }
     assert [r["label"] for r in rows] == ["Gated mean"]
     config = JobFactory(SMOKE, "data").model_config
     assert rows[0]["bytes_per_frame"] == message_bytes_per_frame("disconet", config=config)
