@@ -207,6 +207,9 @@ def ap_vs_bandwidth_figure(
         x_range = (1.0, 1e6)
     styles = row_styles([row_key(r) for r, _ in sending])
     x_at = _dodged_bytes([r for r, _ in sending])
+    xlabel = "communication volume: bytes one agent sends per frame (log scale)"
+    if len({r.bytes_per_frame for r, _ in sending}) < len(sending):  # said, not only drawn
+        xlabel += "\ndots of rows that send the same bytes stand a little apart around them"
     panels = []
     for panel, threshold in enumerate(thresholds):
         name = f"AP@IoU {threshold:g}"
@@ -249,7 +252,7 @@ def ap_vs_bandwidth_figure(
             ax.set_ylim(max(0.0, min(aps) - 8), min(100.0, max(aps) + 8))
         ax.xaxis.set_major_locator(LogLocator(base=10))
         ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: _decimal_bytes(v)))
-        ax.set_xlabel("communication volume: bytes one agent sends per frame (log scale)")
+        ax.set_xlabel(xlabel)
         ax.set_ylabel(f"{name} (%)")
         ax.set_title(f"({chr(ord('a') + panel)}) {name}" + (f", {note}" if note else ""))
         ax.grid(True, which="major", alpha=0.3)

@@ -519,3 +519,16 @@ def test_a_crop_off_the_agent_is_drawn_where_it_is(tmp_path, saved_figures):
         render_bev_detections(tmp_path / "x.png", gt_boxes=gt, pred_boxes=gt, extent_m=(1, 0, 0, 1))
     with pytest.raises(ValueError, match="extent_m must be > 0, got 0"):
         plot_edge_weights(tmp_path / "x.png", np.full((2, 4, 4), 0.5), extent_m=0)
+
+
+def test_the_axis_says_when_dots_of_the_same_bytes_stand_apart() -> None:
+    """DiscoNet and When2com both send 262,144 B and were drawn at different x with no word of
+    why (a plugin audit's picture); a figure without such rows keeps the plain label."""
+    shared = ap_vs_bandwidth_figure(RESULTS).axes[0].get_xlabel()
+    assert shared.endswith(
+        "\ndots of rows that send the same bytes stand a little apart around them"
+    )
+    alone = [r for r in RESULTS if r.method != "when2com"]
+    assert ap_vs_bandwidth_figure(alone).axes[0].get_xlabel() == (
+        "communication volume: bytes one agent sends per frame (log scale)"
+    )
