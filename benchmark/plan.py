@@ -129,6 +129,10 @@ def _label(method: str) -> str:
     return METHODS[method].label
 
 
+#: how an unknown method's error points to the way one's own is benched
+OWN_METHOD_HINT = "a method of your own: --plugin MODULE, docs/models.md"
+
+
 def plan_rows(target: str, jobs: JobFactory) -> list[Row]:
     """The rows of a target, in table order."""
     from models.registry import METHODS
@@ -209,10 +213,7 @@ def plan_rows(target: str, jobs: JobFactory) -> list[Row]:
         return rows
     if target not in METHODS:
         allowed = ", ".join([*METHODS, *SUITES])
-        raise ValueError(
-            f"unknown method {target!r}; allowed: {allowed} (a method of your own: --plugin "
-            "MODULE, docs/models.md)"
-        )
+        raise ValueError(f"unknown method {target!r}; allowed: {allowed} ({OWN_METHOD_HINT})")
     job = jobs.plain(target)
     rows = [Row(target, _label(target), target, job)]
     if job.teacher is not None:  # trained for it anyway: scored beside it, as in Table 1

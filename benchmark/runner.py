@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from benchmark.configs import BenchConfig, get_config
-from benchmark.plan import SUITES, JobFactory, plan_rows, training_order
+from benchmark.plan import OWN_METHOD_HINT, SUITES, JobFactory, plan_rows, training_order
 from benchmark.plugins import load_plugins, plugin_sources
 from benchmark.scoring import score_rows
 from v2xsim.files import make_output_dir
@@ -440,7 +440,7 @@ def run_bench(
     config = get_config(config_name, overrides)
     added = load_plugins(plugins)
     if target not in METHODS and target not in SUITES:
-        hint = "a method of your own: --plugin MODULE, docs/models.md"
+        hint = OWN_METHOD_HINT
         if plugins and not added:  # else it read as if --plugin had been forgotten
             hint = f"--plugin {', '.join(plugins)} registered no method; {hint}"
         raise ValueError(
