@@ -21,16 +21,12 @@ from models.backbone import post_collaboration_maps
 from models.bev_geometry import BevGridSpec
 from models.config import BackboneConfig, ModelConfig, check_decoder_options, check_v2v_hidden
 from models.losses import BOX_LOSSES, DET_LOSS_NORMS
+from sim.config import is_number
 
 
 def _is_count(value: object) -> bool:
     """A whole number >= 1 (a bool is an int to Python, not to a config)."""
     return isinstance(value, int) and not isinstance(value, bool) and value >= 1
-
-
-def _is_real(value: object) -> bool:
-    """An int or a float, not a bool: `--set eval.merge_iou=True` was taken as IoU 1."""
-    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 @dataclass(frozen=True)
@@ -179,7 +175,7 @@ class TrainConfig:
                 f"train.milestones={steps}: must be epochs >= 1 in increasing order, e.g. (8, 11)"
             )
         value = self.float32_lambda_kd
-        if value is not None and not (_is_real(value) and value >= 0):
+        if value is not None and not (is_number(value) and value >= 0):
             raise ValueError(f"train.float32_lambda_kd={value!r}: must be a number >= 0 or None")
 
 
@@ -210,7 +206,7 @@ class EvalConfig:
                 f"eval.iou_thresholds={t}: need one or more distinct IoUs in (0, 1], e.g. (0.5, 0.7)"
             )
         merge = self.merge_iou
-        if merge is not None and not (_is_real(merge) and 0.0 < merge <= 1.0):
+        if merge is not None and not (is_number(merge) and 0.0 < merge <= 1.0):
             raise ValueError(f"eval.merge_iou={merge!r}: allowed a number in (0, 1] or None")
         if self.max_candidates is not None and not _is_count(self.max_candidates):
             raise ValueError(

@@ -204,11 +204,7 @@ class FrameSets:
     scored: FrameDataset  #: the split scored (test, val, or `--eval-data`'s)
     #: the cache the scored frames come from: `cache`, or that split's own (`--eval-split val`,
     #: `--eval-data`), which the log and results.json named as `cache` before (a config audit)
-    scored_cache: BevCache | None = None
-
-    def __post_init__(self) -> None:
-        if self.scored_cache is None:
-            object.__setattr__(self, "scored_cache", self.cache)
+    scored_cache: BevCache
 
 
 def _cache_on_main(
@@ -264,7 +260,7 @@ def frame_sets(
         )
         test_set = FrameDataset(scored_cache, data.eval_split, grid, anchors, agents)
         return FrameSets(cache, train_set, test_set, scored_cache)
-    return FrameSets(cache, train_set, test_set)
+    return FrameSets(cache, train_set, test_set, cache)
 
 
 def _announce_config(

@@ -118,16 +118,17 @@ DDP_TIMEOUT = timedelta(hours=4)
 
 
 #: whether `setup_distributed` made the process group (then `teardown_distributed` ends it)
-_JOINED: list[bool] = []
+_made_group = False
 
 
 def setup_distributed() -> DistInfo:
     """Join the torchrun process group when WORLD_SIZE > 1; pick the device (GPU when there)."""
+    global _made_group
     world = int(os.environ.get("WORLD_SIZE", "1"))
     use_cuda = torch.cuda.is_available()
     if world > 1 and not dist.is_initialized():
         dist.init_process_group(backend="nccl" if use_cuda else "gloo", timeout=DDP_TIMEOUT)
-        _JOINED.append(True)
+        _made_group = True
     if world > 1:
         rank = dist.get_rank()
         local = int(os.environ.get("LOCAL_RANK", rank))
@@ -160,9 +161,10 @@ def teardown_distributed() -> None:
     warns, or hangs, at an exit without it). Not after an error, where a peer may sit in a
     collective and the destroy can block until the timeout (torchtitan#1342); nor a group the
     caller made itself."""
-    if _JOINED and dist.is_initialized():
+    global _made_group
+    if _made_group and dist.is_initialized():
         dist.destroy_process_group()
-    _JOINED.clear()
+    _made_group = False
 
 
 def data_parallel(model: torch.nn.Module, info: DistInfo, model_config: ModelConfig):
@@ -302,7 +304,8 @@ def load_weights(model: torch.nn.Module, state: dict, path: Path) -> None:
             (line.strip() for line in str(exc).splitlines()[1:] if line.strip()), str(exc)
         )
         if len(detail) > 160:  # cut at a space: "torch.Size([16, 32); use" read as a typo
-            detail = detail[: detail.rfind(" ", 0, 160)] + " ..."
+            space = detail.rfind(" ", 0, 160)
+            detail = detail[: space if space > 0 else 160] + " ..."
         raise ValueError(
             f"checkpoint {path} holds weights of another architecture than "
             f"{type(model).__name__} builds now ({detail}); use another --out or delete it"

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from script_args import script_parser
 
-from benchmark.report import signed
+from benchmark.report import PAPER_IOU_THRESHOLDS, signed
 from v2xsim.files import write_bytes_atomic
 
 MIN_GAIN = 0.5  #: AP@0.5 points of late gain that count as "still improving"
@@ -69,7 +69,7 @@ def read_curves(folder: Path) -> dict[str, dict[str, tuple[float, float]]]:
     if not path.is_file():
         raise SystemExit(f"{folder}: no curve.json (write it with benchmarks/val_curve.py --out)")
     record = json.loads(path.read_text())
-    thresholds = [float(t) for t in record.get("iou_thresholds", (0.5, 0.7))]
+    thresholds = [float(t) for t in record.get("iou_thresholds", PAPER_IOU_THRESHOLDS)]
     if 0.5 not in thresholds or 0.7 not in thresholds:
         shown = ", ".join(f"{t:g}" for t in thresholds)
         raise SystemExit(

@@ -26,6 +26,7 @@ import trained_networks
 from script_args import script_parser
 from tqdm import tqdm
 
+from benchmark.report import PAPER_IOU_THRESHOLDS
 from benchmark.train import average_state_dicts, kept_epochs
 from v2xsim.files import write_bytes_atomic
 
@@ -77,7 +78,9 @@ def curve_markdown(curves: Curves, title: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def curve_figure(curves: Curves, title: str, thresholds: tuple[float, ...] = (0.5, 0.7)) -> Figure:
+def curve_figure(
+    curves: Curves, title: str, thresholds: tuple[float, ...] = PAPER_IOU_THRESHOLDS
+) -> Figure:
     """The matplotlib Figure of `plot_curves`: val AP against epoch, a panel for each IoU
     threshold (the curves' APs, in order), one line per network, a weight average as a dashed
     level."""
@@ -113,7 +116,7 @@ def curve_figure(curves: Curves, title: str, thresholds: tuple[float, ...] = (0.
 
 
 def plot_curves(
-    curves: Curves, path: Path, title: str, thresholds: tuple[float, ...] = (0.5, 0.7)
+    curves: Curves, path: Path, title: str, thresholds: tuple[float, ...] = PAPER_IOU_THRESHOLDS
 ) -> None:
     """`curve_figure` written to `path` (PNG) through a temporary file."""
     import matplotlib.pyplot as plt

@@ -23,9 +23,10 @@ def _require(condition: bool, message: str) -> None:
         raise ValueError(message)
 
 
-def _is_number(value: object) -> bool:
+def is_number(value: object) -> bool:
     """An int or a float, not a bool: JSON's `true` is no duration or length (a `--config` with
-    `"warmup_s": true` warmed the traffic up for 1 s without complaint)."""
+    `"warmup_s": true` warmed the traffic up for 1 s without complaint), nor `--set`'s `True`
+    an IoU (`benchmark.configs`)."""
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
@@ -38,14 +39,14 @@ def _positive_int(name: str, value: object, minimum: int = 1) -> None:
 
 def _positive_float(name: str, value: object) -> None:
     _require(
-        _is_number(value) and math.isfinite(value) and value > 0,
+        is_number(value) and math.isfinite(value) and value > 0,
         f"{name} must be a finite number > 0, got {value!r}",
     )
 
 
 def _non_negative_float(name: str, value: object) -> None:
     _require(
-        _is_number(value) and math.isfinite(value) and value >= 0,
+        is_number(value) and math.isfinite(value) and value >= 0,
         f"{name} must be a finite number >= 0, got {value!r}",
     )
 
@@ -60,7 +61,7 @@ def _range_pair(name: str, value: tuple[float, float], low_bound: float = 0.0) -
     ok = (
         isinstance(value, (tuple, list))
         and len(value) == 2
-        and all(_is_number(v) and math.isfinite(v) for v in value)
+        and all(is_number(v) and math.isfinite(v) for v in value)
     )
     _require(ok, f"{name} must be a pair (low, high) of numbers, got {value!r}")
     _require(
@@ -117,7 +118,7 @@ class TownConfig:
         _flag("town buildings", self.buildings)
         _flag("town street_poles", self.street_poles)
         _require(
-            _is_number(self.building_fill_probability)
+            is_number(self.building_fill_probability)
             and 0.0 <= self.building_fill_probability <= 1.0,
             f"town building_fill_probability must be a number in [0, 1], got {self.building_fill_probability!r}",
         )
@@ -169,7 +170,7 @@ class TrafficConfig:
         )
         _non_negative_float("traffic trip_min_distance_m", self.trip_min_distance_m)
         _require(
-            _is_number(self.fringe_factor)
+            is_number(self.fringe_factor)
             and math.isfinite(self.fringe_factor)
             and self.fringe_factor >= 1,
             f"traffic fringe_factor must be a finite number >= 1, got {self.fringe_factor!r}",
@@ -192,8 +193,7 @@ class TrafficConfig:
                 f"traffic model_probabilities must have {len(CAR_MODELS)} entries, got {len(probs)}",
             )
             _require(
-                all(_is_number(p) and math.isfinite(p) and p >= 0 for p in probs)
-                and sum(probs) > 0,
+                all(is_number(p) and math.isfinite(p) and p >= 0 for p in probs) and sum(probs) > 0,
                 f"traffic model_probabilities must be >= 0 with a positive sum, got {tuple(probs)!r}",
             )
 
@@ -229,7 +229,7 @@ class LidarConfig:
         for name in ("upper_fov_deg", "lower_fov_deg"):
             value = getattr(self, name)
             _require(
-                _is_number(value) and -90.0 <= value <= 90.0,
+                is_number(value) and -90.0 <= value <= 90.0,
                 f"lidar {name} must be in [-90, 90], got {value!r}",
             )
         _require(
@@ -238,7 +238,7 @@ class LidarConfig:
             f"got {self.upper_fov_deg!r}",
         )
         _require(
-            _is_number(self.horizontal_fov_deg) and 0 < self.horizontal_fov_deg <= 360,
+            is_number(self.horizontal_fov_deg) and 0 < self.horizontal_fov_deg <= 360,
             f"lidar horizontal_fov_deg must be in (0, 360], got {self.horizontal_fov_deg!r}",
         )
         _non_negative_float("lidar atmosphere_attenuation_rate", self.atmosphere_attenuation_rate)
@@ -246,7 +246,7 @@ class LidarConfig:
         for name in ("dropoff_general_rate", "dropoff_intensity_limit", "dropoff_zero_intensity"):
             value = getattr(self, name)
             _require(
-                _is_number(value) and 0.0 <= value <= 1.0,
+                is_number(value) and 0.0 <= value <= 1.0,
                 f"lidar {name} must be in [0, 1], got {value!r}",
             )
         _non_negative_float("lidar mount_clearance_m", self.mount_clearance_m)
