@@ -122,6 +122,10 @@ class TrainConfig:
     #: weight of the car cells (those covering a positive anchor) in the KD mean against 1 for
     #: the others; 1: every cell alike, the paper's loss (not the paper's otherwise: docs/benchmark.md)
     kd_car_weight: float = 1.0
+    #: T of the KD softmaxes, KL(σ(t/T) || σ(s/T)) x T² (Hinton's; the gradient keeps its scale);
+    #: 1: the paper's loss. A large T tends to half the squared distance of the channel-centred
+    #: maps (mean over cells x channels, / C)
+    kd_temperature: float = 1.0
     box_loss: str = "smooth_l1"  #: the paper's; "corner" is the reference code's
     box_weight: float = 1.0  #: weight of the box loss against the focal loss
     #: what the detection loss is divided by (`models.losses.DET_LOSS_NORMS`): "agents" is the
@@ -163,6 +167,10 @@ class TrainConfig:
             raise ValueError(f"train.lambda_kd={self.lambda_kd}: must be >= 0")
         if not self.kd_car_weight >= 0:
             raise ValueError(f"train.kd_car_weight={self.kd_car_weight}: must be >= 0")
+        if not (is_number(self.kd_temperature) and 0 < self.kd_temperature < float("inf")):
+            raise ValueError(
+                f"train.kd_temperature={self.kd_temperature!r}: must be a finite number > 0"
+            )
         if not self.kd_warmup_epochs >= 0:
             raise ValueError(f"train.kd_warmup_epochs={self.kd_warmup_epochs}: must be >= 0")
         if not self.num_workers >= 0:
@@ -215,7 +223,7 @@ class EvalConfig:
 
 
 #: the `TrainConfig` fields that only distillation reads
-KD_SETTINGS = ("lambda_kd", "kd_layers", "kd_warmup_epochs", "kd_car_weight")
+KD_SETTINGS = ("lambda_kd", "kd_layers", "kd_warmup_epochs", "kd_car_weight", "kd_temperature")
 
 #: settings added after networks were trained without them, with the value they had implicitly:
 #: left out of `BenchConfig.fingerprint` at that value, so those checkpoints stay valid
@@ -224,6 +232,7 @@ FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
         "box_weight": 1.0,
         "kd_warmup_epochs": 0,
         "kd_car_weight": 1.0,
+        "kd_temperature": 1.0,
         "det_loss_norm": "positives",
     },
     "model": {"upsample": "nearest", "cls_head_maps": 1, "box_head_maps": 1, "v2v_hidden": "own"},

@@ -43,6 +43,8 @@ def _describe_budget(
     warmup = f" (ramped over {tc.kd_warmup_epochs} epochs)" if tc.kd_warmup_epochs else ""
     if tc.kd_car_weight != 1.0:
         warmup += f", car cells weighing {tc.kd_car_weight:g}x"
+    if tc.kd_temperature != 1.0:
+        warmup += f", KD temperature {tc.kd_temperature:g}"
     return (
         f"training budget per network: {tc.epochs} epochs x {steps} steps x {tc.batch_frames} frames "
         f"= {tc.epochs * steps * tc.batch_frames} frame passes (of {train_frames} training frames); "

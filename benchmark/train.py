@@ -365,6 +365,7 @@ def compute_loss(
     anchors: torch.Tensor | None = None,
     kd_car_weight: float = 1.0,
     det_loss_norm: str = "positives",
+    kd_temperature: float = 1.0,
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """Detection loss (focal + box_weight x box regression, divided as ``det_loss_norm`` says)
     + lambda_kd x KD against the teacher's features. ``anchors`` FloatTensor[H, W, K, 5]:
@@ -393,6 +394,7 @@ def compute_loss(
             batch.agent_mask,
             car_cells=cars,
             car_weight=kd_car_weight,
+            temperature=kd_temperature,
         )
         parts["kd"] = float(kd.detach()) * lambda_kd
         total = total + lambda_kd * kd
@@ -675,6 +677,7 @@ def _train_step(
         run.anchors_hwk5,
         kd_car_weight=tc.kd_car_weight,
         det_loss_norm=tc.det_loss_norm,
+        kd_temperature=tc.kd_temperature,
     )
     run.optimizer.zero_grad(set_to_none=True)
     loss.backward()

@@ -110,11 +110,15 @@ def detection_loss(
     return total, {"cls": cls.detach(), "box": box.detach(), "num_positives": num_pos}
 
 
-def cell_kl(student: torch.Tensor, teacher: torch.Tensor) -> torch.Tensor:
-    """KL(σ(teacher) || σ(student)) of every row ([n, C]: a cell's channel vector), summed over
-    the channels: FloatTensor[n]. `kd_loss` is their mean over cells x channels."""
+def cell_kl(student: torch.Tensor, teacher: torch.Tensor, temperature: float = 1.0) -> torch.Tensor:
+    """KL(σ(teacher / T) || σ(student / T)) x T² of every row ([n, C]: a cell's channel vector),
+    summed over the channels: FloatTensor[n]. `kd_loss` is their mean over cells x channels.
+    T² keeps the gradient's scale as T grows (Hinton et al. 2015); T = 1 is the paper's."""
+    if temperature != 1.0:
+        student, teacher = student / temperature, teacher / temperature
     log_s, log_t = F.log_softmax(student, dim=1), F.log_softmax(teacher, dim=1)
-    return (log_t.exp() * (log_t - log_s)).sum(dim=1)
+    kl = (log_t.exp() * (log_t - log_s)).sum(dim=1)
+    return kl if temperature == 1.0 else kl * temperature**2
 
 
 def car_cells(cls_targets: torch.Tensor) -> torch.Tensor:
@@ -136,6 +140,7 @@ def kd_loss(
     agent_mask: torch.Tensor | None = None,
     car_cells: torch.Tensor | None = None,
     car_weight: float = 1.0,
+    temperature: float = 1.0,
 ) -> torch.Tensor:
     """Σ over ``layers`` of the per-cell KL divergence between channel softmaxes.
 
@@ -149,6 +154,10 @@ def kd_loss(
     ``car_cells`` BoolTensor[B, A, H, W] (at the finest map's resolution or finer) with
     ``car_weight`` != 1: a weighted mean instead, car cells (any covered fine cell, max-pooled to
     each map) weighing ``car_weight`` and the others 1 (not the paper's loss).
+
+    ``temperature`` T != 1: both maps divided by T before the softmaxes and the KL multiplied by
+    T² (`cell_kl`; not the paper's loss). As T grows this tends to the mean over cells x
+    channels of half the squared distance between the channel-centred maps, divided by C.
     """
     total = None
     for name in layers:
@@ -168,7 +177,7 @@ def kd_loss(
         c = s.shape[1]
         s = s.permute(0, 2, 3, 1).reshape(-1, c).float()
         t = t.permute(0, 2, 3, 1).reshape(-1, c).float()
-        per_cell = cell_kl(s, t)
+        per_cell = cell_kl(s, t, temperature)
         if weighted:
             w = 1.0 + (car_weight - 1.0) * cars.reshape(-1)
             term = (w * per_cell).sum() / (w.sum() * c).clamp_min(1.0)

@@ -410,6 +410,9 @@ def test_paper_refuses_a_candidate_cap_that_is_not_a_whole_number() -> None:
         ("eval.score_threshold=1", "eval.score_threshold=1.0: allowed [0, 1)"),
         ("eval.iou_thresholds=0,0.5", "eval.iou_thresholds=(0, 0.5): need one or more distinct"),
         ("train.kd_warmup_epochs=-1", "train.kd_warmup_epochs=-1: must be >= 0"),
+        ("train.kd_temperature=0", "train.kd_temperature=0.0: must be a finite number > 0"),
+        ("train.kd_temperature=-2", "train.kd_temperature=-2.0: must be a finite number > 0"),
+        ("train.kd_temperature=1e999", "train.kd_temperature=inf: must be a finite number > 0"),
     ],
 )
 def test_the_edges_of_the_allowed_ranges_are_refused(assignment: str, message: str) -> None:
@@ -429,6 +432,7 @@ def test_the_edges_of_the_allowed_ranges_are_refused(assignment: str, message: s
         "train.box_weight=0",
         "train.lambda_kd=0",
         "train.kd_car_weight=0",
+        "train.kd_temperature=0.5",
     ],
 )
 def test_the_edges_the_ranges_include_are_accepted(assignment: str) -> None:

@@ -333,6 +333,32 @@ def test_kd_warmup_lowers_the_first_epochs_kd_and_enters_only_distilled_fingerpr
     assert ramped.epoch_losses[0] < plain.epoch_losses[0] / 10
 
 
+def test_kd_temperature_reaches_the_loss_and_enters_only_distilled_fingerprints(
+    tmp_path: Path,
+) -> None:
+    """`train.kd_temperature` reaches the KD term `compute_loss` returns, and, like lambda_kd,
+    leaves the teacher's fingerprint (and so its checkpoint) as it was; at 1 no hash moves."""
+    hot = dataclasses.replace(SMOKE, train=dataclasses.replace(SMOKE.train, kd_temperature=4.0))
+    one = dataclasses.replace(SMOKE, train=dataclasses.replace(SMOKE.train, kd_temperature=1.0))
+    assert one.fingerprint() == SMOKE.fingerprint()
+    assert hot.fingerprint(kd=False) == SMOKE.fingerprint(kd=False)
+    assert hot.fingerprint() != SMOKE.fingerprint()
+    cache = build_cache(FakeReader(frames=2), "fake", SMOKE, tmp_path / "cache", progress=False)
+    data = FrameDataset(cache, "train", SMOKE.grid, anchors_khw5(SMOKE), max_frames=2)
+    batch = collate_frames([data[0], data[1]])
+    jobs = JobFactory(SMOKE, "fake")
+    torch.manual_seed(0)
+    student, teacher = build_network(jobs.plain("disconet")), build_network(jobs.teacher())
+    args = (batch.agent_mask, batch.lidar_i_SE3_lidar_j)
+    with torch.no_grad():
+        out, t_out = student(batch.bev, *args), teacher(batch.teacher_bev, *args)
+    kd = compute_loss(out, batch, t_out, ("H", "M1"), 1.0, kd_temperature=4.0)[1]["kd"]
+    expected = kd_loss(out.features, t_out.features, ("H", "M1"), batch.agent_mask, temperature=4.0)
+    assert kd == pytest.approx(float(expected), rel=1e-6)
+    plain = compute_loss(out, batch, t_out, ("H", "M1"), 1.0)[1]["kd"]
+    assert kd != pytest.approx(plain, rel=1e-3)
+
+
 def test_dense_box_targets_scatter_the_positives(tmp_path: Path) -> None:
     data = _train_set(tmp_path, SMOKE)
     batch = collate_frames([data[0], data[1]])

@@ -120,6 +120,29 @@ def test_kd_car_weight_one_is_the_papers_mean_and_a_large_one_is_the_car_cells_m
     )
 
 
+def test_kd_temperature_one_is_the_papers_loss_and_others_are_hintons_scaled_kl():
+    """T = 1 is the paper's KL; T = 2 is KL(σ(t/2) || σ(s/2)) x 4; a large T tends to half the
+    squared distance of the channel-centred maps, averaged over cells x channels and / C."""
+    g = torch.Generator().manual_seed(5)
+    teacher = {"H": 3 * torch.randn(1, 2, 6, 4, 4, generator=g)}
+    student = {"H": 3 * torch.randn(1, 2, 6, 4, 4, generator=g)}
+    mask = torch.tensor([[True, False]])
+    assert kd_loss(student, teacher, ("H",), mask, temperature=1.0) == kd_loss(
+        student, teacher, ("H",), mask
+    )
+    s = student["H"][mask].permute(0, 2, 3, 1).reshape(-1, 6)
+    t = teacher["H"][mask].permute(0, 2, 3, 1).reshape(-1, 6)
+    ref = torch.nn.KLDivLoss(reduction="mean")(torch.log_softmax(s / 2, 1), torch.softmax(t / 2, 1))
+    got = kd_loss(student, teacher, ("H",), mask, temperature=2.0)
+    assert float(got) == pytest.approx(4 * float(ref), rel=1e-5)
+    assert float(got) != pytest.approx(float(kd_loss(student, teacher, ("H",), mask)), rel=0.01)
+    d = t - s
+    centred = d - d.mean(dim=1, keepdim=True)
+    limit = 0.5 * (centred**2).mean() / 6
+    far = kd_loss(student, teacher, ("H",), mask, temperature=1e3)
+    assert float(far) == pytest.approx(float(limit), rel=1e-2)
+
+
 def test_detection_loss_per_agent_is_the_sum_over_present_agents_divided_by_their_number():
     """The reference divides the summed detection loss by the agents, which the paper's
     lambda_kd 1e5 is set against; "positives" divides by the positive anchors instead."""
