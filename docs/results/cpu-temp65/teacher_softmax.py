@@ -54,8 +54,10 @@ def main() -> None:
                 h = -(logp.exp() * logp).sum(1) / torch.log(torch.tensor(float(cells.shape[1])))
                 ent[name, t] += float(h.sum())
                 top[name, t] += float(logp.exp().amax(1).sum())
-    print(f"teacher {row.label} @ {run}; {len(frames)} train frames; per map: C, then per T "
-          "the mean normalised entropy / the mean largest probability")
+    print(
+        f"teacher {row.label} @ {run}; {len(frames)} train frames; per map: C, then per T "
+        "the mean normalised entropy / the mean largest probability"
+    )
     for name in layers:
         parts = "  ".join(
             f"T={t:g}: {ent[name, t] / count[name]:.3f} / {top[name, t] / count[name]:.3f}"
