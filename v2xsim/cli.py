@@ -75,7 +75,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def drop_empty_thread_count(environ: dict[str, str] = os.environ) -> None:
+    """Unset an empty OMP_NUM_THREADS (`OMP_NUM_THREADS= v2xsim ...`, a script exporting an
+    unset variable) before torch loads: libgomp ignores the empty value, as it would an unset
+    one, but first prints "libgomp: Invalid value ..." ahead of every command's output, so a
+    one-line error became two lines. Runs before any subcommand imports torch."""
+    if "OMP_NUM_THREADS" in environ and not environ["OMP_NUM_THREADS"].strip():
+        del environ["OMP_NUM_THREADS"]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    drop_empty_thread_count()
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     if extra:  # as parse_args, but named by the subcommand that was given them

@@ -417,3 +417,24 @@ def test_cli_exit_statuses(dataset_copy, tmp_path, capsys, monkeypatch):
         main([])
     assert exit_info.value.code == 2
     assert "the following arguments are required: COMMAND" in capsys.readouterr().err
+
+
+def test_an_empty_thread_count_is_unset_and_the_error_stays_one_line(tmp_path):
+    """`OMP_NUM_THREADS= v2xsim bench nosuch` printed libgomp's "Invalid value for environment
+    variable OMP_NUM_THREADS" above the one-line error when torch loaded (session 65)."""
+    import os
+    import subprocess
+    import sys
+
+    from v2xsim.cli import drop_empty_thread_count
+
+    for value, kept in (("", False), ("  ", False), ("2", True)):
+        environ = {"OMP_NUM_THREADS": value, "HOME": "/x"}
+        drop_empty_thread_count(environ)
+        assert ("OMP_NUM_THREADS" in environ) == kept and environ["HOME"] == "/x"
+    env = {**os.environ, "OMP_NUM_THREADS": ""}
+    command = [sys.executable, "-m", "v2xsim", "bench", "nosuch", "--data", str(tmp_path)]
+    done = subprocess.run(command, capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert done.returncode == 2
+    assert done.stderr.splitlines() == [done.stderr.strip()], done.stderr
+    assert done.stderr.startswith("v2xsim bench: error: unknown method 'nosuch'")
