@@ -2,7 +2,7 @@
 
     python docs/results/cpu-temp65/read_rule.py runs/t65-s{7..14} > docs/results/cpu-temp65/rule.txt
 
-Each folder holds `disconet/results.json` of `v2xsim bench disconet --set
+Each folder holds `disconet-<variant>/results.json` of `v2xsim bench disconet --set
 train.kd_temperature=T` (DiscoNet at T and its teacher, scored together). The other rows are the
 committed per-seed values of `../cpu-seeds56/series-7-14/seeds.json` (DiscoNet at T = 1, V2VNet,
 the upper-bound) and `../cpu-kdgain62/series-7-14/seeds.json` (the DiscoGraph without KD). A
@@ -47,7 +47,8 @@ def committed_rows() -> dict[str, dict[int, dict[str, float]]]:
 
 def this_series(folder: Path) -> tuple[int, float, dict[str, dict[str, float]]]:
     """(seed, T, {"disconet" | "upper-bound": {metric: AP}}) of one seed's folder."""
-    doc = json.loads((folder / "disconet" / "results.json").read_text())
+    (path,) = folder.glob("disconet*/results.json")  # disconet-<variant> under --set
+    doc = json.loads(path.read_text())
     rows = {}
     for r in doc["results"]:
         extra = r["extra"]
