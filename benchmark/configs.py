@@ -247,7 +247,7 @@ FIELDS_ADDED_LATER: dict[str, dict[str, object]] = {
 ADDED_AFTER_VARIANT_NAMES: dict[str, tuple[str, ...]] = {
     "data": ("train_frame_stride", "val_frame_stride"),
     "model": ("v2v_hidden",),
-    "train": ("det_loss_norm",),
+    "train": ("det_loss_norm", "kd_temperature"),
     "targets": ("best_ties_positive",),
     "eval": ("max_candidates",),
 }
