@@ -333,6 +333,20 @@ def test_kd_warmup_lowers_the_first_epochs_kd_and_enters_only_distilled_fingerpr
     assert ramped.epoch_losses[0] < plain.epoch_losses[0] / 10
 
 
+def _untrained_student_and_teacher_outputs(tmp_path: Path):
+    """(batch, DiscoNet's output, the teacher's output) of two fake frames, untrained (seed 0):
+    what the KD-term tests compare."""
+    cache = build_cache(FakeReader(frames=2), "fake", SMOKE, tmp_path / "cache", progress=False)
+    data = FrameDataset(cache, "train", SMOKE.grid, anchors_khw5(SMOKE), max_frames=2)
+    batch = collate_frames([data[0], data[1]])
+    jobs = JobFactory(SMOKE, "fake")
+    torch.manual_seed(0)
+    student, teacher = build_network(jobs.plain("disconet")), build_network(jobs.teacher())
+    args = (batch.agent_mask, batch.lidar_i_SE3_lidar_j)
+    with torch.no_grad():
+        return batch, student(batch.bev, *args), teacher(batch.teacher_bev, *args)
+
+
 def test_kd_temperature_reaches_the_loss_and_enters_only_distilled_fingerprints(
     tmp_path: Path,
 ) -> None:
@@ -343,15 +357,7 @@ def test_kd_temperature_reaches_the_loss_and_enters_only_distilled_fingerprints(
     assert one.fingerprint() == SMOKE.fingerprint()
     assert hot.fingerprint(kd=False) == SMOKE.fingerprint(kd=False)
     assert hot.fingerprint() != SMOKE.fingerprint()
-    cache = build_cache(FakeReader(frames=2), "fake", SMOKE, tmp_path / "cache", progress=False)
-    data = FrameDataset(cache, "train", SMOKE.grid, anchors_khw5(SMOKE), max_frames=2)
-    batch = collate_frames([data[0], data[1]])
-    jobs = JobFactory(SMOKE, "fake")
-    torch.manual_seed(0)
-    student, teacher = build_network(jobs.plain("disconet")), build_network(jobs.teacher())
-    args = (batch.agent_mask, batch.lidar_i_SE3_lidar_j)
-    with torch.no_grad():
-        out, t_out = student(batch.bev, *args), teacher(batch.teacher_bev, *args)
+    batch, out, t_out = _untrained_student_and_teacher_outputs(tmp_path)
     kd = compute_loss(out, batch, t_out, ("H", "M1"), 1.0, kd_temperature=4.0)[1]["kd"]
     expected = kd_loss(out.features, t_out.features, ("H", "M1"), batch.agent_mask, temperature=4.0)
     assert kd == pytest.approx(float(expected), rel=1e-6)
@@ -465,15 +471,7 @@ def test_bf16_asked_on_a_cpu_without_it_trains_float32_channels_last_and_says_so
 def test_kd_car_weight_moves_the_kd_term_onto_the_cells_of_the_positive_anchors(
     tmp_path: Path,
 ) -> None:
-    cache = build_cache(FakeReader(frames=2), "fake", SMOKE, tmp_path / "cache", progress=False)
-    data = FrameDataset(cache, "train", SMOKE.grid, anchors_khw5(SMOKE), max_frames=2)
-    batch = collate_frames([data[0], data[1]])
-    jobs = JobFactory(SMOKE, "fake")
-    torch.manual_seed(0)
-    student, teacher = build_network(jobs.plain("disconet")), build_network(jobs.teacher())
-    args = (batch.agent_mask, batch.lidar_i_SE3_lidar_j)
-    with torch.no_grad():
-        out, t_out = student(batch.bev, *args), teacher(batch.teacher_bev, *args)
+    batch, out, t_out = _untrained_student_and_teacher_outputs(tmp_path)
     parts = {
         w: compute_loss(out, batch, t_out, ("H", "M1"), 1.0, kd_car_weight=w)[1]["kd"]
         for w in (1.0, 20.0)
