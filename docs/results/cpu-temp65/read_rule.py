@@ -1,6 +1,6 @@
 """The rules of prereg.md: DiscoNet at T (this series) against the committed rows, paired by seed.
 
-    python docs/results/cpu-temp65/read_rule.py runs/t65-s{7..14} > docs/results/cpu-temp65/rule.txt
+    .venv/bin/python docs/results/cpu-temp65/read_rule.py runs/t65-s{7..14} > docs/results/cpu-temp65/rule.txt
 
 Each folder holds `disconet-<variant>/results.json` of `v2xsim bench disconet --set
 train.kd_temperature=T` (DiscoNet at T and its teacher, scored together). The other rows are the
@@ -8,7 +8,7 @@ committed per-seed values of `../cpu-seeds56/series-7-14/seeds.json` (DiscoNet a
 the upper-bound) and `../cpu-kdgain62/series-7-14/seeds.json` (the DiscoGraph without KD). A
 seed pairs only if its teacher here scores the committed upper-bound's AP@0.5 and AP@0.7 to 1e-9
 (prereg.md's pairing check); the rules read the seeds that pair. Means with their 95 % Student-t
-intervals, in points, to three decimals.
+intervals (`benchmark.seeds.ChainLink.interval`, as `v2xsim seeds`), in points, to three decimals.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import json
 import sys
 from pathlib import Path
 
-from scipy import stats
+from benchmark.seeds import ChainLink
 
 HERE = Path(__file__).resolve().parent
 COMMITTED = {
@@ -65,13 +65,9 @@ def this_series(folder: Path) -> tuple[int, float, dict[str, dict[str, float]]]:
 
 
 def interval(diffs: list[float]) -> tuple[float, float, float]:
-    n = len(diffs)
-    mean = sum(diffs) / n
-    if n < 2:
-        return mean, float("nan"), float("nan")
-    sd = (sum((d - mean) ** 2 for d in diffs) / (n - 1)) ** 0.5
-    half = stats.t.ppf(0.975, n - 1) * sd / n**0.5
-    return mean, mean - half, mean + half
+    """(mean, low, high): the mean with `v2xsim seeds`' 95 % Student-t interval."""
+    low, high = ChainLink("a", "b", "a", "b", ap_50=tuple(diffs), ap_70=()).interval("ap_50")
+    return sum(diffs) / len(diffs), low, high
 
 
 def main() -> None:
