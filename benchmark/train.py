@@ -32,6 +32,7 @@ from benchmark.hardware import (
     uses_channels_last,
 )
 from models.config import ModelConfig
+from models.losses import CountShare
 from v2xsim.files import atomic_output
 from v2xsim.provenance import source_revision
 
@@ -366,10 +367,11 @@ def compute_loss(
     kd_car_weight: float = 1.0,
     det_loss_norm: str = "positives",
     kd_temperature: float = 1.0,
+    count_share: CountShare | None = None,
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """Detection loss (focal + box_weight x box regression, divided as ``det_loss_norm`` says)
     + lambda_kd x KD against the teacher's features. ``anchors`` FloatTensor[H, W, K, 5]:
-    needed by the corner loss."""
+    needed by the corner loss. ``count_share``: `ranks_count_share` under DDP."""
     from models.losses import car_cells, detection_loss, kd_loss
 
     reg = dense_box_targets(batch, int(batch.cls_targets.shape[2]))
@@ -382,6 +384,7 @@ def compute_loss(
         box_loss=box_loss,
         box_weight=box_weight,
         normalize=det_loss_norm,
+        count_share=count_share,
     )
     parts = {"det": float(det.detach())}
     total = det
@@ -395,10 +398,28 @@ def compute_loss(
             car_cells=cars,
             car_weight=kd_car_weight,
             temperature=kd_temperature,
+            count_share=count_share,
         )
         parts["kd"] = float(kd.detach()) * lambda_kd
         total = total + lambda_kd * kd
     return total, parts
+
+
+def ranks_count_share(info: DistInfo) -> CountShare | None:
+    """Under DDP, every loss divides by its count (positives, agents, cells) summed over the
+    ranks / their number, so that DDP's mean of the ranks' gradients is the one-process gradient
+    of the whole batch (a rank's count alone weighed a positive on a rank with few of them more
+    than one on a rank with many). None in one process. Every rank computes the same losses in
+    the same order, so the counts' all-reduces pair up."""
+    if info.world_size <= 1:
+        return None
+
+    def share(count: torch.Tensor) -> torch.Tensor:
+        total = count.detach().clone()
+        dist.all_reduce(total)
+        return total / info.world_size
+
+    return share
 
 
 def kd_weight(lambda_kd: float, warmup_epochs: int, epoch: int, step: int, steps: int) -> float:
@@ -579,6 +600,7 @@ class _Training:
     anchors_hwk5: torch.Tensor
     step_precision: str  #: what this machine trains in (`benchmark.hardware`)
     epoch_losses: list[float]
+    count_share: CountShare | None  #: `ranks_count_share`
 
 
 def _check_batch_split(batch_frames: int, info: DistInfo) -> None:
@@ -646,6 +668,7 @@ def _start_training(
         anchors_hwk5=anchors_hwk5,
         step_precision=step_precision,
         epoch_losses=epoch_losses,
+        count_share=ranks_count_share(info),
     )
 
 
@@ -678,6 +701,7 @@ def _train_step(
         kd_car_weight=tc.kd_car_weight,
         det_loss_norm=tc.det_loss_norm,
         kd_temperature=tc.kd_temperature,
+        count_share=run.count_share,
     )
     run.optimizer.zero_grad(set_to_none=True)
     loss.backward()

@@ -7,6 +7,8 @@ of each positive anchor's box; other entries unused). Absent agents never count.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 import torch.nn.functional as F
 
@@ -19,6 +21,25 @@ BOX_LOSSES = ("smooth_l1", "corner")
 #: lambda_kd 1e5 is set against that scale); "positives", the positive anchors (RetinaNet's
 #: rule, which `cpu` was tuned with: about 100 positives an agent there, 7,000 at the paper's)
 DET_LOSS_NORMS = ("agents", "positives")
+#: maps the count a loss's sum is divided by (this process's positives, agents or cells; a
+#: float tensor) to the count it is divided by instead. Under DDP, `benchmark.train` passes the
+#: count of every rank over the number of ranks: DDP averages the ranks' gradients, so each
+#: rank's sum over its count of all ranks / world gives the gradient of the one-process loss on
+#: the whole batch, whatever each rank's share of the positives. None: this process's count.
+CountShare = Callable[[torch.Tensor], torch.Tensor]
+
+
+def _shared(count: torch.Tensor, share: CountShare | None) -> torch.Tensor:
+    return count if share is None else share(count)
+
+
+def _element_count(n: int, share: CountShare | None, device: torch.device) -> int | torch.Tensor:
+    """max(1, n) shared; an int where nothing is shared, so one process divides as it always did
+    (bit for bit: a float32 count would round above 2^24 elements)."""
+    if share is None:
+        return max(1, n)
+    count = share(torch.tensor(float(n), dtype=torch.float64, device=device))
+    return count.clamp_min(1.0).float()
 
 
 def focal_loss(
@@ -79,9 +100,11 @@ def detection_loss(
     gamma: float = 2.0,
     box_weight: float = 1.0,
     normalize: str = "positives",
+    count_share: CountShare | None = None,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """(total, {"cls", "box", "num_positives"}): sums over present agents / max(1, #positives),
-    or / max(1, #present agents) with ``normalize="agents"`` (`DET_LOSS_NORMS`).
+    or / max(1, #present agents) with ``normalize="agents"`` (`DET_LOSS_NORMS`); the count goes
+    through ``count_share`` (`CountShare`) first.
 
     ``anchors`` FloatTensor[H, W, K, 5] (`models.anchors.make_anchors`) is needed for the
     corner loss.
@@ -95,7 +118,8 @@ def detection_loss(
     cls_t = torch.where(mask, cls_targets, torch.full_like(cls_targets, -1))
     positive = cls_t > 0  # [B, A, K, H, W]
     num_pos = positive.sum()
-    norm = (num_pos if normalize == "positives" else present.sum()).clamp(min=1).float()
+    count = num_pos if normalize == "positives" else present.sum()
+    norm = _shared(count.float(), count_share).clamp(min=1)
     cls = focal_loss(out.cls_logits, cls_t, alpha=alpha, gamma=gamma).sum() / norm
     b, a, k, h, w = positive.nonzero(as_tuple=True)
     pred = out.box_deltas[b, a, k, :, h, w].float()  # [P, 6]
@@ -141,6 +165,7 @@ def kd_loss(
     car_cells: torch.Tensor | None = None,
     car_weight: float = 1.0,
     temperature: float = 1.0,
+    count_share: CountShare | None = None,
 ) -> torch.Tensor:
     """Σ over ``layers`` of the per-cell KL divergence between channel softmaxes.
 
@@ -158,6 +183,8 @@ def kd_loss(
     ``temperature`` T != 1: both maps divided by T before the softmaxes and the KL multiplied by
     T² (`cell_kl`; not the paper's loss). As T grows this tends to the mean over cells x
     channels of half the squared distance between the channel-centred maps, divided by C.
+
+    ``count_share`` (`CountShare`): each mean's count of elements (or weight) goes through it.
     """
     total = None
     for name in layers:
@@ -180,9 +207,9 @@ def kd_loss(
         per_cell = cell_kl(s, t, temperature)
         if weighted:
             w = 1.0 + (car_weight - 1.0) * cars.reshape(-1)
-            term = (w * per_cell).sum() / (w.sum() * c).clamp_min(1.0)
+            term = (w * per_cell).sum() / _shared(w.sum() * c, count_share).clamp_min(1.0)
         else:
-            term = per_cell.sum() / max(1, s.numel())
+            term = per_cell.sum() / _element_count(s.numel(), count_share, per_cell.device)
         total = term if total is None else total + term
     if total is None:
         raise ValueError("kd_loss needs at least one layer")

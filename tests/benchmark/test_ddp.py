@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import os
 import socket
 from pathlib import Path
@@ -14,9 +16,10 @@ from bench_fixtures import FakeReader
 
 from benchmark.cache import BevCache, anchors_khw5, build_cache
 from benchmark.configs import SMOKE
-from benchmark.data import FrameDataset
+from benchmark.data import FrameBatch, FrameDataset, collate_frames
 from benchmark.plan import JobFactory
-from benchmark.train import setup_distributed, train_job
+from benchmark.train import compute_loss, ranks_count_share, setup_distributed, train_job
+from models.outputs import DetectorOutput
 
 
 def _free_port() -> int:
@@ -73,10 +76,117 @@ def test_two_process_gloo_training(tmp_path: Path) -> None:
     assert ckpt["epoch"] == SMOKE.train.epochs
 
 
+class _ScaledOutputs(torch.nn.Module):
+    """A stand-in network for the loss: fixed random maps of each frame, scaled by three
+    weights (logits, box codes, the "H" map), so the loss's gradient is three numbers."""
+
+    def __init__(self, frame_shape: tuple[int, ...]) -> None:
+        super().__init__()
+        self.scales = torch.nn.Parameter(torch.tensor([1.0, 0.5, 2.0]))
+        self.frame_shape = frame_shape
+
+    @staticmethod
+    def maps(frame: int, shape: tuple[int, ...]) -> dict[str, torch.Tensor]:
+        g = torch.Generator().manual_seed(100 + frame)
+        a, k, h, w = shape
+        return {
+            "cls": torch.randn(a, k, h, w, generator=g),
+            "box": torch.randn(a, k, 6, h, w, generator=g),
+            "H": torch.randn(a, 8, h // 4, w // 4, generator=g),
+            "teacher": torch.randn(a, 8, h // 4, w // 4, generator=g),
+        }
+
+    def forward(self, frames: torch.Tensor) -> DetectorOutput:
+        m = [self.maps(int(f), self.frame_shape) for f in frames]
+        stack = {key: torch.stack([x[key] for x in m]) for key in m[0]}
+        return DetectorOutput(
+            cls_logits=self.scales[0] * stack["cls"],
+            box_deltas=self.scales[1] * stack["box"],
+            features={"H": self.scales[2] * stack["H"]},
+        )
+
+
+#: (det_loss_norm, kd_car_weight) of each gradient the ranks compare with one process's
+LOSS_CASES = (("positives", 1.0), ("agents", 5.0))
+
+
+def _loss_batch(data: FrameDataset, frames: list[int]) -> FrameBatch:
+    """Frames 0 and 1 of `data`, frame 0 with its third agent gone: the two ranks' halves then
+    differ in positives and in agents."""
+    batch = collate_frames([data[i] for i in frames])
+    mask = batch.agent_mask.clone()
+    mask[[i for i, f in enumerate(frames) if f == 0], 2] = False
+    return dataclasses.replace(batch, agent_mask=mask)
+
+
+def _loss_gradients(
+    net: torch.nn.Module, scales: torch.nn.Parameter, batch: FrameBatch, share
+) -> list[float]:
+    """d loss / d scales of each of `LOSS_CASES`, one after the other."""
+    grads: list[float] = []
+    for norm, car_weight in LOSS_CASES:
+        out = net(batch.frame_index)
+        shape = tuple(out.cls_logits.shape[1:])
+        maps = [_ScaledOutputs.maps(int(f), shape) for f in batch.frame_index]
+        teacher = DetectorOutput(
+            cls_logits=out.cls_logits.detach(),
+            box_deltas=out.box_deltas.detach(),
+            features={"H": torch.stack([m["teacher"] for m in maps])},
+        )
+        loss, _ = compute_loss(
+            out,
+            batch,
+            teacher,
+            ("H",),
+            lambda_kd=3.0,
+            det_loss_norm=norm,
+            kd_car_weight=car_weight,
+            count_share=share,
+        )
+        scales.grad = None
+        loss.backward()
+        grads += scales.grad.tolist()
+    return grads
+
+
+def _loss_worker(rank: int, port: int, cache_dir: str, out_dir: str) -> None:
+    os.environ.update(
+        MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), WORLD_SIZE="2", RANK=str(rank)
+    )
+    torch.set_num_threads(1)
+    info = setup_distributed()
+    try:
+        data = FrameDataset(BevCache(Path(cache_dir)), "train", SMOKE.grid, anchors_khw5(SMOKE))
+        batch = _loss_batch(data, [rank])  # the rank's half of the one-process batch [0, 1]
+        model = _ScaledOutputs(tuple(batch.cls_targets.shape[1:]))
+        net = torch.nn.parallel.DistributedDataParallel(model)
+        grads = _loss_gradients(net, model.scales, batch, ranks_count_share(info))
+        Path(out_dir, f"rank{rank}.json").write_text(json.dumps(grads))
+    finally:
+        dist.destroy_process_group()
+
+
+def test_two_ranks_train_on_the_gradient_of_one_process(tmp_path: Path) -> None:
+    """Each rank divided its loss by its own positives (or agents, or KD cells), so DDP's mean
+    of the ranks' gradients weighed a positive on a rank with few of them more than one on a
+    rank with many: two ranks did not train as one process on the same frames. Now each count
+    is the ranks' total over their number (`ranks_count_share`), and the DDP gradient is the
+    one-process gradient of the whole batch."""
+    cache = build_cache(FakeReader(frames=2), "fake", SMOKE, tmp_path / "cache", progress=False)
+    data = FrameDataset(cache, "train", SMOKE.grid, anchors_khw5(SMOKE))
+    whole = _loss_batch(data, [0, 1])
+    halves = [_loss_batch(data, [f]) for f in (0, 1)]
+    assert len({int((h.cls_targets[h.agent_mask] > 0).sum()) for h in halves}) == 2
+    model = _ScaledOutputs(tuple(whole.cls_targets.shape[1:]))
+    expected = _loss_gradients(model, model.scales, whole, None)
+    mp.spawn(_loss_worker, args=(_free_port(), str(cache.folder), str(tmp_path)), nprocs=2)
+    for rank in (0, 1):
+        got = json.loads(Path(tmp_path, f"rank{rank}.json").read_text())
+        assert got == pytest.approx(expected, rel=1e-5)
+
+
 def _compressed_worker(rank: int, port: int, out_dir: str) -> None:
     """A compressed DiscoNet's step on two ranks, rank 1's batch holding a single agent."""
-    import dataclasses
-
     from benchmark.configs import model_config_for
     from benchmark.train import data_parallel
     from models.registry import build_model
