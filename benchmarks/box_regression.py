@@ -17,9 +17,9 @@ AP@0.7 rests on which of its anchors happen to sit on a car's centre.
 from __future__ import annotations
 
 import numpy as np
+import script_args  # before torch: it unsets an empty OMP_NUM_THREADS
 import torch
 import trained_networks
-from script_args import script_parser
 from torch.utils.data import DataLoader
 
 from benchmark.data import collate_frames
@@ -54,7 +54,7 @@ def positive_codes(model, input_grid: str, test) -> tuple[np.ndarray, np.ndarray
 
 
 def main() -> None:
-    parser = script_parser(__doc__)
+    parser = script_args.script_parser(__doc__)
     trained_networks.add_arguments(parser)
     nets = trained_networks.resolve(parser.parse_args())
     test = nets.test_set()

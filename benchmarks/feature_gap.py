@@ -28,9 +28,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import script_args  # before torch: it unsets an empty OMP_NUM_THREADS
 import torch
 import trained_networks
-from script_args import script_parser
 from torch.utils.data import DataLoader
 
 from benchmark.data import collate_frames
@@ -150,7 +150,7 @@ def feature_gap(
 
 
 def main() -> None:
-    parser = script_parser(__doc__)
+    parser = script_args.script_parser(__doc__)
     trained_networks.add_arguments(parser)
     trained_networks.add_val_arguments(parser)
     nets = trained_networks.resolve(parser.parse_args())

@@ -3,6 +3,9 @@ is allowed (as in `v2xsim`), not a traceback or a figure of "nan" or "inf".
 
     parser = script_parser(__doc__)
     parser.add_argument("--repeat", type=at_least(1), default=3)
+
+Importing it unsets an empty OMP_NUM_THREADS, as `v2xsim` does, so it comes before torch: every
+script imports it (or `trained_networks`, which does) ahead of anything that loads torch.
 """
 
 from __future__ import annotations
@@ -10,7 +13,9 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from v2xsim.cli import OneLineErrorParser
+from v2xsim.cli import OneLineErrorParser, drop_empty_thread_count
+
+drop_empty_thread_count()  # before any script's torch: libgomp's warning broke one-line errors
 
 
 def script_parser(doc: str | None) -> argparse.ArgumentParser:

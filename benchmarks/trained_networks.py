@@ -19,6 +19,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import script_args  # noqa: F401  (first: it unsets an empty OMP_NUM_THREADS before torch loads)
+
 from benchmark.command import add_set_argument
 from benchmark.configs import BenchConfig, get_config, with_overrides
 from benchmark.plan import SUITES, JobFactory, Row, plan_rows

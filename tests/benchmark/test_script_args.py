@@ -5,6 +5,7 @@ does: before session 58, `bench_evaluate.py --frames -5` printed "AP nan" and ex
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 
@@ -67,6 +68,31 @@ def test_a_bad_value_is_one_line_and_exit_2(argv, says, tmp_path):
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and says in lines[0], run.stderr
     assert lines[0].startswith(f"{argv[0]}: error: ")
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["bench_bev.py", "--nosuch"], "unrecognized arguments: --nosuch"),  # via benchmark/
+        (["feature_gap.py"], "arguments are required: networks"),  # imports torch itself
+        (["ap_by_visibility.py", "x@y", "--clearance", "nan"], "--clearance: nan"),  # via trained_
+    ],
+)
+def test_an_empty_thread_count_leaves_the_error_one_line(argv, says, tmp_path):
+    """Under `OMP_NUM_THREADS=` libgomp printed "Invalid value for environment variable
+    OMP_NUM_THREADS" when torch loaded, above the scripts' one-line errors (left alone in
+    session 65, where `v2xsim` itself was fixed); `script_args` now unsets it first."""
+    run = subprocess.run(
+        [sys.executable, str(SCRIPTS / argv[0]), *argv[1:]],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+        env={**os.environ, "OMP_NUM_THREADS": ""},
+    )
+    assert run.returncode == 2, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and says in lines[0], run.stderr
 
 
 @pytest.mark.parametrize(
