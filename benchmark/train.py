@@ -406,18 +406,18 @@ def compute_loss(
 
 
 def ranks_count_share(info: DistInfo) -> CountShare | None:
-    """Under DDP, every loss divides by its count (positives, agents, cells) summed over the
-    ranks / their number, so that DDP's mean of the ranks' gradients is the one-process gradient
-    of the whole batch (a rank's count alone weighed a positive on a rank with few of them more
-    than one on a rank with many). None in one process. Every rank computes the same losses in
-    the same order, so the counts' all-reduces pair up."""
+    """Under DDP, every loss divides by max(1, its count (positives, agents, cells) summed over
+    the ranks) / their number, so that DDP's mean of the ranks' gradients is the one-process
+    gradient of the whole batch (a rank's count alone weighed a positive on a rank with few of
+    them more than one on a rank with many). None in one process. Every rank computes the same
+    losses in the same order, so the counts' all-reduces pair up."""
     if info.world_size <= 1:
         return None
 
     def share(count: torch.Tensor) -> torch.Tensor:
         total = count.detach().clone()
         dist.all_reduce(total)
-        return total / info.world_size
+        return total.clamp(min=1) / info.world_size
 
     return share
 

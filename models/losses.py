@@ -21,25 +21,24 @@ BOX_LOSSES = ("smooth_l1", "corner")
 #: lambda_kd 1e5 is set against that scale); "positives", the positive anchors (RetinaNet's
 #: rule, which `cpu` was tuned with: about 100 positives an agent there, 7,000 at the paper's)
 DET_LOSS_NORMS = ("agents", "positives")
-#: maps the count a loss's sum is divided by (this process's positives, agents or cells; a
-#: float tensor) to the count it is divided by instead. Under DDP, `benchmark.train` passes the
-#: count of every rank over the number of ranks: DDP averages the ranks' gradients, so each
-#: rank's sum over its count of all ranks / world gives the gradient of the one-process loss on
-#: the whole batch, whatever each rank's share of the positives. None: this process's count.
+#: maps the count of what a loss sums over (this process's positives, agents or cells; a float
+#: tensor) to what the sum is divided by; None: max(1, the count). Under DDP `benchmark.train`
+#: passes max(1, the count summed over the ranks) / the number of ranks: DDP averages the ranks'
+#: gradients, so each rank's sum divided by it gives the gradient of the one-process loss on
+#: the whole batch, whatever each rank's share of the positives.
 CountShare = Callable[[torch.Tensor], torch.Tensor]
 
 
-def _shared(count: torch.Tensor, share: CountShare | None) -> torch.Tensor:
-    return count if share is None else share(count)
+def _divisor(count: torch.Tensor, share: CountShare | None) -> torch.Tensor:
+    return count.clamp(min=1) if share is None else share(count)
 
 
 def _element_count(n: int, share: CountShare | None, device: torch.device) -> int | torch.Tensor:
-    """max(1, n) shared; an int where nothing is shared, so one process divides as it always did
-    (bit for bit: a float32 count would round above 2^24 elements)."""
+    """`_divisor` of n elements; an int where nothing is shared, so one process divides as it
+    always did (bit for bit: a float32 count would round above 2^24 elements)."""
     if share is None:
         return max(1, n)
-    count = share(torch.tensor(float(n), dtype=torch.float64, device=device))
-    return count.clamp_min(1.0).float()
+    return share(torch.tensor(float(n), dtype=torch.float64, device=device)).float()
 
 
 def focal_loss(
@@ -119,7 +118,7 @@ def detection_loss(
     positive = cls_t > 0  # [B, A, K, H, W]
     num_pos = positive.sum()
     count = num_pos if normalize == "positives" else present.sum()
-    norm = _shared(count.float(), count_share).clamp(min=1)
+    norm = _divisor(count.float(), count_share)
     cls = focal_loss(out.cls_logits, cls_t, alpha=alpha, gamma=gamma).sum() / norm
     b, a, k, h, w = positive.nonzero(as_tuple=True)
     pred = out.box_deltas[b, a, k, :, h, w].float()  # [P, 6]
@@ -207,7 +206,7 @@ def kd_loss(
         per_cell = cell_kl(s, t, temperature)
         if weighted:
             w = 1.0 + (car_weight - 1.0) * cars.reshape(-1)
-            term = (w * per_cell).sum() / _shared(w.sum() * c, count_share).clamp_min(1.0)
+            term = (w * per_cell).sum() / _divisor(w.sum() * c, count_share)
         else:
             term = per_cell.sum() / _element_count(s.numel(), count_share, per_cell.device)
         total = term if total is None else total + term

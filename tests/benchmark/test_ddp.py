@@ -160,8 +160,11 @@ def _loss_worker(rank: int, port: int, cache_dir: str, out_dir: str) -> None:
         batch = _loss_batch(data, [rank])  # the rank's half of the one-process batch [0, 1]
         model = _ScaledOutputs(tuple(batch.cls_targets.shape[1:]))
         net = torch.nn.parallel.DistributedDataParallel(model)
-        grads = _loss_gradients(net, model.scales, batch, ranks_count_share(info))
-        Path(out_dir, f"rank{rank}.json").write_text(json.dumps(grads))
+        share = ranks_count_share(info)
+        grads = _loss_gradients(net, model.scales, batch, share)
+        # one positive in all, on rank 0: 1 / 2, so that DDP's mean of (g / 0.5, 0) is g
+        lone = float(share(torch.tensor(float(rank == 0))))
+        Path(out_dir, f"rank{rank}.json").write_text(json.dumps({"grads": grads, "lone": lone}))
     finally:
         dist.destroy_process_group()
 
@@ -182,7 +185,8 @@ def test_two_ranks_train_on_the_gradient_of_one_process(tmp_path: Path) -> None:
     mp.spawn(_loss_worker, args=(_free_port(), str(cache.folder), str(tmp_path)), nprocs=2)
     for rank in (0, 1):
         got = json.loads(Path(tmp_path, f"rank{rank}.json").read_text())
-        assert got == pytest.approx(expected, rel=1e-5)
+        assert got["grads"] == pytest.approx(expected, rel=1e-5)
+        assert got["lone"] == 0.5
 
 
 def _compressed_worker(rank: int, port: int, out_dir: str) -> None:
