@@ -57,6 +57,8 @@ def this_series(folder: Path) -> tuple[int, dict[str, dict[str, float]]] | None:
         if frames != 25:
             raise SystemExit(f"{path}: train_frame_stride {frames}, not the series' 25")
         for r in doc["results"]:
+            if r["late"]:  # a "+ late" row, not the network's own
+                continue
             ap = r["extra"]["ap"]
             rows[r["method"]] = {"ap_50": 100 * ap["0.5"], "ap_70": 100 * ap["0.7"]}
             seeds.add(r["extra"]["seed"])
