@@ -45,8 +45,13 @@ def _describe_budget(
         warmup += f", car cells weighing {tc.kd_car_weight:g}x"
     if tc.kd_temperature != 1.0:
         warmup += f", KD temperature {tc.kd_temperature:g}"
+    short = ""
+    if tc.steps_per_epoch is not None and steps < tc.steps_per_epoch:
+        # an epoch is one pass at most: fewer frames train fewer steps, not more passes
+        short = f" (an epoch ends with the data: not train.steps_per_epoch={tc.steps_per_epoch})"
     return (
-        f"training budget per network: {tc.epochs} epochs x {steps} steps x {tc.batch_frames} frames "
+        f"training budget per network: {tc.epochs} epochs x {steps} steps{short} "
+        f"x {tc.batch_frames} frames "
         f"= {tc.epochs * steps * tc.batch_frames} frame passes (of {train_frames} training frames); "
         f"Adam lr {tc.lr}, MultiStepLR {list(tc.milestones)} x {tc.gamma}, "
         f"lambda_kd {tc.lambda_kd:g}{warmup}; "

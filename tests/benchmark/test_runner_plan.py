@@ -9,7 +9,7 @@ from bench_fixtures import TABLE1_NETWORKS
 
 from benchmark.configs import get_config
 from benchmark.plan import FUSION_STRATEGIES, JobFactory, plan_rows, training_order
-from benchmark.runner import float32_schedule_line, results_title
+from benchmark.runner import _describe_budget, float32_schedule_line, results_title
 
 
 @pytest.fixture(scope="module")
@@ -257,3 +257,19 @@ def test_a_variant_of_the_float32_schedule_alone_gets_its_own_default_folder() -
         variant,
         other,
     )
+
+
+def test_the_budget_line_says_when_an_epoch_ends_with_the_data():
+    """An epoch is one pass at most: 320 frames make 80 batches of 4, so `cpu` with every 25th
+    key frame trained 12 x 80 steps, not its 12 x 150; only the step count in the budget line
+    said so, and a pre-registration of session 66 read past it."""
+    from benchmark.configs import CPU
+
+    short = _describe_budget(CPU, train_frames=320, test_frames=220)
+    assert (
+        "12 epochs x 80 steps (an epoch ends with the data: not train.steps_per_epoch=150)" in short
+    )
+    assert "= 3840 frame passes (of 320 training frames)" in short
+    full = _describe_budget(CPU, train_frames=1600, test_frames=220)
+    assert "12 epochs x 150 steps x 4 frames = 7200 frame passes" in full
+    assert "ends with the data" not in full
