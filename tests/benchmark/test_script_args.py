@@ -57,17 +57,24 @@ def test_script_parser_describes_the_script_by_its_first_paragraph():
     ],
 )
 def test_a_bad_value_is_one_line_and_exit_2(argv, says, tmp_path):
+    line = _error_line(argv, tmp_path)
+    assert says in line and line.startswith(f"{argv[0]}: error: ")
+
+
+def _error_line(argv: list[str], cwd, **environ: str) -> str:
+    """The one stderr line of benchmarks/ARGV[0] run with ARGV[1:], which must exit 2."""
     run = subprocess.run(
         [sys.executable, str(SCRIPTS / argv[0]), *argv[1:]],
         capture_output=True,
         text=True,
-        cwd=tmp_path,
+        cwd=cwd,
         timeout=120,
+        env={**os.environ, **environ},
     )
     assert run.returncode == 2, run.stderr
     lines = run.stderr.strip().splitlines()
-    assert len(lines) == 1 and says in lines[0], run.stderr
-    assert lines[0].startswith(f"{argv[0]}: error: ")
+    assert len(lines) == 1, run.stderr
+    return lines[0]
 
 
 @pytest.mark.parametrize(
@@ -82,17 +89,7 @@ def test_an_empty_thread_count_leaves_the_error_one_line(argv, says, tmp_path):
     """Under `OMP_NUM_THREADS=` libgomp printed "Invalid value for environment variable
     OMP_NUM_THREADS" when torch loaded, above the scripts' one-line errors (left alone in
     session 65, where `v2xsim` itself was fixed); `script_args` now unsets it first."""
-    run = subprocess.run(
-        [sys.executable, str(SCRIPTS / argv[0]), *argv[1:]],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        timeout=120,
-        env={**os.environ, "OMP_NUM_THREADS": ""},
-    )
-    assert run.returncode == 2, run.stderr
-    lines = run.stderr.strip().splitlines()
-    assert len(lines) == 1 and says in lines[0], run.stderr
+    assert says in _error_line(argv, tmp_path, OMP_NUM_THREADS="")
 
 
 @pytest.mark.parametrize(
