@@ -66,6 +66,13 @@ def test_corner_loss_zero_on_target_and_positive_elsewhere():
 
 
 @pytest.mark.filterwarnings("ignore:reduction")
+def _reference_kl_mean(log_student: torch.Tensor, teacher: torch.Tensor) -> torch.Tensor:
+    """The reference code's ``KLDivLoss(reduction="mean")``: the sum over every element divided
+    by their count. Spelled out, since torch warns that its "mean" is to become "batchmean"
+    (divided by the rows only), which would change this reference, not the paper's loss."""
+    return torch.nn.functional.kl_div(log_student, teacher, reduction="sum") / teacher.numel()
+
+
 def test_kd_loss_zero_when_equal_grows_with_difference_and_skips_absent():
     g = torch.Generator().manual_seed(0)
     teacher = {
@@ -89,7 +96,7 @@ def test_kd_loss_zero_when_equal_grows_with_difference_and_skips_absent():
     # the reference's KLDivLoss(mean) value: mean over every element of present cells
     s = small["H"][mask].permute(0, 2, 3, 1).reshape(-1, 8)
     t = teacher["H"][mask].permute(0, 2, 3, 1).reshape(-1, 8)
-    ref = torch.nn.KLDivLoss(reduction="mean")(torch.log_softmax(s, 1), torch.softmax(t, 1))
+    ref = _reference_kl_mean(torch.log_softmax(s, 1), torch.softmax(t, 1))
     assert kd_loss(small, teacher, ("H",), mask).item() == pytest.approx(ref.item(), rel=1e-5)
     with pytest.raises(ValueError, match="M4"):
         kd_loss(small, teacher, ("M4",), mask)
@@ -132,7 +139,7 @@ def test_kd_temperature_one_is_the_papers_loss_and_others_are_hintons_scaled_kl(
     )
     s = student["H"][mask].permute(0, 2, 3, 1).reshape(-1, 6)
     t = teacher["H"][mask].permute(0, 2, 3, 1).reshape(-1, 6)
-    ref = torch.nn.KLDivLoss(reduction="mean")(torch.log_softmax(s / 2, 1), torch.softmax(t / 2, 1))
+    ref = _reference_kl_mean(torch.log_softmax(s / 2, 1), torch.softmax(t / 2, 1))
     got = kd_loss(student, teacher, ("H",), mask, temperature=2.0)
     assert float(got) == pytest.approx(4 * float(ref), rel=1e-5)
     assert float(got) != pytest.approx(float(kd_loss(student, teacher, ("H",), mask)), rel=0.01)
