@@ -65,7 +65,6 @@ def test_corner_loss_zero_on_target_and_positive_elsewhere():
     assert parts["box"] > 0 and parts["num_positives"] == 2
 
 
-@pytest.mark.filterwarnings("ignore:reduction")
 def _reference_kl_mean(log_student: torch.Tensor, teacher: torch.Tensor) -> torch.Tensor:
     """The reference code's ``KLDivLoss(reduction="mean")``: the sum over every element divided
     by their count. Spelled out, since torch warns that its "mean" is to become "batchmean"
